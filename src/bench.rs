@@ -1,0 +1,89 @@
+//! `spoutlab bench`: DEM throughput in particle-steps per second, release
+//! build, per thread count, on any case (e.g. cases/bench/settle_pseudo2d.toml,
+//! the LIGGGHTS peer deck). Timing lives here, never in `cargo test`.
+
+use crate::config::load_case;
+use crate::dem;
+use anyhow::Result;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub threads: usize,
+    pub particles: usize,
+    pub warmup_steps: u64,
+    pub steps: u64,
+    pub wall_s: f64,
+    pub cpu_s: f64,
+    pub particle_steps_per_s: f64,
+    pub particle_steps_per_cpu_s: f64,
+    pub neighbor_builds: u64,
+    pub pair_contacts: usize,
+    pub max_overlap_over_d: f64,
+}
+
+/// Process CPU time (user + system), s, from /proc/self/stat.
+pub fn cpu_time_s() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return f64::NAN };
+    let Some(rest) = stat.rsplit(')').next() else { return f64::NAN };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = 100.0; // USER_HZ on Linux
+    let ut: f64 = f.get(11).and_then(|s| s.parse().ok()).unwrap_or(f64::NAN);
+    let st: f64 = f.get(12).and_then(|s| s.parse().ok()).unwrap_or(f64::NAN);
+    (ut + st) / tick
+}
+
+pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize) -> Result<BenchRow> {
+    let case = load_case(path, set)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    pool.install(|| {
+        let mut sim = dem::build(path, &case)?;
+        for _ in 0..warmup {
+            sim.step()?;
+        }
+        let b0 = sim.nl.builds;
+        let c0 = cpu_time_s();
+        let t0 = Instant::now();
+        for _ in 0..steps {
+            sim.step()?;
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let cpu = cpu_time_s() - c0;
+        let ps = sim.p.len() as f64 * steps as f64;
+        Ok(BenchRow {
+            threads,
+            particles: sim.p.len(),
+            warmup_steps: warmup,
+            steps,
+            wall_s: wall,
+            cpu_s: cpu,
+            particle_steps_per_s: ps / wall,
+            particle_steps_per_cpu_s: ps / cpu,
+            neighbor_builds: sim.nl.builds - b0,
+            pair_contacts: sim.pair_contacts(),
+            max_overlap_over_d: sim.stats.max_overlap_over_d,
+        })
+    })
+}
+
+pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>) -> Result<()> {
+    let mut rows = Vec::new();
+    println!("threads  particles  steps  wall_s  particle-steps/s  per-CPU-s  builds  contacts");
+    for &t in threads {
+        let r = bench_one(path, set, steps, warmup, t)?;
+        println!(
+            "{:7}  {:9}  {:5}  {:6.2}  {:16.3e}  {:9.3e}  {:6}  {:8}",
+            r.threads, r.particles, r.steps, r.wall_s, r.particle_steps_per_s, r.particle_steps_per_cpu_s, r.neighbor_builds, r.pair_contacts
+        );
+        rows.push(r);
+    }
+    if rows.len() > 1 {
+        println!("speed-up {} -> {} threads: {:.2}", rows[0].threads, rows[rows.len() - 1].threads, rows[rows.len() - 1].particle_steps_per_s / rows[0].particle_steps_per_s);
+    }
+    if let Some(o) = out {
+        crate::io::atomic::write_atomic(o, serde_json::to_string_pretty(&rows)?.as_bytes())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,168 @@
+//! The `spoutlab` command line (`interface.md`). Exit status: 0 success,
+//! 2 bad input (one line on stderr: file, field, problem), 1 failure.
+
+use crate::error::exit_code;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+mod check;
+
+#[derive(Parser)]
+#[command(name = "spoutlab", version, about = "A virtual measurement lab for dense gas-solid flows (CFD-DEM + PIV/DIA, PEPT, ECT emulators)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scene and run every instrument it lists.
+    Run {
+        /// Case file (TOML).
+        case: PathBuf,
+        /// Output directory (default runs/<case name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores); results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Override the case seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Stop at this simulated time (s) instead of the case's end time.
+        #[arg(long)]
+        until: Option<f64>,
+        /// Override one case field by dotted path, e.g. --set contact.pp.e_n=0.8
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Validate a case without running it; print derived quantities.
+    Check {
+        case: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Measure DEM throughput (particle-steps per second) on a case.
+    Bench {
+        case: PathBuf,
+        /// Collision steps to time (after placement).
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Steps run before timing starts (e.g. to settle a loose lattice).
+        #[arg(long, default_value_t = 0)]
+        warmup: u64,
+        /// Thread counts to measure, comma separated.
+        #[arg(long, default_value = "1,2", value_delimiter = ',')]
+        threads: Vec<usize>,
+        /// Write the results as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Error-versus-run-time sweeps.
+    Sweep {
+        #[command(subcommand)]
+        what: SweepCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Collision step (10 to 200 steps per contact) and integrator: restitution
+    /// error, energy drift and particle-steps per second, with extreme cases.
+    DemStep {
+        /// Output directory for dem_step.csv and dem_step*.png.
+        #[arg(long, default_value = "runs/sweep_dem_step")]
+        out: PathBuf,
+        /// Quick version (fewer phases and particles), for a smoke test.
+        #[arg(long)]
+        quick: bool,
+    },
+}
+
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match dispatch(cli.command) {
+        Ok(()) => 0,
+        Err(e) => {
+            let code = exit_code(&e);
+            if code == 2 {
+                // The input error itself is the one line.
+                let msg = e
+                    .chain()
+                    .find_map(|c| c.downcast_ref::<crate::error::InputError>().map(|ie| ie.to_string()))
+                    .unwrap_or_else(|| e.to_string());
+                eprintln!("error: {msg}");
+            } else {
+                eprintln!("error: {e:#}");
+            }
+            code
+        }
+    }
+}
+
+fn dispatch(cmd: Command) -> anyhow::Result<()> {
+    match cmd {
+        Command::Run { case, out, threads, seed, until, set } => {
+            let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, quiet: false };
+            let res = crate::run::run(&opts)?;
+            print_run_summary(&res);
+            Ok(())
+        }
+        Command::Check { case, set } => check::check(&case, &set),
+        Command::Bench { case, steps, warmup, threads, out, set } => {
+            crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
+        }
+        Command::Sweep { what } => match what {
+            SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
+        },
+    }
+}
+
+fn print_run_summary(res: &crate::run::RunResult) {
+    let r = &res.report;
+    println!("case {} finished in {:.1} s on {} thread(s)", r.case, r.wall_time_s, r.threads);
+    if let Some(d) = &r.dem {
+        println!(
+            "  dem: {} particles, {} collision steps to t = {:.4} s, {:.3e} particle-steps/s, max overlap {:.3}% of d, bed height {:.4} m",
+            d.particles,
+            d.collision_steps,
+            d.end_time_s,
+            d.particle_steps_per_s,
+            100.0 * d.max_overlap_over_d,
+            d.bed_height_m
+        );
+    }
+    for (k, v) in &r.stages_s {
+        println!("  stage {k}: {v:.2} s");
+    }
+    println!("wrote:");
+    let mut files: Vec<PathBuf> = Vec::new();
+    collect_files(&res.out_dir, &mut files);
+    files.sort();
+    for f in files {
+        let size = std::fs::metadata(&f).map(|m| m.len()).unwrap_or(0);
+        println!("  {} ({} kB)", f.display(), size.div_ceil(1024));
+    }
+}
+
+fn collect_files(dir: &std::path::Path, out: &mut Vec<PathBuf>) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                collect_files(&p, out);
+            } else {
+                out.push(p);
+            }
+        }
+    }
+}

@@ -1,0 +1,259 @@
+//! The case file (TOML) as written by a user. Every struct rejects unknown
+//! fields; values are SI units, named in the field (`_m`, `_s`, `_kg_m3`).
+//! Validation of ranges and consistency lives in [`super::validate`].
+
+use serde::{Deserialize, Serialize};
+
+/// A whole scene.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Name used for the default output directory `runs/<name>`.
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Master seed; placement and instruments derive their streams from it.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub domain: Domain,
+    /// Gravitational acceleration, m/s^2.
+    #[serde(default = "default_gravity")]
+    pub gravity_m_s2: [f64; 3],
+    pub species: Vec<Species>,
+    pub contact: Contact,
+    pub placement: Vec<Placement>,
+    pub time: Time,
+    #[serde(default)]
+    pub guard: Guard,
+    #[serde(default)]
+    pub neighbor: Neighbor,
+    #[serde(default)]
+    pub output: Output,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_gravity() -> [f64; 3] {
+    [0.0, 0.0, -9.81]
+}
+
+/// Shape of the vessel. All domains have their lower corner at the origin:
+/// a box spans `[0, size_m]`, a cylinder of diameter D has its axis along z
+/// at (D/2, D/2) and spans `[0, D]^2 x [0, height_m]`.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, tag = "shape", rename_all = "snake_case")]
+pub enum Domain {
+    Box {
+        size_m: [f64; 3],
+        /// Which box faces are solid walls: any of "x-", "x+", "y-", "y+",
+        /// "z-", "z+". Default: all six.
+        #[serde(default = "all_faces")]
+        walls: Vec<String>,
+        /// Internal axis-aligned solids (spout tube walls, baffles).
+        #[serde(default)]
+        solids: Vec<SolidBox>,
+    },
+    Cylinder {
+        diameter_m: f64,
+        height_m: f64,
+        /// Solid bottom plate (z = 0) and lid (z = height). Default both.
+        #[serde(default = "yes")]
+        bottom_wall: bool,
+        #[serde(default = "yes")]
+        top_wall: bool,
+        #[serde(default)]
+        solids: Vec<SolidBox>,
+    },
+}
+
+fn all_faces() -> Vec<String> {
+    ["x-", "x+", "y-", "y+", "z-", "z+"].iter().map(|s| s.to_string()).collect()
+}
+fn yes() -> bool {
+    true
+}
+
+/// An axis-aligned solid box inside the domain.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidBox {
+    pub min_m: [f64; 3],
+    pub max_m: [f64; 3],
+}
+
+/// A particle species.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Species {
+    pub name: String,
+    /// Monodisperse diameter, m. Give this or `diameter_range_m`.
+    pub diameter_m: Option<f64>,
+    /// Uniformly distributed diameters in [min, max], m.
+    pub diameter_range_m: Option<[f64; 2]>,
+    pub density_kg_m3: f64,
+}
+
+/// Contact law parameters per pair type.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Contact {
+    /// Particle-particle.
+    pub pp: PairLaw,
+    /// Particle-wall.
+    pub pw: PairLaw,
+}
+
+/// Linear spring / dash-pot / slider parameters [2.15]-[2.28].
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairLaw {
+    /// Normal restitution coefficient, [0, 1].
+    pub e_n: f64,
+    /// Tangential restitution coefficient, [0, 1].
+    pub e_t: f64,
+    /// Coulomb friction coefficient, >= 0.
+    pub mu: f64,
+    /// Normal spring stiffness, N/m.
+    pub k_n: f64,
+    /// Tangential spring stiffness: a number in N/m, or "two_sevenths"
+    /// (k_t = 2/7 k_n, the default of physics.md), or "matched" (the Deen et
+    /// al. 2007 choice k_t = 2/7 k_n (pi^2 + ln^2 e_t)/(pi^2 + ln^2 e_n),
+    /// which makes a sticking contact return exactly e_t).
+    #[serde(default)]
+    pub k_t: Option<TangentialStiffness>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum TangentialStiffness {
+    Value(f64),
+    Named(TangentialRule),
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(rename_all = "snake_case")]
+pub enum TangentialRule {
+    TwoSevenths,
+    Matched,
+}
+
+/// How particles are put into the domain at t = 0.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    /// Species name.
+    pub species: String,
+    pub count: usize,
+    /// Region (axis-aligned box) to fill, m. Defaults to the whole domain.
+    pub region_min_m: Option<[f64; 3]>,
+    pub region_max_m: Option<[f64; 3]>,
+    #[serde(default)]
+    pub method: PlacementMethod,
+    /// Lattice spacing over the largest diameter (lattice method).
+    #[serde(default = "default_spacing")]
+    pub spacing_over_d: f64,
+    /// Jitter amplitude as a fraction of the free half-gap (lattice method).
+    #[serde(default = "default_jitter")]
+    pub jitter: f64,
+    /// Initial velocity of every placed particle, m/s.
+    #[serde(default)]
+    pub velocity_m_s: [f64; 3],
+    /// Placement seed; defaults to the case seed.
+    pub seed: Option<u64>,
+}
+
+fn default_spacing() -> f64 {
+    1.1
+}
+fn default_jitter() -> f64 {
+    0.9
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PlacementMethod {
+    /// Simple-cubic lattice from the bottom of the region up, jittered.
+    #[default]
+    Lattice,
+    /// Random sequential addition without overlap.
+    Random,
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// Collision (particle) time step, s.
+    pub dt_coll_s: f64,
+    /// End of the simulation, s.
+    pub end_s: f64,
+    /// Time between particle snapshots in truth.h5, s (0 = only the last).
+    #[serde(default)]
+    pub snapshot_every_s: f64,
+    #[serde(default)]
+    pub integrator: Integrator,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// First-order symplectic Euler [2.35] (the seed's scheme).
+    #[default]
+    SymplecticEuler,
+    /// Velocity Verlet (kick-drift-kick).
+    VelocityVerlet,
+}
+
+/// Stability guard.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Guard {
+    /// Stop when any overlap exceeds this fraction of the pair's smaller
+    /// diameter.
+    #[serde(default = "default_max_overlap")]
+    pub max_overlap_over_d: f64,
+}
+
+impl Default for Guard {
+    fn default() -> Self {
+        Guard { max_overlap_over_d: default_max_overlap() }
+    }
+}
+fn default_max_overlap() -> f64 {
+    0.1
+}
+
+/// Verlet neighbour list settings.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Neighbor {
+    /// Skin distance over the largest diameter.
+    #[serde(default = "default_skin")]
+    pub skin_over_d: f64,
+}
+
+impl Default for Neighbor {
+    fn default() -> Self {
+        Neighbor { skin_over_d: default_skin() }
+    }
+}
+fn default_skin() -> f64 {
+    0.1
+}
+
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Write truth.h5.
+    #[serde(default = "yes")]
+    pub truth: bool,
+    /// Write plots/*.png.
+    #[serde(default = "yes")]
+    pub plots: bool,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output { truth: true, plots: true }
+    }
+}

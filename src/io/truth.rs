@@ -1,0 +1,150 @@
+//! `truth.h5`: the ground truth of a run (HDF5). Layout:
+//!
+//! ```text
+//! /                       attrs: case, version, seed
+//! /particles/time_s       (n_snap)            snapshot times, s
+//! /particles/snap_NNNNNN  attrs: time_s
+//!     id                  (N)      u32
+//!     radius              (N)      m
+//!     position            (N, 3)   m
+//!     velocity            (N, 3)   m/s
+//!     angular_velocity    (N, 3)   rad/s
+//! /series/<name>          (n)      time series, attr units (time in /series/time_s)
+//! ```
+//!
+//! Every dataset carries a `units` attribute. The file is written under a
+//! temporary name and renamed by [`TruthWriter::finish`].
+
+use crate::dem::contact::V3;
+use crate::dem::particles::Particles;
+use crate::io::atomic::temp_path;
+use anyhow::{Context, Result};
+use hdf5::types::VarLenUnicode;
+use std::path::{Path, PathBuf};
+
+pub struct TruthWriter {
+    file: hdf5::File,
+    tmp: PathBuf,
+    target: PathBuf,
+    times: Vec<f64>,
+}
+
+/// Attach a string attribute.
+pub fn set_str_attr(loc: &hdf5::Location, name: &str, value: &str) -> Result<()> {
+    let v: VarLenUnicode = value.parse().map_err(|e| anyhow::anyhow!("attribute {name}: {e:?}"))?;
+    loc.new_attr::<VarLenUnicode>().create(name)?.write_scalar(&v)?;
+    Ok(())
+}
+
+/// Write a dataset of f64 with a shape and unit.
+pub fn write_f64(group: &hdf5::Group, name: &str, shape: &[usize], data: &[f64], units: &str) -> Result<()> {
+    let ds = group.new_dataset::<f64>().shape(shape.to_vec()).create(name).with_context(|| format!("creating dataset {name}"))?;
+    ds.write_raw(data)?;
+    set_str_attr(&ds, "units", units)?;
+    Ok(())
+}
+
+fn flatten(v: &[V3]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(3 * v.len());
+    for x in v {
+        out.extend_from_slice(&[x.x, x.y, x.z]);
+    }
+    out
+}
+
+impl TruthWriter {
+    pub fn create(path: &Path, case: &str, seed: u64) -> Result<Self> {
+        let tmp = temp_path(path);
+        let file = hdf5::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        set_str_attr(&file, "case", case)?;
+        set_str_attr(&file, "version", env!("CARGO_PKG_VERSION"))?;
+        file.new_attr::<u64>().create("seed")?.write_scalar(&seed)?;
+        file.create_group("particles")?;
+        file.create_group("series")?;
+        Ok(TruthWriter { file, tmp, target: path.to_path_buf(), times: Vec::new() })
+    }
+
+    pub fn file(&self) -> &hdf5::File {
+        &self.file
+    }
+
+    /// Append a particle snapshot at time `t` (s).
+    pub fn write_particles(&mut self, t: f64, p: &Particles) -> Result<()> {
+        let g = self.file.group("particles")?.create_group(&format!("snap_{:06}", self.times.len()))?;
+        g.new_attr::<f64>().create("time_s")?.write_scalar(&t)?;
+        let n = p.len();
+        let ids = g.new_dataset::<u32>().shape([n]).create("id")?;
+        ids.write_raw(&p.id[..])?;
+        set_str_attr(&ids, "units", "1")?;
+        write_f64(&g, "radius", &[n], &p.radius, "m")?;
+        write_f64(&g, "position", &[n, 3], &flatten(&p.pos), "m")?;
+        write_f64(&g, "velocity", &[n, 3], &flatten(&p.vel), "m/s")?;
+        write_f64(&g, "angular_velocity", &[n, 3], &flatten(&p.omega), "rad/s")?;
+        self.times.push(t);
+        Ok(())
+    }
+
+    /// Write a named time series under /series.
+    pub fn write_series(&self, name: &str, data: &[f64], units: &str) -> Result<()> {
+        let g = self.file.group("series")?;
+        write_f64(&g, name, &[data.len()], data, units)
+    }
+
+    /// Number of particle snapshots written.
+    pub fn snapshots(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Close the file and move it to its final name.
+    pub fn finish(self) -> Result<()> {
+        let g = self.file.group("particles")?;
+        write_f64(&g, "time_s", &[self.times.len()], &self.times, "s")?;
+        let TruthWriter { file, tmp, target, .. } = self;
+        file.close()?;
+        std::fs::rename(&tmp, &target).with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;
+        Ok(())
+    }
+
+    /// Abandon the file (a failed run): remove the temporary.
+    pub fn abandon(self) {
+        let TruthWriter { file, tmp, .. } = self;
+        let _ = file.close();
+        let _ = std::fs::remove_file(&tmp);
+    }
+}
+
+/// Read one particle snapshot (positions, velocities, radii) back; used by
+/// instruments that work on a finished run and by tests.
+pub struct Snapshot {
+    pub time_s: f64,
+    pub id: Vec<u32>,
+    pub radius: Vec<f64>,
+    pub position: Vec<[f64; 3]>,
+    pub velocity: Vec<[f64; 3]>,
+    pub angular_velocity: Vec<[f64; 3]>,
+}
+
+fn read3(g: &hdf5::Group, name: &str) -> Result<Vec<[f64; 3]>> {
+    let v: Vec<f64> = g.dataset(name)?.read_raw()?;
+    Ok(v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+}
+
+/// Read every particle snapshot of a truth file, in time order.
+pub fn read_snapshots(path: &Path) -> Result<Vec<Snapshot>> {
+    let file = hdf5::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let g = file.group("particles")?;
+    let times: Vec<f64> = g.dataset("time_s")?.read_raw()?;
+    let mut out = Vec::with_capacity(times.len());
+    for (k, &t) in times.iter().enumerate() {
+        let s = g.group(&format!("snap_{k:06}"))?;
+        out.push(Snapshot {
+            time_s: t,
+            id: s.dataset("id")?.read_raw()?,
+            radius: s.dataset("radius")?.read_raw()?,
+            position: read3(&s, "position")?,
+            velocity: read3(&s, "velocity")?,
+            angular_velocity: read3(&s, "angular_velocity")?,
+        });
+    }
+    Ok(out)
+}
