@@ -10,6 +10,7 @@ pub mod cli;
 pub mod config;
 pub mod dem;
 pub mod error;
+pub mod instruments;
 pub mod io;
 pub mod plot;
 pub mod run;

@@ -4,6 +4,7 @@
 use crate::config::validate::{contact_times, domain_bounds, warnings};
 use crate::config::{load_case, Case};
 use crate::dem::{self, DemSystem};
+use crate::instruments::{Instrument, SampleContext};
 use crate::io::report::{DemReport, Report};
 use crate::io::truth::TruthWriter;
 use crate::plot::{self, Series};
@@ -126,6 +127,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
 
     let t0 = Instant::now();
     let mut sim = dem::build(path, case)?;
+    let mut insts = crate::instruments::build_all(path, case)?;
     report.add_stage("setup", t0.elapsed().as_secs_f64());
 
     let mut truth = if case.output.truth {
@@ -133,7 +135,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     } else {
         None
     };
-    let result = advance(opts, case, &mut sim, truth.as_mut(), &mut report);
+    let result = advance(opts, case, &mut sim, truth.as_mut(), &mut insts, &mut report);
     if let Err(e) = result {
         if let Some(t) = truth {
             t.abandon();
@@ -175,6 +177,17 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     }
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
+    for inst in insts.iter_mut() {
+        let t_i = Instant::now();
+        let name = inst.name().to_string();
+        let mut entry = report.instruments.remove(&name).unwrap_or_default();
+        inst.finish(&out_dir.join(&name), &out_dir.join("plots"), &mut entry)?;
+        let dt_i = t_i.elapsed().as_secs_f64();
+        entry.runtime_s += dt_i;
+        report.add_stage(&name, dt_i);
+        report.instruments.insert(name, entry);
+    }
+
     let ct = contact_times(case);
     let dem_s = report.stages_s.get("dem").cloned().unwrap_or(0.0);
     report.dem = Some(DemReport {
@@ -203,7 +216,14 @@ struct TimeSeries {
 }
 
 /// Step the scene to its end time, writing snapshots on the way.
-fn advance(opts: &RunOptions, case: &Case, sim: &mut DemSystem, mut truth: Option<&mut TruthWriter>, report: &mut Report) -> Result<TimeSeries> {
+fn advance(
+    opts: &RunOptions,
+    case: &Case,
+    sim: &mut DemSystem,
+    mut truth: Option<&mut TruthWriter>,
+    insts: &mut [Box<dyn Instrument>],
+    report: &mut Report,
+) -> Result<TimeSeries> {
     let dt = case.time.dt_coll_s;
     let total = (case.time.end_s / dt).round() as u64;
     let snap_every = if case.time.snapshot_every_s > 0.0 { ((case.time.snapshot_every_s / dt).round() as u64).max(1) } else { 0 };
@@ -220,9 +240,25 @@ fn advance(opts: &RunOptions, case: &Case, sim: &mut DemSystem, mut truth: Optio
         }
     }
     let next_multiple = |s: u64, every: u64| if every == 0 { u64::MAX } else { (s / every + 1) * every };
+    let inst_every: Vec<u64> = insts.iter().map(|i| ((i.sample_interval_s() / dt).round() as u64).max(1)).collect();
+    let mut inst_s = vec![0.0; insts.len()];
+    let sample_insts = |insts: &mut [Box<dyn Instrument>], inst_s: &mut [f64], s: u64, sim: &DemSystem| -> Result<()> {
+        for (k, inst) in insts.iter_mut().enumerate() {
+            if s % inst_every[k] == 0 {
+                let t_i = Instant::now();
+                inst.sample(&SampleContext { time_s: sim.time, particles: &sim.p })?;
+                inst_s[k] += t_i.elapsed().as_secs_f64();
+            }
+        }
+        Ok(())
+    };
+    sample_insts(insts, &mut inst_s, 0, sim)?;
     let mut s = 0u64;
     while s < total {
-        let next = total.min(s + 200).min(next_multiple(s, series_every)).min(next_multiple(s, snap_every));
+        let mut next = total.min(s + 200).min(next_multiple(s, series_every)).min(next_multiple(s, snap_every));
+        for &e in &inst_every {
+            next = next.min(next_multiple(s, e));
+        }
         let t_dem = Instant::now();
         for _ in s..next {
             sim.step()?;
@@ -241,7 +277,13 @@ fn advance(opts: &RunOptions, case: &Case, sim: &mut DemSystem, mut truth: Optio
                 io_s += t_io.elapsed().as_secs_f64();
             }
         }
+        sample_insts(insts, &mut inst_s, s, sim)?;
         progress.update(sim.time, case.time.end_s);
+    }
+    for (k, inst) in insts.iter().enumerate() {
+        let e = report.instruments.entry(inst.name().to_string()).or_default();
+        e.runtime_s += inst_s[k];
+        report.add_stage(inst.name(), inst_s[k]);
     }
     progress.finish();
     report.add_stage("dem", dem_s);

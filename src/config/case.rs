@@ -29,6 +29,10 @@ pub struct Case {
     pub neighbor: Neighbor,
     #[serde(default)]
     pub output: Output,
+    /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
+    /// instrument (see `crate::instruments`).
+    #[serde(default)]
+    pub instruments: std::collections::BTreeMap<String, toml::Value>,
 }
 
 fn default_seed() -> u64 {

@@ -1,0 +1,67 @@
+//! Instrument emulators and their analyses (`instruments.md`). Each
+//! instrument has two halves kept apart: the emulator turns simulated truth
+//! into raw data, the analysis turns raw data (ours or a real instrument's)
+//! into measurements; scoring is where both meet.
+//!
+//! A case lists instruments as TOML tables under `[instruments.<name>]`;
+//! each instrument parses its own table (unknown fields rejected) and is
+//! driven by the run loop through [`Instrument`].
+
+pub mod dia;
+pub mod ect;
+pub mod pept;
+pub mod piv;
+
+use crate::config::Case;
+use crate::dem::particles::Particles;
+use crate::error::InputError;
+use crate::io::report::InstrumentReport;
+use anyhow::Result;
+use std::path::Path;
+
+/// What the run loop gives an instrument at each of its samples.
+pub struct SampleContext<'a> {
+    /// Simulated time, s.
+    pub time_s: f64,
+    pub particles: &'a Particles,
+}
+
+/// An emulator attached to a run.
+pub trait Instrument {
+    /// Name of its output folder and report entry.
+    fn name(&self) -> &str;
+    /// Simulated time between samples, s (it is sampled at multiples of it).
+    fn sample_interval_s(&self) -> f64;
+    /// Record the state at one sample time.
+    fn sample(&mut self, ctx: &SampleContext) -> Result<()>;
+    /// Write raw data and analysis results under `dir` (= run dir/<name>),
+    /// plots under `plots`, and fill the report entry.
+    fn finish(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()>;
+}
+
+/// Build every instrument the case lists, in name order.
+pub fn build_all(path: &Path, case: &Case) -> Result<Vec<Box<dyn Instrument>>, InputError> {
+    let mut out: Vec<Box<dyn Instrument>> = Vec::new();
+    for (name, table) in &case.instruments {
+        let field = format!("instruments.{name}");
+        let inst: Box<dyn Instrument> = match name.as_str() {
+            "pept" => pept::emulator_from_case(path, case, table, &field)?,
+            "ect" => ect::emulator_from_case(path, case, table, &field)?,
+            "piv" => piv::emulator_from_case(path, case, table, &field)?,
+            other => {
+                return Err(InputError::new(path, field, format!("unknown instrument `{other}`, expected one of pept, ect, piv")))
+            }
+        };
+        out.push(inst);
+    }
+    Ok(out)
+}
+
+/// Parse an instrument's table into its config type, naming the field on error.
+pub fn parse_table<T: serde::de::DeserializeOwned>(path: &Path, table: &toml::Value, field: &str) -> Result<T, InputError> {
+    serde_path_to_error::deserialize(table.clone()).map_err(|e| {
+        let sub = e.path().to_string();
+        let f = if sub == "." { field.to_string() } else { format!("{field}.{sub}") };
+        InputError::new(path, f, e.inner().to_string())
+    })
+}
