@@ -43,6 +43,13 @@ pub struct DemSystem {
     /// Optional extra force per particle (gas drag, pressure gradient), N,
     /// added in the gather; empty when unused.
     pub ext_force: Vec<V3>,
+    /// Optional linear drag per particle: F = drag_coef (drag_gas_vel - v)
+    /// with drag_coef = V_p beta / (1 - eps_f) in kg/s [2.9] and the gas
+    /// velocity interpolated at the particle, m/s; both set once per flow
+    /// step by the coupling, used with the particle's current velocity in
+    /// every collision sub-step (physics.md 5). Empty when unused.
+    pub drag_coef: Vec<f64>,
+    pub drag_gas_vel: Vec<V3>,
     /// Bounding box of the vessel; a particle outside it by more than its
     /// diameter has escaped.
     pub bbox: (V3, V3),
@@ -91,6 +98,8 @@ impl DemSystem {
             nl,
             wall_hist: vec![History::default(); n * nw.max(1)],
             ext_force: Vec::new(),
+            drag_coef: Vec::new(),
+            drag_gas_vel: Vec::new(),
             bbox,
             stats: DemStats::default(),
             max_disp_sq: 0.0,
@@ -195,6 +204,7 @@ impl DemSystem {
         let p = &self.p;
         let nl = &self.nl;
         let ext = &self.ext_force;
+        let (drag_c, drag_u) = (&self.drag_coef, &self.drag_gas_vel);
         let (lo, hi) = self.bbox;
         let wall_hist = &mut self.wall_hist;
         let chunk = nw.max(1);
@@ -220,6 +230,9 @@ impl DemSystem {
                 ts += nct * ri;
                 if !ext.is_empty() {
                     fs += ext[i];
+                }
+                if !drag_c.is_empty() {
+                    fs += (drag_u[i] - p.vel[i]) * drag_c[i];
                 }
                 let x = p.pos[i];
                 let mut worst = Worst::NONE;
