@@ -21,6 +21,7 @@ pub struct BenchRow {
     pub particle_steps_per_cpu_s: f64,
     pub neighbor_builds: u64,
     pub pair_contacts: usize,
+    pub listed_pairs: usize,
     pub max_overlap_over_d: f64,
 }
 
@@ -63,6 +64,7 @@ pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
             particle_steps_per_cpu_s: ps / cpu,
             neighbor_builds: sim.nl.builds - b0,
             pair_contacts: sim.pair_contacts(),
+            listed_pairs: sim.nl.pairs(),
             max_overlap_over_d: sim.stats.max_overlap_over_d,
         })
     })
@@ -70,12 +72,12 @@ pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
 
 pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>) -> Result<()> {
     let mut rows = Vec::new();
-    println!("threads  particles  steps  wall_s  particle-steps/s  per-CPU-s  builds  contacts");
+    println!("threads  particles  steps  wall_s  particle-steps/s  per-CPU-s  builds  contacts  listed");
     for &t in threads {
         let r = bench_one(path, set, steps, warmup, t)?;
         println!(
-            "{:7}  {:9}  {:5}  {:6.2}  {:16.3e}  {:9.3e}  {:6}  {:8}",
-            r.threads, r.particles, r.steps, r.wall_s, r.particle_steps_per_s, r.particle_steps_per_cpu_s, r.neighbor_builds, r.pair_contacts
+            "{:7}  {:9}  {:5}  {:6.2}  {:16.3e}  {:9.3e}  {:6}  {:8}  {:6}",
+            r.threads, r.particles, r.steps, r.wall_s, r.particle_steps_per_s, r.particle_steps_per_cpu_s, r.neighbor_builds, r.pair_contacts, r.listed_pairs
         );
         rows.push(r);
     }

@@ -11,6 +11,13 @@
 //!   as in [2.24]; while sliding the force is -mu |F_n| t_ab with t_ab the
 //!   tangential slip direction, and the spring is reset to (mu/k_t)|F_n| t_ab [2.28].
 //! - Lever arm r (not r - delta/2) for torque and contact-point velocity [2.20], [2.13].
+//! - Time centring: the integrator's stored velocities lag the positions by
+//!   half a step (symplectic Euler is leapfrog), so the dash-pots see the
+//!   velocity extrapolated by half a kick of the last force, and the
+//!   tangential spring is integrated with the stored (drift) velocity, from
+//!   the estimated instant the contact began. Measured effect at 50 steps per
+//!   contact: e_n within 0.2% for e_n = 0.2 (7% phase-dependent error
+//!   without), e_t within 0.25% (5% without); see tests/dem_collision.rs.
 
 use crate::config::case::{PairLaw, TangentialRule, TangentialStiffness};
 use nalgebra::Vector3;
@@ -134,10 +141,15 @@ fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
 }
 
 /// Contact force on `a` for overlap `delta` > 0 along unit normal `n`
-/// (from a to b), relative contact-point velocity `v_ab` [2.20], reduced
-/// mass `m_ab` [2.18], collision step `dt`. Updates the pair's history.
+/// (from a to b), relative contact-point velocity `v_ab` [2.20] at the time
+/// of the positions, reduced mass `m_ab` [2.18], collision step `dt`.
+/// `v_drift` is the relative contact-point velocity that moved the
+/// particles over the last step (the integrator's stored velocities): the
+/// tangential spring is integrated with it, as the positions are, so that
+/// normal and tangential springs see the same history. Updates the pair's
+/// history.
 #[inline]
-pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, hist: &mut History, dt: f64) -> PairForce {
+pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
     let vn = v_ab.dot(&n);
     let v_t = v_ab - n * vn; // [2.21]-[2.22]
     // Normal force [2.15].
@@ -145,8 +157,15 @@ pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, his
     let f_n = n * (-law.k_n * delta - eta_n * vn);
     let f_n_mag = f_n.norm();
     // Tangential spring: rotate with the contact plane, then integrate [2.28].
-    let spring0 = if hist.is_active() { rotate_spring(hist.spring, hist.normal, n) } else { V3::zeros() };
-    let spring = spring0 + v_t * dt;
+    let u = v_drift - n * v_drift.dot(&n);
+    let spring = if hist.is_active() {
+        rotate_spring(hist.spring, hist.normal, n) + u * dt
+    } else {
+        // The contact began delta / v_n before now, not a whole step ago.
+        let vn_d = v_drift.dot(&n);
+        let tau = if vn_d > 0.0 { (delta / vn_d).min(dt) } else { dt };
+        u * tau
+    };
     let eta_t = law.eta_t(m_ab);
     let trial = -law.k_t * spring - v_t * eta_t;
     let limit = law.mu * f_n_mag;

@@ -23,7 +23,11 @@ impl Worst {
 
     #[inline]
     pub fn max(self, o: Worst) -> Worst {
-        if o.value > self.value || (o.value == self.value && (o.a, o.b) < (self.a, self.b)) {
+        if o.value > self.value {
+            o
+        } else if o.value < self.value || o.value == f64::NEG_INFINITY {
+            self
+        } else if (o.a, o.b) < (self.a, self.b) {
             o
         } else {
             self
@@ -32,27 +36,32 @@ impl Worst {
 }
 
 /// Run `f(i, row_a, row_b)` for every row `i` in `lo..hi`, where `a` and `b`
-/// are the slices of two per-pair arrays holding exactly rows `lo..hi`.
-pub fn par_rows2<A: Send, B: Send, F>(start: &[u32], lo: usize, hi: usize, a: &mut [A], b: &mut [B], f: &F) -> Worst
+/// are the slices of two per-pair arrays holding exactly rows `lo..hi`; row
+/// results are combined with `combine` in a fixed tree.
+pub fn par_rows2<A: Send, B: Send, R: Send + Sync + Copy, F, G>(start: &[u32], lo: usize, hi: usize, a: &mut [A], b: &mut [B], identity: R, f: &F, combine: &G) -> R
 where
-    F: Fn(usize, &mut [A], &mut [B]) -> Worst + Sync,
+    F: Fn(usize, &mut [A], &mut [B]) -> R + Sync,
+    G: Fn(R, R) -> R + Sync,
 {
     if hi - lo <= GRAIN {
         let base = start[lo] as usize;
-        let mut worst = Worst::NONE;
+        let mut acc = identity;
         for i in lo..hi {
             let s = start[i] as usize - base;
             let e = start[i + 1] as usize - base;
-            worst = worst.max(f(i, &mut a[s..e], &mut b[s..e]));
+            acc = combine(acc, f(i, &mut a[s..e], &mut b[s..e]));
         }
-        return worst;
+        return acc;
     }
     let mid = (lo + hi) / 2;
     let split = (start[mid] - start[lo]) as usize;
     let (a0, a1) = a.split_at_mut(split);
     let (b0, b1) = b.split_at_mut(split);
-    let (w0, w1) = rayon::join(|| par_rows2(start, lo, mid, a0, b0, f), || par_rows2(start, mid, hi, a1, b1, f));
-    w0.max(w1)
+    let (w0, w1) = rayon::join(
+        || par_rows2(start, lo, mid, a0, b0, identity, f, combine),
+        || par_rows2(start, mid, hi, a1, b1, identity, f, combine),
+    );
+    combine(w0, w1)
 }
 
 /// Same as [`par_rows2`] for one per-row array.
@@ -73,4 +82,31 @@ where
     let split = (start[mid] - start[lo]) as usize;
     let (a0, a1) = a.split_at_mut(split);
     rayon::join(|| par_rows1(start, lo, mid, a0, f), || par_rows1(start, mid, hi, a1, f));
+}
+
+/// Run `f(lo, hi, a, b, c)` on consecutive blocks of particles `lo..hi`,
+/// where `a` and `b` hold one entry per particle and `c` holds `cs` entries
+/// per particle, and combine the block results with `combine` in a fixed
+/// tree (left, right) that depends only on the particle count.
+pub fn par_blocks3<A, B, C, R, F, G>(lo: usize, hi: usize, a: &mut [A], b: &mut [B], c: &mut [C], cs: usize, f: &F, combine: &G) -> R
+where
+    A: Send,
+    B: Send,
+    C: Send,
+    R: Send,
+    F: Fn(usize, usize, &mut [A], &mut [B], &mut [C]) -> R + Sync,
+    G: Fn(R, R) -> R + Sync,
+{
+    if hi - lo <= GRAIN {
+        return f(lo, hi, a, b, c);
+    }
+    let mid = (lo + hi) / 2;
+    let (a0, a1) = a.split_at_mut(mid - lo);
+    let (b0, b1) = b.split_at_mut(mid - lo);
+    let (c0, c1) = c.split_at_mut((mid - lo) * cs);
+    let (r0, r1) = rayon::join(
+        || par_blocks3(lo, mid, a0, b0, c0, cs, f, combine),
+        || par_blocks3(mid, hi, a1, b1, c1, cs, f, combine),
+    );
+    combine(r0, r1)
 }

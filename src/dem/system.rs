@@ -10,7 +10,7 @@ use crate::config::case::Integrator;
 use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
-use crate::dem::rows::{par_rows2, Worst};
+use crate::dem::rows::{par_blocks3, par_rows2, Worst};
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
@@ -23,6 +23,10 @@ pub struct DemStats {
     pub max_overlap_over_d: f64,
     /// Particle-wall contacts active in the last evaluation.
     pub wall_contacts: usize,
+    /// Particle-particle contacts begun so far (collisions).
+    pub pp_collisions: u64,
+    /// Particle-wall contacts begun so far.
+    pub pw_collisions: u64,
 }
 
 pub struct DemSystem {
@@ -56,14 +60,6 @@ pub struct DemSystem {
     pub stats: DemStats,
     max_disp_sq: f64,
     forces_valid: bool,
-}
-
-/// What one evaluation of the particle loop found.
-#[derive(Clone, Copy)]
-struct GatherCheck {
-    worst_wall: Worst,
-    bad: Worst,
-    contacts: usize,
 }
 
 impl DemSystem {
@@ -112,12 +108,54 @@ impl DemSystem {
         self.nl.hist.iter().filter(|h| h.is_active()).count()
     }
 
+    /// Elastic energy stored in the normal and tangential springs of all
+    /// current contacts, sum of k_n delta^2/2 + k_t |d_t|^2/2, J.
+    pub fn spring_energy(&self) -> f64 {
+        let p = &self.p;
+        let mut e = 0.0;
+        for i in 0..p.len() {
+            for k in self.nl.start[i] as usize..self.nl.start[i + 1] as usize {
+                let j = self.nl.partner[k] as usize;
+                let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
+                if delta > 0.0 {
+                    e += 0.5 * self.pp.k_n * delta * delta + 0.5 * self.pp.k_t * self.nl.hist[k].spring.norm_squared();
+                }
+            }
+            for (w, wall) in self.walls.iter().enumerate() {
+                if let Some(g) = wall.gap(&p.pos[i], p.radius[i]) {
+                    let delta = p.radius[i] - g.distance;
+                    if delta > 0.0 {
+                        let s = self.wall_hist[i * self.walls.len().max(1) + w].spring;
+                        e += 0.5 * self.pw.k_n * delta * delta + 0.5 * self.pw.k_t * s.norm_squared();
+                    }
+                }
+            }
+        }
+        e
+    }
+
+    /// Largest current overlap over the smaller diameter (pairs and walls).
+    pub fn current_max_overlap(&self) -> f64 {
+        let p = &self.p;
+        let mut m = 0.0f64;
+        for i in 0..p.len() {
+            for k in self.nl.start[i] as usize..self.nl.start[i + 1] as usize {
+                let j = self.nl.partner[k] as usize;
+                let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
+                m = m.max(delta / (2.0 * p.radius[i].min(p.radius[j])));
+            }
+            for wall in &self.walls {
+                if let Some(g) = wall.gap(&p.pos[i], p.radius[i]) {
+                    m = m.max((p.radius[i] - g.distance) / (2.0 * p.radius[i]));
+                }
+            }
+        }
+        m
+    }
+
     /// Advance one collision step.
     pub fn step(&mut self) -> Result<(), NumericalError> {
-        if self.nl.needs_rebuild(self.max_disp_sq) {
-            self.nl.build(&self.p.pos, &self.p.radius);
-            self.max_disp_sq = 0.0;
-        }
+        self.maybe_rebuild()?;
         let dt = self.dt;
         match self.integrator {
             Integrator::SymplecticEuler => {
@@ -129,10 +167,7 @@ impl DemSystem {
                     self.compute_forces()?;
                 }
                 self.kick_drift(0.5 * dt, dt)?;
-                if self.nl.needs_rebuild(self.max_disp_sq) {
-                    self.nl.build(&self.p.pos, &self.p.radius);
-                    self.max_disp_sq = 0.0;
-                }
+                self.maybe_rebuild()?;
                 self.compute_forces()?;
                 self.kick(0.5 * dt);
             }
@@ -148,42 +183,60 @@ impl DemSystem {
         let dt = self.dt;
         let pp = self.pp;
         let (pos, vel, omega, radius, mass) = (&self.p.pos, &self.p.vel, &self.p.omega, &self.p.radius, &self.p.mass);
+        let (fprev, tprev, inv_m, inv_i) = (&self.p.force, &self.p.torque, &self.p.inv_mass, &self.p.inv_inertia);
+        let half = 0.5 * dt;
+        // Velocities at the time of the positions: the stored ones lag half a
+        // step (symplectic Euler = leapfrog), so add half a kick of the last
+        // force. This makes the dash-pot second-order accurate.
+        let v_at = |i: usize| vel[i] + fprev[i] * (half * inv_m[i]);
+        let w_at = |i: usize| omega[i] + tprev[i] * (half * inv_i[i]);
         let partner = &self.nl.partner;
         let start = &self.nl.start;
         // Pair forces, each pair once, owned by its lower index.
-        let worst_pair = par_rows2(start, 0, n, &mut self.nl.hist, &mut self.nl.out, &|i, hist: &mut [History], out: &mut [PairForce]| {
-            let base = start[i] as usize;
-            let (xi, vi, wi, ri, mi) = (pos[i], vel[i], omega[i], radius[i], mass[i]);
+        let row_fn = |i: usize, hist: &mut [History], out: &mut [PairForce]| -> (Worst, u64) {
+            let row = &partner[start[i] as usize..start[i + 1] as usize];
+            let (xi, ri) = (pos[i], radius[i]);
             let mut worst = Worst::NONE;
-            for k in 0..hist.len() {
-                let j = partner[base + k] as usize;
+            let mut started = 0u64;
+            for (k, &j) in row.iter().enumerate() {
+                let j = j as usize;
                 let d = pos[j] - xi;
                 let rs = ri + radius[j];
                 let dist2 = d.norm_squared();
                 if dist2 >= rs * rs {
-                    hist[k] = History::default();
-                    out[k] = PairForce::default();
+                    // Touch memory only when the pair was in contact.
+                    if hist[k].is_active() {
+                        hist[k] = History::default();
+                        out[k] = PairForce::default();
+                    }
                     continue;
                 }
                 let dist = dist2.sqrt();
                 let nrm = d / dist;
                 let delta = rs - dist;
-                let m_ab = mi * mass[j] / (mi + mass[j]);
-                let v_ab = (vi - vel[j]) + (wi * ri + omega[j] * radius[j]).cross(&nrm);
-                out[k] = contact_force(&pp, m_ab, nrm, delta, v_ab, &mut hist[k], dt);
+                let (mi, mj) = (mass[i], mass[j]);
+                let m_ab = mi * mj / (mi + mj);
+                let v_ab = (v_at(i) - v_at(j)) + (w_at(i) * ri + w_at(j) * radius[j]).cross(&nrm);
+                let v_drift = (vel[i] - vel[j]) + (omega[i] * ri + omega[j] * radius[j]).cross(&nrm);
+                started += (!hist[k].is_active()) as u64;
+                out[k] = contact_force(&pp, m_ab, nrm, delta, v_ab, v_drift, &mut hist[k], dt);
                 let ratio = delta / (2.0 * ri.min(radius[j]));
-                worst = worst.max(Worst { value: ratio, a: i as u32, b: j as u32 });
+                if ratio > worst.value {
+                    worst = Worst { value: ratio, a: i as u32, b: j as u32 };
+                }
             }
-            worst
+            (worst, started)
+        };
+        let (worst_pair, pp_started) = par_rows2(start, 0, n, &mut self.nl.hist, &mut self.nl.out, (Worst::NONE, 0u64), &row_fn, &|a: (Worst, u64), b: (Worst, u64)| {
+            (a.0.max(b.0), a.1 + b.1)
         });
-        let check = self.gather();
-        let worst = worst_pair.max(check.worst_wall);
-        self.stats.wall_contacts = check.contacts;
+        let (worst_wall, wall_contacts, pw_started) = self.gather();
+        let worst = worst_pair.max(worst_wall);
+        self.stats.wall_contacts = wall_contacts;
+        self.stats.pp_collisions += pp_started;
+        self.stats.pw_collisions += pw_started;
         if worst.value > self.stats.max_overlap_over_d {
             self.stats.max_overlap_over_d = worst.value;
-        }
-        if check.bad.value > 0.0 {
-            return Err(self.diagnose_bad(check.bad));
         }
         if worst.value > self.max_overlap_over_d {
             return Err(self.diagnose_overlap(worst));
@@ -192,11 +245,15 @@ impl DemSystem {
         Ok(())
     }
 
-    /// Sum pair, wall, gravity and external forces per particle.
-    fn gather(&mut self) -> GatherCheck {
+    /// Sum pair, wall, gravity and external forces per particle, in a fixed
+    /// order: own pairs, reverse pairs, external, drag, walls.
+    fn gather(&mut self) -> (Worst, usize, u64) {
         let mut force = std::mem::take(&mut self.p.force);
         let mut torque = std::mem::take(&mut self.p.torque);
+        let half = 0.5 * self.dt;
+        let n = force.len();
         let nw = self.walls.len();
+        let stride = nw.max(1);
         let dt = self.dt;
         let pw = self.pw;
         let g = self.gravity;
@@ -205,29 +262,26 @@ impl DemSystem {
         let nl = &self.nl;
         let ext = &self.ext_force;
         let (drag_c, drag_u) = (&self.drag_coef, &self.drag_gas_vel);
-        let (lo, hi) = self.bbox;
-        let wall_hist = &mut self.wall_hist;
-        let chunk = nw.max(1);
-        let wh: &mut [History] = wall_hist;
-        let result = force
-            .par_iter_mut()
-            .zip(torque.par_iter_mut())
-            .zip(wh.par_chunks_mut(chunk))
-            .enumerate()
-            .map(|(i, ((f, t), hrow))| {
+        let block = |lo: usize, hi: usize, f: &mut [V3], t: &mut [V3], wh: &mut [History]| -> (Worst, usize, u64) {
+            let mut worst = Worst::NONE;
+            let mut contacts = 0usize;
+            let mut started = 0u64;
+            for i in lo..hi {
                 let ri = p.radius[i];
+                // The previous force and torque, still in the output slots.
+                let (f_prev, t_prev) = (f[i - lo], t[i - lo]);
                 let mut fs = g * p.mass[i];
-                let mut ts = V3::zeros();
                 let mut nct = V3::zeros();
-                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
-                    fs += nl.out[k].force;
-                    nct += nl.out[k].n_cross_ft;
+                for pf in &nl.out[nl.start[i] as usize..nl.start[i + 1] as usize] {
+                    fs += pf.force;
+                    nct += pf.n_cross_ft;
                 }
                 for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
-                    fs -= nl.out[k as usize].force;
-                    nct += nl.out[k as usize].n_cross_ft;
+                    let pf = &nl.out[k as usize];
+                    fs -= pf.force;
+                    nct += pf.n_cross_ft;
                 }
-                ts += nct * ri;
+                let mut ts = nct * ri;
                 if !ext.is_empty() {
                     fs += ext[i];
                 }
@@ -235,47 +289,66 @@ impl DemSystem {
                     fs += (drag_u[i] - p.vel[i]) * drag_c[i];
                 }
                 let x = p.pos[i];
-                let mut worst = Worst::NONE;
-                let mut contacts = 0;
+                let hrow = &mut wh[(i - lo) * stride..(i - lo) * stride + nw];
                 for (w, wall) in walls.iter().enumerate() {
                     let slot = &mut hrow[w];
                     match wall.gap(&x, ri) {
                         Some(gap) if gap.distance < ri => {
                             let delta = ri - gap.distance;
-                            let v_ab = p.vel[i] + (p.omega[i] * ri).cross(&gap.normal);
-                            let pf = contact_force(&pw, p.mass[i], gap.normal, delta, v_ab, slot, dt);
+                            let v_i = p.vel[i] + f_prev * (half * p.inv_mass[i]);
+                            let w_i = p.omega[i] + t_prev * (half * p.inv_inertia[i]);
+                            let v_ab = v_i + (w_i * ri).cross(&gap.normal);
+                            let v_drift = p.vel[i] + (p.omega[i] * ri).cross(&gap.normal);
+                            started += (!slot.is_active()) as u64;
+                            let pf = contact_force(&pw, p.mass[i], gap.normal, delta, v_ab, v_drift, slot, dt);
                             fs += pf.force;
                             ts += pf.n_cross_ft * ri;
                             contacts += 1;
-                            worst = worst.max(Worst { value: delta / (2.0 * ri), a: i as u32, b: u32::MAX - w as u32 });
+                            let ratio = delta / (2.0 * ri);
+                            if ratio > worst.value {
+                                worst = Worst { value: ratio, a: i as u32, b: u32::MAX - w as u32 };
+                            }
                         }
-                        _ => *slot = History::default(),
+                        _ => {
+                            if slot.is_active() {
+                                *slot = History::default();
+                            }
+                        }
                     }
                 }
-                *f = fs;
-                *t = ts;
-                let escaped = (0..3).any(|k| x[k] < lo[k] - 2.0 * ri || x[k] > hi[k] + 2.0 * ri);
-                let finite = fs.iter().all(|v| v.is_finite()) && x.iter().all(|v| v.is_finite());
-                let bad = if !finite {
-                    Worst { value: 2.0, a: i as u32, b: 0 }
-                } else if escaped {
-                    Worst { value: 1.0, a: i as u32, b: 0 }
-                } else {
-                    Worst::NONE
-                };
-                GatherCheck { worst_wall: worst, bad, contacts }
-            })
-            .reduce(
-                || GatherCheck { worst_wall: Worst::NONE, bad: Worst::NONE, contacts: 0 },
-                |a, b| GatherCheck {
-                    worst_wall: a.worst_wall.max(b.worst_wall),
-                    bad: a.bad.max(b.bad),
-                    contacts: a.contacts + b.contacts,
-                },
-            );
+                f[i - lo] = fs;
+                t[i - lo] = ts;
+            }
+            (worst, contacts, started)
+        };
+        let result = par_blocks3(0, n, &mut force, &mut torque, &mut self.wall_hist, stride, &block, &|a: (Worst, usize, u64), b: (Worst, usize, u64)| {
+            (a.0.max(b.0), a.1 + b.1, a.2 + b.2)
+        });
         self.p.force = force;
         self.p.torque = torque;
         result
+    }
+
+    /// Rebuild the neighbour list if needed; on a rebuild also check that no
+    /// particle has escaped the vessel or carries a non-finite state.
+    fn maybe_rebuild(&mut self) -> Result<(), NumericalError> {
+        if self.nl.needs_rebuild(self.max_disp_sq) {
+            let (lo, hi) = self.bbox;
+            for i in 0..self.p.len() {
+                let x = self.p.pos[i];
+                let r = self.p.radius[i];
+                let finite = x.iter().chain(self.p.vel[i].iter()).all(|v| v.is_finite());
+                if !finite {
+                    return Err(self.diagnose_bad(i, "a non-finite position or velocity"));
+                }
+                if (0..3).any(|k| x[k] < lo[k] - 2.0 * r || x[k] > hi[k] + 2.0 * r) {
+                    return Err(self.diagnose_bad(i, "left the domain"));
+                }
+            }
+            self.nl.build(&self.p.pos, &self.p.radius);
+            self.max_disp_sq = 0.0;
+        }
+        Ok(())
     }
 
     /// v += dt_kick F/m, w += dt_kick T/I, then x += dt_drift v.
@@ -283,24 +356,26 @@ impl DemSystem {
         let p = &mut self.p;
         let built = &self.nl.pos_at_build;
         let (force, torque, inv_m, inv_i) = (&p.force, &p.torque, &p.inv_mass, &p.inv_inertia);
-        let max_sq = p
-            .pos
-            .par_iter_mut()
-            .zip(p.vel.par_iter_mut())
-            .zip(p.omega.par_iter_mut())
-            .enumerate()
-            .map(|(i, ((x, v), w))| {
-                *v += force[i] * (dt_kick * inv_m[i]);
-                *w += torque[i] * (dt_kick * inv_i[i]);
-                *x += *v * dt_drift;
-                (*x - built[i]).norm_squared()
-            })
-            .reduce(|| 0.0, f64::max);
+        let n = p.pos.len();
+        let block = |lo: usize, hi: usize, xs: &mut [V3], vs: &mut [V3], ws: &mut [V3]| -> f64 {
+            let mut m = 0.0f64;
+            for i in lo..hi {
+                let k = i - lo;
+                vs[k] += force[i] * (dt_kick * inv_m[i]);
+                ws[k] += torque[i] * (dt_kick * inv_i[i]);
+                xs[k] += vs[k] * dt_drift;
+                let d2 = (xs[k] - built[i]).norm_squared();
+                // NaN propagates (a comparison with NaN is false).
+                if !(d2 <= m) {
+                    m = d2;
+                }
+            }
+            m
+        };
+        let max_sq = par_blocks3(0, n, &mut p.pos, &mut p.vel, &mut p.omega, 1, &block, &|a: f64, b: f64| if !(b <= a) { b } else { a });
         if !max_sq.is_finite() {
             let i = self.p.pos.iter().position(|x| !x.iter().all(|v| v.is_finite())).unwrap_or(0);
-            return Err(NumericalError {
-                diagnosis: format!("t = {:.6e} s: particle {} has a non-finite position after integration", self.time, self.p.id[i]),
-            });
+            return Err(self.diagnose_bad(i, "a non-finite position after integration"));
         }
         self.max_disp_sq = max_sq;
         self.forces_valid = false;
@@ -342,14 +417,13 @@ impl DemSystem {
         }
     }
 
-    fn diagnose_bad(&self, w: Worst) -> NumericalError {
-        let a = w.a as usize;
+    fn diagnose_bad(&self, a: usize, kind: &str) -> NumericalError {
         let x = self.p.pos[a];
-        let kind = if w.value >= 2.0 { "a non-finite force or position" } else { "left the domain" };
+        let v = self.p.vel[a];
         NumericalError {
             diagnosis: format!(
                 "t = {:.6e} s (step {}): particle {} at ({:.4e}, {:.4e}, {:.4e}) m with velocity ({:.3e}, {:.3e}, {:.3e}) m/s has {}",
-                self.time, self.stats.steps, self.p.id[a], x.x, x.y, x.z, self.p.vel[a].x, self.p.vel[a].y, self.p.vel[a].z, kind
+                self.time, self.stats.steps, self.p.id[a], x.x, x.y, x.z, v.x, v.y, v.z, kind
             ),
         }
     }

@@ -34,11 +34,19 @@ pub fn bed_snapshot(path: &Path, p: &Particles, lo: [f64; 3], hi: [f64; 3], z_to
             .build_cartesian_2d(lo[0]..hi[0], lo[2]..z_top)
             .map_err(|e| anyhow!("{e}"))?;
         c.configure_mesh().disable_mesh().x_desc("x [m]").y_desc("z [m]").label_style(("sans-serif", 12)).draw().map_err(|e| anyhow!("{e}"))?;
-        c.draw_series(order.iter().filter(|&&i| p.pos[i].z <= z_top + p.radius[i]).map(|&i| {
+        // Pixels per metre of the actual plotting area.
+        let (px0, _) = c.backend_coord(&(lo[0], lo[2]));
+        let (px1, _) = c.backend_coord(&(hi[0], lo[2]));
+        let ppm = (px1 - px0) as f64 / width_m;
+        let _ = scale;
+        let visible: Vec<usize> = order.iter().cloned().filter(|&i| p.pos[i].z <= z_top + p.radius[i]).collect();
+        c.draw_series(visible.iter().map(|&i| {
             let x = p.pos[i];
-            let rpx = ((p.radius[i] * scale).round() as i32).max(1);
-            let col = ramp(p.vel[i].norm() / vmax);
-            Circle::new((x.x, x.z), rpx, ShapeStyle::from(col).filled())
+            let rpx = ((p.radius[i] * ppm).round() as i32).max(1);
+            let col = ramp(0.15 + 0.85 * p.vel[i].norm() / vmax);
+            EmptyElement::at((x.x, x.z))
+                + Circle::new((0, 0), rpx, ShapeStyle::from(col).filled())
+                + Circle::new((0, 0), rpx, ShapeStyle::from(BLACK.mix(0.4)).stroke_width(1))
         }))
         .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
