@@ -7,11 +7,14 @@ use std::path::Path;
 
 pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let case = load_case(path, set)?;
+    // Placement is part of validation: a region that cannot hold the
+    // particles is bad input.
+    let sys = crate::dem::build(path, &case)?;
     let (lo, hi) = domain_bounds(&case.domain);
     println!("{}: valid case `{}`", path.display(), case.name);
     println!("  domain: bounding box {:?} .. {:?} m", lo, hi);
     let n: usize = case.placement.iter().map(|p| p.count).sum();
-    println!("  particles: {n}");
+    println!("  particles: {n} placed, {} walls/solids", sys.walls.len());
     for s in &case.species {
         let (a, b) = diameter_bounds(s);
         println!("  species {}: d = {:.4e} .. {:.4e} m, rho = {} kg/m3", s.name, a, b, s.density_kg_m3);

@@ -113,8 +113,10 @@ impl DemSystem {
     pub fn spring_energy(&self) -> f64 {
         let p = &self.p;
         let mut e = 0.0;
+        let listed = self.nl.start.len() == p.len() + 1;
         for i in 0..p.len() {
-            for k in self.nl.start[i] as usize..self.nl.start[i + 1] as usize {
+            let pairs = if listed { self.nl.start[i] as usize..self.nl.start[i + 1] as usize } else { 0..0 };
+            for k in pairs {
                 let j = self.nl.partner[k] as usize;
                 let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
                 if delta > 0.0 {
@@ -138,8 +140,10 @@ impl DemSystem {
     pub fn current_max_overlap(&self) -> f64 {
         let p = &self.p;
         let mut m = 0.0f64;
+        let listed = self.nl.start.len() == p.len() + 1;
         for i in 0..p.len() {
-            for k in self.nl.start[i] as usize..self.nl.start[i + 1] as usize {
+            let pairs = if listed { self.nl.start[i] as usize..self.nl.start[i + 1] as usize } else { 0..0 };
+            for k in pairs {
                 let j = self.nl.partner[k] as usize;
                 let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
                 m = m.max(delta / (2.0 * p.radius[i].min(p.radius[j])));
