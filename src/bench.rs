@@ -36,13 +36,49 @@ pub fn cpu_time_s() -> f64 {
     (ut + st) / tick
 }
 
-pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize) -> Result<BenchRow> {
+/// Save particle positions, velocities and angular velocities (raw
+/// little-endian f64), e.g. a settled bed to time the dense phase alone.
+/// Contact histories are not saved (as with LIGGGHTS' dump -> data file).
+pub fn save_state(path: &Path, sim: &dem::DemSystem) -> Result<()> {
+    let mut bytes = Vec::with_capacity(sim.p.len() * 72);
+    for v in sim.p.pos.iter().chain(&sim.p.vel).chain(&sim.p.omega) {
+        for x in v.iter() {
+            bytes.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    crate::io::atomic::write_atomic(path, &bytes)
+}
+
+/// Load a state written by [`save_state`] into a system of the same size.
+pub fn load_state(path: &Path, sim: &mut dem::DemSystem) -> Result<()> {
+    let bytes = std::fs::read(path)?;
+    let n = sim.p.len();
+    anyhow::ensure!(bytes.len() == n * 72, "{}: holds {} bytes, expected {} for {n} particles", path.display(), bytes.len(), n * 72);
+    let f = |k: usize| f64::from_le_bytes(bytes[8 * k..8 * k + 8].try_into().unwrap());
+    for i in 0..n {
+        for c in 0..3 {
+            sim.p.pos[i][c] = f(3 * i + c);
+            sim.p.vel[i][c] = f(3 * n + 3 * i + c);
+            sim.p.omega[i][c] = f(6 * n + 3 * i + c);
+        }
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize, from: Option<&Path>, save: Option<&Path>) -> Result<BenchRow> {
     let case = load_case(path, set)?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     pool.install(|| {
         let mut sim = dem::build(path, &case)?;
+        if let Some(f) = from {
+            load_state(f, &mut sim)?;
+        }
         for _ in 0..warmup {
             sim.step()?;
+        }
+        if let Some(s) = save {
+            save_state(s, &sim)?;
         }
         let b0 = sim.nl.builds;
         let c0 = cpu_time_s();
@@ -70,11 +106,12 @@ pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
     })
 }
 
-pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>) -> Result<()> {
+#[allow(clippy::too_many_arguments)]
+pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>, from: Option<&Path>, save: Option<&Path>) -> Result<()> {
     let mut rows = Vec::new();
     println!("threads  particles  steps  wall_s  particle-steps/s  per-CPU-s  builds  contacts  listed");
     for &t in threads {
-        let r = bench_one(path, set, steps, warmup, t)?;
+        let r = bench_one(path, set, steps, warmup, t, from, save)?;
         println!(
             "{:7}  {:9}  {:5}  {:6.2}  {:16.3e}  {:9.3e}  {:6}  {:8}  {:6}",
             r.threads, r.particles, r.steps, r.wall_s, r.particle_steps_per_s, r.particle_steps_per_cpu_s, r.neighbor_builds, r.pair_contacts, r.listed_pairs

@@ -57,6 +57,12 @@ enum Command {
         /// Write the results as JSON here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Start from a state saved with --save-state (e.g. a settled bed).
+        #[arg(long)]
+        from_state: Option<PathBuf>,
+        /// Save the state after the warm-up steps.
+        #[arg(long)]
+        save_state: Option<PathBuf>,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -118,8 +124,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Check { case, set } => check::check(&case, &set),
-        Command::Bench { case, steps, warmup, threads, out, set } => {
-            crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
+        Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set } => {
+            crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),

@@ -79,6 +79,9 @@ pub fn validate(path: &Path, case: &Case) -> R {
             solids
         }
     };
+    if solids.len() > 50 {
+        return Err(InputError::new(path, "domain.solids", format!("at most 50 internal solids are supported, got {}", solids.len())));
+    }
     let (lo, hi) = domain_bounds(&case.domain);
     for (i, s) in solids.iter().enumerate() {
         let f = format!("domain.solids[{i}]");

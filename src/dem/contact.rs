@@ -34,6 +34,9 @@ pub struct LawConst {
     pub c_n: f64,
     pub c_t: f64,
     pub mu: f64,
+    /// c_n sqrt(k_n) and c_t sqrt(k_t): eta = these x sqrt(m_ab).
+    pub sn: f64,
+    pub st: f64,
 }
 
 /// Damping prefactor 2 b / sqrt(pi^2 + b^2), b = -ln e; 2 at e = 0 (critical).
@@ -53,13 +56,9 @@ impl LawConst {
             Some(TangentialStiffness::Named(TangentialRule::Matched)) => matched_k_t(law.k_n, law.e_n, law.e_t),
             Some(TangentialStiffness::Named(TangentialRule::TwoSevenths)) | None => 2.0 / 7.0 * law.k_n,
         };
-        LawConst {
-            k_n: law.k_n,
-            k_t,
-            c_n: damping_prefactor(law.e_n),
-            c_t: damping_prefactor(law.e_t) * (2.0f64 / 7.0).sqrt(),
-            mu: law.mu,
-        }
+        let c_n = damping_prefactor(law.e_n);
+        let c_t = damping_prefactor(law.e_t) * (2.0f64 / 7.0).sqrt();
+        LawConst { k_n: law.k_n, k_t, c_n, c_t, mu: law.mu, sn: c_n * law.k_n.sqrt(), st: c_t * k_t.sqrt() }
     }
 
     /// Normal damping coefficient eta_n [2.17], kg/s.
@@ -126,7 +125,7 @@ pub struct PairForce {
 /// Rotate the stored spring from the old normal n0 onto the plane normal to n
 /// (Rodrigues with k = n0 x n, |k| = sin phi, n0.n = cos phi), then remove any
 /// normal component that rounding left.
-#[inline]
+#[inline(always)]
 fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
     let k = n0.cross(&n);
     let c = n0.dot(&n);
@@ -148,14 +147,15 @@ fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
 /// tangential spring is integrated with it, as the positions are, so that
 /// normal and tangential springs see the same history. Updates the pair's
 /// history.
-#[inline]
+#[inline(always)]
 pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
     let vn = v_ab.dot(&n);
     let v_t = v_ab - n * vn; // [2.21]-[2.22]
     // Normal force [2.15].
-    let eta_n = law.eta_n(m_ab);
-    let f_n = n * (-law.k_n * delta - eta_n * vn);
-    let f_n_mag = f_n.norm();
+    let sqrt_m = m_ab.sqrt();
+    let fn_scalar = -law.k_n * delta - law.sn * sqrt_m * vn;
+    let f_n = n * fn_scalar;
+    let f_n_mag = fn_scalar.abs();
     // Tangential spring: rotate with the contact plane, then integrate [2.28].
     let u = v_drift - n * v_drift.dot(&n);
     let spring = if hist.is_active() {
@@ -166,7 +166,7 @@ pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, v_d
         let tau = if vn_d > 0.0 { (delta / vn_d).min(dt) } else { dt };
         u * tau
     };
-    let eta_t = law.eta_t(m_ab);
+    let eta_t = law.st * sqrt_m;
     let trial = -law.k_t * spring - v_t * eta_t;
     let limit = law.mu * f_n_mag;
     let (f_t, spring) = if trial.norm_squared() <= limit * limit {

@@ -58,8 +58,27 @@ pub struct DemSystem {
     /// diameter has escaped.
     pub bbox: (V3, V3),
     pub stats: DemStats,
+    /// Packed kinematics of the current evaluation (scratch).
+    kin: Vec<Kin>,
+    /// Per particle, the walls within reach (radius + skin) at the last
+    /// neighbour build, as bits: the wall loop skips the others.
+    wall_mask: Vec<u64>,
     max_disp_sq: f64,
     forces_valid: bool,
+}
+
+/// What the pair loop reads of one particle: position x and radius r (m),
+/// mass m (kg), stored velocity v and r w (m/s), and the half kicks of the
+/// last force dv = dt/2 F/m and dwr = r dt/2 T/I (m/s).
+#[derive(Debug, Clone, Copy, Default)]
+struct Kin {
+    x: V3,
+    r: f64,
+    m: f64,
+    v: V3,
+    wr: V3,
+    dv: V3,
+    dwr: V3,
 }
 
 impl DemSystem {
@@ -98,6 +117,8 @@ impl DemSystem {
             drag_gas_vel: Vec::new(),
             bbox,
             stats: DemStats::default(),
+            wall_mask: vec![0; n],
+            kin: Vec::new(),
             max_disp_sq: 0.0,
             forces_valid: false,
         }
@@ -186,47 +207,65 @@ impl DemSystem {
         let n = self.p.len();
         let dt = self.dt;
         let pp = self.pp;
-        let (pos, vel, omega, radius, mass) = (&self.p.pos, &self.p.vel, &self.p.omega, &self.p.radius, &self.p.mass);
-        let (fprev, tprev, inv_m, inv_i) = (&self.p.force, &self.p.torque, &self.p.inv_mass, &self.p.inv_inertia);
+        // Packed per-particle kinematics for the pair loop (one cache-friendly
+        // record per partner). The stored velocities lag the positions by half
+        // a step (symplectic Euler = leapfrog): the dash-pots use them plus half
+        // a kick of the last force (second-order damping), the tangential
+        // spring is integrated with the stored ones, as the positions are.
         let half = 0.5 * dt;
-        // Velocities at the time of the positions: the stored ones lag half a
-        // step (symplectic Euler = leapfrog), so add half a kick of the last
-        // force. This makes the dash-pot second-order accurate.
-        let v_at = |i: usize| vel[i] + fprev[i] * (half * inv_m[i]);
-        let w_at = |i: usize| omega[i] + tprev[i] * (half * inv_i[i]);
+        {
+            let p = &self.p;
+            self.kin.resize(p.len(), Kin::default());
+            self.kin.par_iter_mut().enumerate().for_each(|(i, k)| {
+                let r = p.radius[i];
+                *k = Kin {
+                    x: p.pos[i],
+                    r,
+                    m: p.mass[i],
+                    v: p.vel[i],
+                    wr: p.omega[i] * r,
+                    dv: p.force[i] * (half * p.inv_mass[i]),
+                    dwr: p.torque[i] * (half * p.inv_inertia[i] * r),
+                };
+            });
+        }
+        let kin = &self.kin;
         let partner = &self.nl.partner;
         let start = &self.nl.start;
         // Pair forces, each pair once, owned by its lower index.
         let row_fn = |i: usize, hist: &mut [History], out: &mut [PairForce]| -> (Worst, u64) {
             let row = &partner[start[i] as usize..start[i + 1] as usize];
-            let (xi, ri) = (pos[i], radius[i]);
+            let a = &kin[i];
             let mut worst = Worst::NONE;
             let mut started = 0u64;
-            for (k, &j) in row.iter().enumerate() {
-                let j = j as usize;
-                let d = pos[j] - xi;
-                let rs = ri + radius[j];
+            let n_row = row.len();
+            let (hist, out) = (&mut hist[..n_row], &mut out[..n_row]);
+            for k in 0..n_row {
+                let j = row[k];
+                let (h, o) = (&mut hist[k], &mut out[k]);
+                let b = &kin[j as usize];
+                let d = b.x - a.x;
+                let rs = a.r + b.r;
                 let dist2 = d.norm_squared();
                 if dist2 >= rs * rs {
                     // Touch memory only when the pair was in contact.
-                    if hist[k].is_active() {
-                        hist[k] = History::default();
-                        out[k] = PairForce::default();
+                    if h.is_active() {
+                        *h = History::default();
+                        *o = PairForce::default();
                     }
                     continue;
                 }
                 let dist = dist2.sqrt();
                 let nrm = d / dist;
                 let delta = rs - dist;
-                let (mi, mj) = (mass[i], mass[j]);
-                let m_ab = mi * mj / (mi + mj);
-                let v_ab = (v_at(i) - v_at(j)) + (w_at(i) * ri + w_at(j) * radius[j]).cross(&nrm);
-                let v_drift = (vel[i] - vel[j]) + (omega[i] * ri + omega[j] * radius[j]).cross(&nrm);
-                started += (!hist[k].is_active()) as u64;
-                out[k] = contact_force(&pp, m_ab, nrm, delta, v_ab, v_drift, &mut hist[k], dt);
-                let ratio = delta / (2.0 * ri.min(radius[j]));
+                let m_ab = a.m * b.m / (a.m + b.m);
+                let v_drift = (a.v - b.v) + (a.wr + b.wr).cross(&nrm);
+                let v_ab = v_drift + (a.dv - b.dv) + (a.dwr + b.dwr).cross(&nrm);
+                started += (!h.is_active()) as u64;
+                *o = contact_force(&pp, m_ab, nrm, delta, v_ab, v_drift, h, dt);
+                let ratio = delta / (2.0 * a.r.min(b.r));
                 if ratio > worst.value {
-                    worst = Worst { value: ratio, a: i as u32, b: j as u32 };
+                    worst = Worst { value: ratio, a: i as u32, b: j };
                 }
             }
             (worst, started)
@@ -262,6 +301,7 @@ impl DemSystem {
         let pw = self.pw;
         let g = self.gravity;
         let walls = &self.walls;
+        let wall_mask = &self.wall_mask;
         let p = &self.p;
         let nl = &self.nl;
         let ext = &self.ext_force;
@@ -294,7 +334,11 @@ impl DemSystem {
                 }
                 let x = p.pos[i];
                 let hrow = &mut wh[(i - lo) * stride..(i - lo) * stride + nw];
-                for (w, wall) in walls.iter().enumerate() {
+                let mut bits = wall_mask[i];
+                while bits != 0 {
+                    let w = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let wall = &walls[w];
                     let slot = &mut hrow[w];
                     match wall.gap(&x, ri) {
                         Some(gap) if gap.distance < ri => {
@@ -350,6 +394,19 @@ impl DemSystem {
                 }
             }
             self.nl.build(&self.p.pos, &self.p.radius);
+            let skin = self.nl.skin;
+            let walls = &self.walls;
+            let (pos, radius) = (&self.p.pos, &self.p.radius);
+            self.wall_mask.par_iter_mut().enumerate().for_each(|(i, m)| {
+                let reach = radius[i] + skin;
+                let mut bits = 0u64;
+                for (w, wall) in walls.iter().enumerate() {
+                    if wall.gap(&pos[i], reach).is_some() {
+                        bits |= 1 << w;
+                    }
+                }
+                *m = bits;
+            });
             self.max_disp_sq = 0.0;
         }
         Ok(())
