@@ -60,6 +60,11 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// PEPT: synthetic LoRs, Birmingham-method tracking, tracks, maps, sweeps.
+    Pept {
+        #[command(subcommand)]
+        cmd: crate::instruments::pept::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -121,6 +126,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Bench { case, steps, warmup, threads, out, set } => {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
         }
+        Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
         },

@@ -1,4 +1,31 @@
-//! PEPT instrument (instruments.md). Work in progress.
+//! PEPT instrument (instruments.md, PEPT): positron emission particle
+//! tracking with a parallel-screens camera.
+//!
+//! Emulator: [`camera`] (two planar heads), [`track`] (true trajectories,
+//! chained particles, analytic paths), [`emulate`] (18F decays, positron
+//! range, acollinearity, acceptance, blur, scatter, randoms, time stamps),
+//! [`lor`] (LoR CSV in the `pept` library's layout).
+//! Analysis (works on any LoR file): [`birmingham`] (Birmingham method,
+//! automatic f_opt), [`post`] (field-of-view exits, [`spline`] smoothing,
+//! 6-point regression velocity [5.1]), [`maps`] (Eulerian, (r, z),
+//! occupancy [6.7]), [`scoring`], [`sweep`] (error vs run time), [`plots`].
+//! [`instrument`] drives it all inside `spoutlab run`; [`cli`] is
+//! `spoutlab pept ...`.
+
+pub mod birmingham;
+pub mod camera;
+pub mod cli;
+pub mod emulate;
+pub mod instrument;
+pub mod locations;
+pub mod lor;
+pub mod maps;
+pub mod plots;
+pub mod post;
+pub mod scoring;
+pub mod spline;
+pub mod sweep;
+pub mod track;
 
 use super::Instrument;
 use crate::config::Case;
@@ -6,6 +33,6 @@ use crate::error::InputError;
 use std::path::Path;
 
 /// Build the emulator from the case's `[instruments.pept]` table.
-pub fn emulator_from_case(path: &Path, _case: &Case, _table: &toml::Value, field: &str) -> Result<Box<dyn Instrument>, InputError> {
-    Err(InputError::new(path, field, "the pept emulator is not available in this build yet"))
+pub fn emulator_from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<Box<dyn Instrument>, InputError> {
+    Ok(Box::new(instrument::build(path, case, table, field)?))
 }
