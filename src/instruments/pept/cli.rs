@@ -403,7 +403,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 let vm = VelocityMap::from_velocities(g, &track.velocities);
                 let occ = occupancy(&g, &track.points);
                 vm.write_csv(&out.join(format!("{stem}.csv")), Some(&occ), 1)?;
-                plots::maps(&out, stem, &vm, Some(&occ), 1)?;
+                plots::maps(&out, stem, "PEPT", &vm, Some(&occ), 1)?;
             }
             let tr = truth.map(|p| read_truth(&p, truth_time_unit)).transpose()?;
             plots::positions(&out, "positions", &locs, Some(&track), tr.as_ref(), None)?;

@@ -367,8 +367,8 @@ impl Instrument for PeptInstrument {
         m.insert("map_xz_rel_error".into(), e_xz);
         m.insert("map_xz_coverage".into(), cov_xz);
         std::fs::create_dir_all(plots_dir)?;
-        plots::maps(plots_dir, "pept_map_xz", &pept_xz, Some(&occ_xz), 3)?;
-        plots::maps(plots_dir, "pept_truth_map_xz", &self.truth_xz, None, 1)?;
+        plots::maps(plots_dir, "pept_map_xz", "PEPT", &pept_xz, Some(&occ_xz), 3)?;
+        plots::maps(plots_dir, "pept_truth_map_xz", "All-particle truth:", &self.truth_xz, None, 1)?;
         let mut conv: Vec<(f64, f64, f64)> = Vec::new();
         let nseg = self.tracer_ids.len();
         let mut ks: Vec<usize> = std::iter::successors(Some(1usize), |k| Some(k * 2)).take_while(|k| *k < nseg).collect();
@@ -391,8 +391,8 @@ impl Instrument for PeptInstrument {
             let (e, c) = map_error(&pept_rz, t, 3);
             m.insert("map_rz_rel_error".into(), e);
             m.insert("map_rz_coverage".into(), c);
-            plots::maps(plots_dir, "pept_map_rz", &pept_rz, Some(&occ_rz), 3)?;
-            plots::maps(plots_dir, "pept_truth_map_rz", t, None, 1)?;
+            plots::maps(plots_dir, "pept_map_rz", "PEPT", &pept_rz, Some(&occ_rz), 3)?;
+            plots::maps(plots_dir, "pept_truth_map_rz", "All-particle truth:", t, None, 1)?;
         }
         let mut s = String::from("measurement_s,map_xz_rel_error,map_rz_rel_error\n");
         for c in &conv {

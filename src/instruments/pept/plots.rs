@@ -48,7 +48,7 @@ fn range(v: &[f64]) -> (f64, f64) {
 
 /// Heat maps of a velocity map (vertical component, in-plane speed) and an
 /// occupancy field; (r, z) maps are drawn mirrored about the axis.
-pub fn maps(dir: &Path, stem: &str, m: &VelocityMap, occ: Option<&[f64]>, min_count: u64) -> Result<()> {
+pub fn maps(dir: &Path, stem: &str, who: &str, m: &VelocityMap, occ: Option<&[f64]>, min_count: u64) -> Result<()> {
     let g = m.grid;
     let (nx, nz) = (g.n[0], g.n[1]);
     let x_mm = (g.lo[0] * 1e3, (g.lo[0] + nx as f64 * g.cell[0]) * 1e3);
@@ -67,15 +67,15 @@ pub fn maps(dir: &Path, stem: &str, m: &VelocityMap, occ: Option<&[f64]>, min_co
     let (vals, cols, xr) = prep(vz);
     let (lo, hi) = range(&vals);
     let lim = lo.abs().max(hi.abs());
-    heatmap(&dir.join(format!("{stem}_vz.png")), &format!("PEPT vertical velocity [mm/s], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, -lim, lim)?;
+    heatmap(&dir.join(format!("{stem}_vz.png")), &format!("{who} vertical velocity [mm/s], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, -lim, lim)?;
     let sp: Vec<f64> = m.in_plane_speed(min_count).iter().map(|v| v * 1e3).collect();
     let (vals, cols, xr) = prep(sp);
     let (_, hi) = range(&vals);
-    heatmap(&dir.join(format!("{stem}_speed.png")), &format!("PEPT in-plane speed [mm/s], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, 0.0, hi)?;
+    heatmap(&dir.join(format!("{stem}_speed.png")), &format!("{who} in-plane speed [mm/s], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, 0.0, hi)?;
     if let Some(o) = occ {
         let (vals, cols, xr) = prep(o.to_vec());
         let (_, hi) = range(&vals);
-        heatmap(&dir.join(format!("{stem}_occupancy.png")), &format!("Occupancy [6.7], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, 0.0, hi)?;
+        heatmap(&dir.join(format!("{stem}_occupancy.png")), &format!("{who} occupancy [6.7], {tag}"), xl, "z [mm]", &vals, nz, cols, xr, z_mm, 0.0, hi)?;
     }
     Ok(())
 }
