@@ -320,3 +320,111 @@ fn smoothing_spline_is_exact_on_lines_and_reduces_noise() {
     println!("derivative RMS error: spline {e_sp:.3}, finite differences {e_fd:.3}");
     assert!(e_sp < e_fd / 20.0, "spline derivative error {e_sp} vs finite differences {e_fd}");
 }
+
+#[test]
+fn corrupted_fractions_and_geometry_follow_the_settings() {
+    // 10 % randoms and 10 % scatter of ~60 000 lines: binomial sd 0.12 %, bound 0.6 %.
+    use spoutlab::instruments::pept::emulate::LorKind;
+    let cam = camera();
+    let x = [0.0, 0.0, 0.0];
+    let act = activity_for_rate(&cam, x, 20_000.0);
+    let mut p = ideal(61, act);
+    p.random_fraction = 0.1;
+    p.scatter_fraction = 0.1;
+    let em = emulate(&AnalyticPath::Static { at: x }.sample(3.0, 1e-3), &cam, &p);
+    let n = em.lors.len() as f64;
+    // recorded rate matches the activity set for 20 000 lines/s within 2 %
+    assert!((n / 3.0 / 20_000.0 - 1.0).abs() < 0.02, "rate {}", n / 3.0);
+    let frac = |k: LorKind| em.kind.iter().filter(|x| **x == k).count() as f64 / n;
+    assert!((frac(LorKind::Random) - 0.1).abs() < 0.006);
+    assert!((frac(LorKind::Scattered) - 0.1).abs() < 0.006);
+    // every line joins the two heads; true lines pass within a few blur widths of the
+    // tracer (sigma_t = 1.5 mm), scattered ones mostly further out
+    let lines = prepare(&em.lors);
+    let mut dt = Vec::new();
+    let mut ds = Vec::new();
+    for ((l, raw), k) in lines.iter().zip(&em.lors).zip(&em.kind) {
+        assert!((raw.p1[1] - cam.y1).abs() < 1e-12 && (raw.p2[1] - cam.y2).abs() < 1e-12);
+        let d = l.dist2(&x).sqrt();
+        match k {
+            LorKind::True => dt.push(d),
+            LorKind::Scattered => ds.push(d),
+            _ => {}
+        }
+    }
+    dt.sort_by(|a, b| a.total_cmp(b));
+    ds.sort_by(|a, b| a.total_cmp(b));
+    // the mid-plane offset is Rayleigh with median 1.177 sigma_t = 1.77 mm; the
+    // perpendicular distance is that offset shortened by the line's obliquity
+    // (a factor between cos(theta) and 1, theta <= 45 deg for these heads)
+    let med_t = dt[dt.len() / 2];
+    assert!(med_t < 1.77e-3 * 1.03 && med_t > 1.77e-3 * 0.8, "true-line median distance {med_t}");
+    assert!(ds[ds.len() / 2] > 5.0 * med_t);
+}
+
+#[test]
+fn run_with_pept_instrument_writes_lors_locations_maps_and_metrics() {
+    let dir = std::env::temp_dir().join(format!("spoutlab_pept_run_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("tiny.toml");
+    std::fs::write(
+        &case,
+        r#"
+name = "pept_tiny"
+seed = 2
+[domain]
+shape = "cylinder"
+diameter_m = 0.06
+height_m = 0.15
+[[species]]
+name = "glass"
+diameter_m = 4.0e-3
+density_kg_m3 = 2500.0
+[contact.pp]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.9
+e_t = 0.33
+mu = 0.2
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = 150
+velocity_m_s = [0.0, 0.0, 0.8]
+[time]
+dt_coll_s = 2.0e-5
+end_s = 0.1
+[instruments.pept]
+tracers = 4
+activity_mbq = 5.0
+sample_size = 100
+random_fraction = 0.05
+"#,
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let opts = spoutlab::run::RunOptions { case_path: case.clone(), out: Some(out.clone()), threads: Some(2), quiet: true, ..Default::default() };
+    let res = spoutlab::run::run(&opts).expect("run");
+    let m = &res.report.instruments["pept"].metrics;
+    for f in ["lors.csv", "locations.csv", "truth_trajectory.csv", "velocities.csv", "map_xz.csv", "map_rz.csv", "meta.json"] {
+        assert!(out.join("pept").join(f).is_file(), "{f} missing");
+    }
+    assert!(out.join("plots/pept_map_rz_vz.png").is_file());
+    assert!(m["lors"] > 1000.0 && m["locations"] > 10.0, "{m:?}");
+    // 5 mm FWHM heads, 100-line samples: locations are good to about a millimetre
+    assert!(m["location_rms_3d_mm"] < 2.0, "{m:?}");
+    assert_eq!(m["segments"], 4.0);
+    let meta = std::fs::read_to_string(out.join("pept/meta.json")).unwrap();
+    assert!(meta.contains("\"chained\": true"));
+    // a typo in the table is bad input
+    let bad = std::fs::read_to_string(&case).unwrap().replace("tracers = 4", "tracerz = 4");
+    std::fs::write(dir.join("bad.toml"), bad).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("check").arg(dir.join("bad.toml")).output().unwrap();
+    let _ = o; // `check` may not build instruments; `run` must reject it
+    let o = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("run").arg(dir.join("bad.toml")).arg("--out").arg(dir.join("bad_run")).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("instruments.pept"));
+}
