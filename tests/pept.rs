@@ -143,8 +143,8 @@ fn random_coincidences_at_auto_fopt_stay_within_1_5x_of_clean() {
     let (dirty, f20) = static_rms(0.2, Fopt::Auto, 22);
     println!("auto f_opt: clean {clean:.3} mm (f {f0:.3}), 20 % randoms {dirty:.3} mm (f {f20:.3})");
     assert!(dirty < 1.5 * clean, "{dirty} vs {clean}");
-    // the estimated good fraction sees the randoms: f_opt near 0.95 x 0.8
-    assert!((f20 - 0.76).abs() < 0.05, "auto f_opt {f20}");
+    // the estimated good fraction sees the randoms: f_opt near 0.95 x 0.8 - 2 sqrt(200 x 0.8 x 0.2) / 200 = 0.70
+    assert!((f20 - 0.70).abs() < 0.05, "auto f_opt {f20}");
     assert!(f0 > 0.9, "auto f_opt {f0}");
 }
 
@@ -427,4 +427,26 @@ random_fraction = 0.05
     let o = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("run").arg(dir.join("bad.toml")).arg("--out").arg(dir.join("bad_run")).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("instruments.pept"));
+}
+
+#[test]
+fn readings_around_field_of_view_exits_are_removed() {
+    // 100 locations every 5 ms, the tracer out of view for 200 ms, 100 more:
+    // the gap (40 median steps) is an exit/return; 2 readings are dropped on
+    // each side and no track segment or regression window spans it.
+    let mut locs: Vec<Location> = (0..100).map(|k| loc(k as f64 * 0.005, [0.001 * k as f64, 0.0, 0.0])).collect();
+    locs.extend((0..100).map(|k| loc(0.7 + k as f64 * 0.005, [0.0, 0.0, 0.001 * k as f64])));
+    let tr = build_track(&locs, &TrackOpts { spline: false, ..Default::default() });
+    assert_eq!(tr.exits, 1);
+    assert_eq!(tr.removed_fov, 4);
+    assert_eq!(tr.points.len(), 196);
+    assert!(tr.points.iter().all(|p| (p.t - 0.49).abs() > 0.012 && (p.t - 0.7).abs() > 0.008));
+    assert!(tr.velocities.iter().all(|v| v.t < 0.5 || v.t > 0.7));
+    // straight segments at 0.2 m/s: the regression is exact
+    for v in &tr.velocities {
+        let want = if v.t < 0.5 { [0.2, 0.0, 0.0] } else { [0.0, 0.0, 0.2] };
+        for a in 0..3 {
+            assert!((v.vel[a] - want[a]).abs() < 1e-9);
+        }
+    }
 }

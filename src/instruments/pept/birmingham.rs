@@ -238,7 +238,9 @@ pub struct GoodFraction {
 
 /// Fraction of the good lines kept by the automatic f_opt: it trims the
 /// good lines' Rayleigh distance distribution at its 95 % quantile (2.45
-/// sigma), where lines carry little information and randoms start to mix in.
+/// sigma), where lines carry little information and randoms start to mix
+/// in; the binomial scatter of the good count per sample is subtracted too
+/// (see [`estimate_good_fraction`]).
 pub const AUTO_KEEP: f64 = 0.95;
 
 /// Estimate the good-line fraction: locate up to 200 evenly spread samples
@@ -297,7 +299,12 @@ pub fn estimate_good_fraction(lines: &[Line], sample: usize, overlap: usize) -> 
     }
     let nw = d.partition_point(|&x| x < 8.0 * sigma);
     let g = (w * nw as f64 / total as f64).clamp(0.0, 1.0);
-    let fopt = (AUTO_KEEP * g).clamp(0.05, 1.0);
+    // keep 95 % of the expected good lines, less two binomial standard
+    // deviations of their count per sample, so that a sample with fewer good
+    // lines than average still keeps (almost) no bad ones
+    let nf = sample as f64;
+    let h = AUTO_KEEP * g * nf - 2.0 * (nf * g * (1.0 - g)).max(0.0).sqrt();
+    let fopt = (h / nf).clamp(0.05, 1.0);
     Some(GoodFraction { good_fraction: g, sigma_m: sigma, fopt, samples_used: take })
 }
 

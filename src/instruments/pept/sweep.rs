@@ -38,22 +38,23 @@ pub fn cpu_time_s() -> f64 {
     }
 }
 
-/// One timed locate: result, median wall and CPU seconds over `repeat` runs.
+/// One timed locate: result, median wall seconds and mean CPU seconds per
+/// run. Runs are repeated at least `repeat` times and until 0.5 s of wall
+/// time has passed, because the kernel's CPU accounting may be tick-based
+/// (4 ms here), coarser than one run.
 pub fn timed_locate(lines: &[Line], o: &LocateOpts, repeat: usize) -> (Located, f64, f64) {
     let mut res = locate_all(lines, o); // warm-up
-    let (mut w, mut c) = (Vec::new(), Vec::new());
-    for _ in 0..repeat.max(1) {
-        let c0 = cpu_time_s();
+    let mut w = Vec::new();
+    let c0 = cpu_time_s();
+    let t_all = Instant::now();
+    while w.len() < repeat.max(1) || t_all.elapsed().as_secs_f64() < 0.5 {
         let t0 = Instant::now();
         res = locate_all(lines, o);
         w.push(t0.elapsed().as_secs_f64());
-        c.push(cpu_time_s() - c0);
     }
-    let med = |mut v: Vec<f64>| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[v.len() / 2]
-    };
-    (res, med(w), med(c))
+    let cpu = (cpu_time_s() - c0) / w.len() as f64;
+    w.sort_by(|a, b| a.total_cmp(b));
+    (res, w[w.len() / 2], cpu)
 }
 
 #[derive(Debug, Clone, Serialize)]
