@@ -9,7 +9,7 @@ P=${PEPT_PEER_DIR:-/work/shared/peers/pept}
 D=${1:-runs/pept_side_by_side}
 B=${SPOUTLAB:-target/release/spoutlab}
 mkdir -p "$D"
-rm -f "$D/peer.jsonl" "$D/ours.jsonl"
+rm -f "$D/peer.jsonl" "$D/ours.jsonl" "$D/peer_joblib.jsonl"
 for seed in 1 2 3; do
   for rf in 0 0.2; do
     pre=rf${rf}_seed${seed}

@@ -440,7 +440,8 @@ fn readings_around_field_of_view_exits_are_removed() {
     assert_eq!(tr.exits, 1);
     assert_eq!(tr.removed_fov, 4);
     assert_eq!(tr.points.len(), 196);
-    assert!(tr.points.iter().all(|p| (p.t - 0.49).abs() > 0.012 && (p.t - 0.7).abs() > 0.008));
+    // kept: up to t = 0.485 s and from 0.710 s (0.490, 0.495, 0.700, 0.705 dropped)
+    assert!(tr.points.iter().all(|p| !(p.t > 0.486 && p.t < 0.709)));
     assert!(tr.velocities.iter().all(|v| v.t < 0.5 || v.t > 0.7));
     // straight segments at 0.2 m/s: the regression is exact
     for v in &tr.velocities {
