@@ -430,6 +430,7 @@ random_fraction = 0.05
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn readings_around_field_of_view_exits_are_removed() {
     // 100 locations every 5 ms, the tracer out of view for 200 ms, 100 more:
     // the gap (40 median steps) is an exit/return; 2 readings are dropped on

@@ -187,7 +187,7 @@ pub fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Resu
     Ok(PeptInstrument {
         fopt,
         camera,
-        seed: case.seed ^ 0x5EED_0F_9E97,
+        seed: case.seed ^ 0x005E_ED0F_9E97,
         tracer_idx: Vec::new(),
         tracer_ids: cfg.tracer_ids.clone(),
         rec: Recorded { t: Vec::new(), pos: Vec::new(), vel: Vec::new() },

@@ -96,8 +96,8 @@ impl VelocityMap {
         if let Some(k) = self.grid.index(p) {
             let c = self.grid.components(p, v);
             self.w[k] += w;
-            for a in 0..3 {
-                self.wv[k][a] += w * c[a];
+            for (dst, ca) in self.wv[k].iter_mut().zip(c) {
+                *dst += w * ca;
             }
             self.count[k] += 1;
         }

@@ -10,6 +10,7 @@ use anyhow::Result;
 use std::path::Path;
 
 /// Located positions (markers) and the truth (lines) against time, one PNG per axis.
+#[allow(clippy::needless_range_loop)]
 pub fn positions(dir: &Path, stem: &str, locs: &[Location], track: Option<&Track>, truth: Option<&Trajectory>, t_max: Option<f64>) -> Result<()> {
     let ax = ["x", "y", "z"];
     let tmax = t_max.unwrap_or(f64::INFINITY);

@@ -227,7 +227,7 @@ pub fn build_track(locs: &[Location], o: &TrackOpts) -> Track {
             if e - s >= 4 {
                 let t: Vec<f64> = tr.points[s..e].iter().map(|p| p.t).collect();
                 for a in 0..3 {
-                    if !(tr.sigma[a] > 0.0) {
+                    if tr.sigma[a].is_nan() || tr.sigma[a] <= 0.0 {
                         continue;
                     }
                     let y: Vec<f64> = tr.points[s..e].iter().map(|p| p.raw[a]).collect();

@@ -104,6 +104,7 @@ pub fn score_velocities(vs: &[VelocitySample], truth: &Trajectory) -> VelocitySc
 }
 
 /// Flatten a location score into report metrics under `prefix`.
+#[allow(clippy::needless_range_loop)]
 pub fn location_metrics(prefix: &str, s: &LocationScore, out: &mut BTreeMap<String, f64>) {
     let ax = ["x", "y", "z"];
     for a in 0..3 {
