@@ -452,3 +452,32 @@ fn readings_around_field_of_view_exits_are_removed() {
         }
     }
 }
+
+#[test]
+fn cli_synth_locate_score_track_sweep_chain() {
+    let dir = std::env::temp_dir().join(format!("spoutlab_pept_chain_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bin = env!("CARGO_BIN_EXE_spoutlab");
+    let run = |args: &[&str]| {
+        let o = Command::new(bin).args(args).current_dir(&dir).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    run(&["pept", "synth", "--path", "helix", "--duration-s", "0.5", "--rate", "20000", "--random-fraction", "0.1", "--out", "h", "--time-unit", "s"]);
+    let head = std::fs::read_to_string(dir.join("h_lors.csv")).unwrap();
+    assert!(head.starts_with("t_s,x1_mm,y1_mm,z1_mm,x2_mm,y2_mm,z2_mm"));
+    let out = run(&["pept", "locate", "h_lors.csv", "--out", "h_loc.csv", "--fopt", "auto", "--truth", "h_truth.csv"]);
+    assert!(out.contains("3-D RMS"));
+    run(&["pept", "score", "h_loc.csv", "--truth", "h_truth.csv", "--json", "score.json"]);
+    let sc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("score.json")).unwrap()).unwrap();
+    // helix R 50 mm at 1 rev/s with 10 % randoms, 200-line samples: sub-millimetre
+    assert!(sc["rms_3d_mm"].as_f64().unwrap() < 1.0, "{sc}");
+    run(&["pept", "track", "h_loc.csv", "--out", "trk", "--truth", "h_truth.csv"]);
+    for f in ["track.csv", "velocities.csv", "map_xz.csv", "map_rz.csv", "map_rz_vz.png", "map_xz_occupancy.png", "positions_z.png", "velocity_score.json"] {
+        assert!(dir.join("trk").join(f).is_file(), "{f}");
+    }
+    run(&["pept", "sweep", "h_lors.csv", "--truth", "h_truth.csv", "--out", "sw", "--samples", "100,200", "--fopts", "0.5,auto", "--repeat", "1"]);
+    let table = std::fs::read_to_string(dir.join("sw/pept_sweep.csv")).unwrap();
+    assert_eq!(table.lines().count(), 5);
+    assert!(dir.join("sw/pept_sweep_error_vs_cpu.png").is_file());
+}
