@@ -66,6 +66,11 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// PEPT: synthetic LoRs, Birmingham-method tracking, tracks, maps, sweeps.
+    Pept {
+        #[command(subcommand)]
+        cmd: crate::instruments::pept::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -127,6 +132,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set } => {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
+        Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
         },
