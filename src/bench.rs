@@ -50,9 +50,23 @@ pub fn save_state(path: &Path, sim: &dem::DemSystem) -> Result<()> {
 }
 
 /// Load a state written by [`save_state`] into a system of the same size.
+/// A `.h5` path is read as a truth file (its last particle snapshot).
 pub fn load_state(path: &Path, sim: &mut dem::DemSystem) -> Result<()> {
-    let bytes = std::fs::read(path)?;
     let n = sim.p.len();
+    if path.extension().is_some_and(|e| e == "h5") {
+        let snaps = crate::io::truth::read_snapshots(path)?;
+        let last = snaps.last().ok_or_else(|| anyhow::anyhow!("{}: no particle snapshot", path.display()))?;
+        anyhow::ensure!(last.id.len() == n, "{}: {} particles, the case has {n}", path.display(), last.id.len());
+        for (k, &id) in last.id.iter().enumerate() {
+            let i = id as usize;
+            anyhow::ensure!(i < n, "{}: particle id {id} out of range", path.display());
+            sim.p.pos[i] = last.position[k].into();
+            sim.p.vel[i] = last.velocity[k].into();
+            sim.p.omega[i] = last.angular_velocity[k].into();
+        }
+        return Ok(());
+    }
+    let bytes = std::fs::read(path)?;
     anyhow::ensure!(bytes.len() == n * 72, "{}: holds {} bytes, expected {} for {n} particles", path.display(), bytes.len(), n * 72);
     let f = |k: usize| f64::from_le_bytes(bytes[8 * k..8 * k + 8].try_into().unwrap());
     for i in 0..n {

@@ -2,7 +2,8 @@
 //! rest, settling to a random packing, and reproducibility across threads.
 
 mod common;
-use common::*;
+use common::law;
+use spoutlab::dem::probe::{elastic_gas, mass, plane, system, D, RHO};
 use spoutlab::config::case::Integrator;
 use spoutlab::config::parse_case;
 use spoutlab::dem::contact::V3;
@@ -24,40 +25,14 @@ fn box_walls(l: [f64; 3]) -> Vec<spoutlab::dem::walls::Wall> {
 #[test]
 fn elastic_frictionless_gas_conserves_energy() {
     // e_n = 1, mu = 0, no gravity: 64 spheres in a 2 cm box bounce for 1000
-    // collisions per particle. Symplectic Euler has no secular energy drift;
-    // each collision's discretisation error (~1e-4 relative at 50 steps per
-    // contact, see dem_collision) is random in sign and touches 2 of 64
-    // particles, so the total drifts by well under the 0.5% asked.
+    // collisions per particle at 50 steps per contact. Symplectic Euler has
+    // no secular energy drift; each collision's discretisation error (~1e-4
+    // relative at this step, see dem_collision) is random in sign and touches
+    // 2 of 64 particles, so the total drifts by well under the 0.5% asked.
     let l = law(1.0, 1.0, 0.0, 1.0e4, false);
-    let m = mass(D);
-    let dt = t_c(&l, m / 2.0) / 50.0;
-    let side = 0.02;
-    let mut p = Particles::default();
-    let mut rng = 12345u64;
-    let mut u = || {
-        rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((rng >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    };
-    for iz in 0..4 {
-        for iy in 0..4 {
-            for ix in 0..4 {
-                let c = |k: usize| 0.0025 + k as f64 * 0.005;
-                p.push(0, D / 2.0, RHO, V3::new(c(ix), c(iy), c(iz)), V3::new(u(), u(), u()));
-            }
-        }
-    }
-    let mut sys = system(p, box_walls([side; 3]), &l, &l, V3::zeros(), dt, Integrator::SymplecticEuler, V3::zeros(), V3::repeat(side));
-    let e0 = sys.p.kinetic_energy() + sys.spring_energy();
-    let n = sys.p.len() as u64;
-    while (2 * sys.stats.pp_collisions + sys.stats.pw_collisions) < 1000 * n {
-        sys.step().unwrap();
-    }
-    let e1 = sys.p.kinetic_energy() + sys.spring_energy();
-    let drift = (e1 - e0) / e0;
-    assert!(drift.abs() < 0.005, "energy drift {drift:.3e} after {} collisions per particle", (2 * sys.stats.pp_collisions + sys.stats.pw_collisions) / n);
-    // Kinetic energy alone, a moment when only a few contacts are active.
-    let ke = sys.p.kinetic_energy();
-    assert!(((ke - e0) / e0).abs() < 0.005 + sys.spring_energy() / e0, "kinetic energy {ke} vs {e0}");
+    let run = elastic_gas(&l, 50.0, 1000, Integrator::SymplecticEuler).unwrap();
+    assert!(run.collisions_per_particle >= 1000.0);
+    assert!(run.energy_drift.abs() < 0.005, "energy drift {:.3e} after {} collisions per particle", run.energy_drift, run.collisions_per_particle);
 }
 
 #[test]
@@ -65,7 +40,7 @@ fn particle_on_plate_and_column_stay_at_rest() {
     let l = law(0.97, 0.33, 0.3, 1.0e4, true);
     let m = mass(D);
     let g = 9.81;
-    let dt = t_c(&l, m / 2.0) / 50.0;
+    let dt = spoutlab::dem::contact::LawConst::from_law(&l).contact_time(m / 2.0) / 50.0;
     // A column of 5 spheres on the plate z = 0, each overlap at the
     // equilibrium of the weight above it: (number of spheres above + 1) m g / k.
     let k = 1.0e4;

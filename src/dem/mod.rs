@@ -4,6 +4,7 @@
 pub mod contact;
 pub mod neighbor;
 pub mod particles;
+pub mod probe;
 pub mod placement;
 pub mod rows;
 pub mod system;
