@@ -81,6 +81,20 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
+/// Compact tick label: plain for 1e-3 <= |v| < 1e5, else one-digit exponent form.
+fn tick(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-3..1e5).contains(&a) {
+        let s = format!("{v:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        s.to_string()
+    } else {
+        format!("{v:.0e}")
+    }
+}
+
 /// A chart of several series with a legend, saved as PNG.
 pub fn chart(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Series], axes: Axes) -> Result<()> {
     ensure_fonts();
@@ -96,7 +110,16 @@ pub fn chart(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[Ser
         macro_rules! draw {
             ($c:expr) => {{
                 let mut c = $c;
-                c.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 14)).draw().map_err(|e| anyhow!("{e}"))?;
+                c.configure_mesh()
+                    .x_desc(xlabel)
+                    .y_desc(ylabel)
+                    .x_labels(8)
+                    .y_labels(8)
+                    .x_label_formatter(&|v| tick(*v))
+                    .y_label_formatter(&|v| tick(*v))
+                    .label_style(("sans-serif", 14))
+                    .draw()
+                    .map_err(|e| anyhow!("{e}"))?;
                 for (k, s) in series.iter().enumerate() {
                     let col = PALETTE[k % PALETTE.len()];
                     let pts: Vec<(f64, f64)> = s
