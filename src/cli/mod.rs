@@ -60,6 +60,11 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// ECT: sensitivity matrix, reconstruction, field-model checks.
+    Ect {
+        #[command(subcommand)]
+        cmd: crate::instruments::ect::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -121,6 +126,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Bench { case, steps, warmup, threads, out, set } => {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
         }
+        Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
         },

@@ -1,0 +1,136 @@
+//! Sensitivity matrix [6.1]: S_raw[m, p] = -eps0 * integral over pixel p of
+//! grad phi_i . grad phi_j dA (empty-sensor fields, 1 V excitation), which is
+//! dC_ij / d eps_r(pixel) in F/m. Normalised for the normalised-capacitance
+//! convention lambda = (C - C_L)/(C_H - C_L), g = (eps - eps_L)/(eps_H - eps_L):
+//! S[m, p] = S_raw[m, p] (eps_H - eps_L) / (C_H - C_L)_m, so lambda ~ S g
+//! (dimensionless; a uniform full image gives lambda close to 1 per pair).
+//! Pixels outside the circle are zero. Cached per sensor under calibration/.
+
+use super::fem::{pair_vector, Fem};
+use super::pixels::{element_pixel_weights, PixelGrid};
+use super::sensor::Sensor;
+use crate::error::InputError;
+use crate::io::atomic::write_atomic;
+use anyhow::{anyhow, Context, Result};
+use std::path::{Path, PathBuf};
+
+/// Everything the analysis needs about a sensor's linear model.
+#[derive(Debug, Clone)]
+pub struct SensorModel {
+    pub grid: PixelGrid,
+    /// Normalised S, row-major n_pairs x n_pix (n_pix = pixels^2).
+    pub s: Vec<f64>,
+    pub n_pairs: usize,
+    /// Empty and full calibration capacitances from our field model, F/m
+    /// (informational: reconstructions use the CAPS.csv rows).
+    pub c_empty: Vec<f64>,
+    pub c_full: Vec<f64>,
+}
+
+impl SensorModel {
+    pub fn n_pix(&self) -> usize {
+        self.grid.n * self.grid.n
+    }
+}
+
+/// Compute S (normalised) with the sensor's mesh.
+pub fn compute(sensor: &Sensor) -> Result<SensorModel> {
+    let fem = Fem::new(sensor, sensor.mesh_h())?;
+    compute_with(sensor, &fem)
+}
+
+pub fn compute_with(sensor: &Sensor, fem: &Fem) -> Result<SensorModel> {
+    let grid = PixelGrid::new(sensor.pixels, sensor.inner_radius_m);
+    let (el, eh) = (sensor.eps_low(), sensor.eps_high());
+    let empty = fem.solve(&fem.element_eps(&vec![el; fem.interior.len()]))?;
+    let full = fem.solve(&fem.element_eps(&vec![eh; fem.interior.len()]))?;
+    let (cl, ch) = (pair_vector(&empty.c), pair_vector(&full.c));
+    let w = element_pixel_weights(fem, &grid);
+    let pairs = sensor.pairs();
+    let npix = grid.n * grid.n;
+    let mut s = vec![0.0; pairs.len() * npix];
+    // Element gradients of the empty fields.
+    let grads: Vec<Vec<[f64; 2]>> = empty.phi.iter().map(|ph| fem.interior.iter().map(|&e| fem.grad(e, ph)).collect()).collect();
+    for (m, &(i, j)) in pairs.iter().enumerate() {
+        let range = ch[m] - cl[m];
+        if !(range.abs() > 0.0) {
+            return Err(anyhow!("pair {}-{}: full and empty capacitances are equal in the field model", i + 1, j + 1));
+        }
+        let scale = -super::fem::EPS0 * (eh - el) / range;
+        let row = &mut s[m * npix..(m + 1) * npix];
+        for (k, &e) in fem.interior.iter().enumerate() {
+            let (gi, gj) = (grads[i][k], grads[j][k]);
+            let dot = (gi[0] * gj[0] + gi[1] * gj[1]) * fem.area[e];
+            for &(p, share) in &w[k] {
+                row[p] += scale * dot * share;
+            }
+        }
+    }
+    Ok(SensorModel { grid, s, n_pairs: pairs.len(), c_empty: cl, c_full: ch })
+}
+
+/// Write S as S.csv (interface.md: n_pairs rows of pixels^2 values, full precision).
+pub fn write_csv(path: &Path, model: &SensorModel) -> Result<()> {
+    let npix = model.n_pix();
+    let mut text = String::with_capacity(model.s.len() * 24);
+    for m in 0..model.n_pairs {
+        let row = &model.s[m * npix..(m + 1) * npix];
+        for (p, v) in row.iter().enumerate() {
+            if p > 0 {
+                text.push(',');
+            }
+            text.push_str(&format!("{v:e}"));
+        }
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}
+
+/// Read an S.csv written by [`write_csv`] for this sensor.
+pub fn read_csv(path: &Path, sensor: &Sensor) -> Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let npix = sensor.pixels * sensor.pixels;
+    let mut s = Vec::with_capacity(sensor.n_pairs() * npix);
+    let mut rows = 0;
+    for (ln, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        rows += 1;
+        let vals: Vec<&str> = line.split(',').collect();
+        if vals.len() != npix {
+            return Err(InputError::new(path, format!("line {}", ln + 1), format!("expected {npix} values, found {}", vals.len())).into());
+        }
+        for (c, v) in vals.iter().enumerate() {
+            let x: f64 = v.trim().parse().map_err(|_| InputError::new(path, format!("line {}, column {}", ln + 1, c + 1), format!("not a number: `{v}`")))?;
+            s.push(x);
+        }
+    }
+    if rows != sensor.n_pairs() {
+        return Err(InputError::new(path, "", format!("expected {} rows, found {rows}", sensor.n_pairs())).into());
+    }
+    Ok(s)
+}
+
+/// Cache file of a sensor's S: `DIR/ect_S_<content hash>.csv`.
+pub fn cache_path(dir: &Path, sensor: &Sensor) -> PathBuf {
+    dir.join(format!("ect_S_{}.csv", sensor.content_hash()))
+}
+
+/// S from the cache in `dir` if present, else computed and cached.
+/// Returns the model and whether it came from the cache.
+pub fn load_or_compute(dir: &Path, sensor: &Sensor) -> Result<(SensorModel, bool)> {
+    let path = cache_path(dir, sensor);
+    if path.exists() {
+        if let Ok(s) = read_csv(&path, sensor) {
+            let grid = PixelGrid::new(sensor.pixels, sensor.inner_radius_m);
+            return Ok((SensorModel { grid, s, n_pairs: sensor.n_pairs(), c_empty: vec![], c_full: vec![] }, true));
+        }
+    }
+    let model = compute(sensor)?;
+    // A failure to cache is not fatal (read-only checkout).
+    if let Err(e) = write_csv(&path, &model) {
+        eprintln!("warning: could not cache S at {}: {e:#}", path.display());
+    }
+    Ok((model, false))
+}
