@@ -111,7 +111,8 @@ pub fn write(path: &Path, electrodes: usize, empty: &[f64], full: &[f64], labels
     }
     s.push('\n');
     let mut row = |label: &str, v: &[f64]| {
-        s.push_str(label);
+        // Labels must not contain the separator.
+        s.push_str(&label.replace(',', ";"));
         for x in v {
             s.push_str(&format!(",{x:e}"));
         }

@@ -289,7 +289,7 @@ fn phantoms(s: &Sensor, out: &Path, eps_high: Option<f64>, noise: f64, seed: u64
             let (row, col) = (p / n, p % n);
             let (x, y) = super::pixels::PixelGrid::new(n, s.inner_radius_m).center(row, col);
             if x * x + y * y < s.inner_radius_m.powi(2) {
-                t.push_str(&format!("{name},{row},{col},{v:.6}\n"));
+                t.push_str(&format!("{},{row},{col},{v:.6}\n", name.replace(',', ";")));
             }
         }
     }

@@ -16,7 +16,7 @@ use faer::{Accum, Mat, MatRef, Par};
 use rayon::prelude::*;
 
 /// Frames per block.
-pub const BLOCK: usize = 256;
+pub const BLOCK: usize = 128;
 /// Default Landweber step in units of 1 / sigma_max^2 (< 2 converges).
 pub const DEFAULT_RELAXATION_FACTOR: f64 = 1.8;
 /// Default Tikhonov regularisation in units of sigma_max^2.
@@ -75,6 +75,11 @@ pub struct Recon {
     /// S on active pixels, n_pairs x n_act.
     pub s: Mat<f64>,
     pub st: Mat<f64>,
+    /// Single-precision copies for the Landweber iteration (the images are
+    /// in [0, 1]; f32 round-off ~1e-7 is far below the noise, and it halves
+    /// the memory traffic and doubles the SIMD width).
+    s32: Mat<f32>,
+    st32: Mat<f32>,
     /// 1 / (S^T 1) per active pixel (0 where the column sum is not positive).
     lbp_norm: Vec<f64>,
     /// sigma_max(S)^2.
@@ -87,6 +92,8 @@ impl Recon {
         let na = active.len();
         let s = Mat::<f64>::from_fn(n_pairs, na, |m, k| s_full[m * npix + active[k]]);
         let st = s.transpose().to_owned();
+        let s32 = Mat::<f32>::from_fn(n_pairs, na, |m, k| s[(m, k)] as f32);
+        let st32 = s32.transpose().to_owned();
         let lbp_norm = (0..na)
             .map(|k| {
                 let cs: f64 = (0..n_pairs).map(|m| s[(m, k)]).sum();
@@ -101,7 +108,7 @@ impl Recon {
         let sst = nalgebra::DMatrix::<f64>::from_fn(n_pairs, n_pairs, |i, j| (0..na).map(|k| s[(i, k)] * s[(j, k)]).sum());
         let eig = nalgebra::SymmetricEigen::new(sst);
         let sigma2 = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-        Recon { n_pairs, npix, active: active.to_vec(), s, st, lbp_norm, sigma2 }
+        Recon { n_pairs, npix, active: active.to_vec(), s, st, s32, st32, lbp_norm, sigma2 }
     }
 
     pub fn default_alpha(&self) -> f64 {
@@ -160,29 +167,36 @@ impl Recon {
     }
 
     fn landweber(&self, lam: MatRef<'_, f64>, iterations: usize, alpha: f64, project: bool) -> Result<Mat<f64>, ReconError> {
-        let mut g = self.lbp(lam);
-        clip(&mut g);
-        let mut r = Mat::<f64>::zeros(self.n_pairs, lam.ncols());
-        let norm = |r: &Mat<f64>| r.norm_l2();
+        let g64 = self.lbp(lam);
+        let (na, f) = (self.active.len(), lam.ncols());
+        let mut g = Mat::<f32>::from_fn(na, f, |k, j| (g64[(k, j)] as f32).clamp(0.0, 1.0));
+        let l32 = Mat::<f32>::from_fn(self.n_pairs, f, |m, j| lam[(m, j)] as f32);
+        let mut r = Mat::<f32>::zeros(self.n_pairs, f);
+        let a = alpha as f32;
         let mut r0 = f64::NAN;
         for it in 0..iterations {
-            r.as_mut().copy_from(lam);
-            matmul(r.as_mut(), Accum::Add, self.s.as_ref(), g.as_ref(), -1.0, Par::Seq);
+            r.as_mut().copy_from(l32.as_ref());
+            matmul(r.as_mut(), Accum::Add, self.s32.as_ref(), g.as_ref(), -1.0f32, Par::Seq);
             if it == 0 || it % 10 == 9 {
-                let rn = norm(&r);
+                let rn = r.norm_l2() as f64;
                 if it == 0 {
-                    r0 = rn.max(1e-300);
+                    r0 = rn.max(1e-30);
                 } else if !rn.is_finite() || rn > 1e3 * r0.max(1e-12) {
                     return Err(ReconError::Diverged { iteration: it, growth: rn / r0 });
                 }
             }
-            matmul(g.as_mut(), Accum::Add, self.st.as_ref(), r.as_ref(), alpha, Par::Seq);
+            matmul(g.as_mut(), Accum::Add, self.st32.as_ref(), r.as_ref(), a, Par::Seq);
             if project {
-                clip(&mut g);
+                for j in 0..f {
+                    for v in g.col_mut(j).iter_mut() {
+                        *v = v.clamp(0.0, 1.0);
+                    }
+                }
             }
         }
-        if g.norm_l2().is_finite() {
-            Ok(g)
+        let out = Mat::<f64>::from_fn(na, f, |k, j| g[(k, j)] as f64);
+        if out.norm_l2().is_finite() {
+            Ok(out)
         } else {
             Err(ReconError::Diverged { iteration: iterations, growth: f64::INFINITY })
         }
@@ -223,14 +237,6 @@ impl Recon {
             img[p] = k[(a, j)];
         }
         img
-    }
-}
-
-fn clip(g: &mut Mat<f64>) {
-    for j in 0..g.ncols() {
-        for v in g.col_mut(j).iter_mut() {
-            *v = v.clamp(0.0, 1.0);
-        }
     }
 }
 
