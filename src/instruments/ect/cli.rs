@@ -385,7 +385,8 @@ fn sweep(sensor: &Path, out: &Path, cache_dir: &Path) -> Result<()> {
     }
     let mut csv = String::from("method,iterations,alpha_sigma2,ms_per_frame,frames_per_s,mean_image_error,mean_correlation,mean_residual_percent");
     for (name, _, _) in &ph {
-        csv.push_str(&format!(",e_{name},cc_{name}"));
+        let nm = name.replace(',', ";");
+        csv.push_str(&format!(",e_{nm},cc_{nm}"));
     }
     csv.push('\n');
     let mut pts_lw = Vec::new();
