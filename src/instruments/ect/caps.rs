@@ -45,7 +45,7 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
         if first && cols[0].eq_ignore_ascii_case("label") {
             first = false;
             if cols.len() != np + 1 {
-                return Err(InputError::new(path, format!("line {ln} (header), column {}", cols.len().min(np + 1) + usize::from(cols.len() <= np)), format!("header has {} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", cols.len(), np + 1, electrodes - 1, electrodes)));
+                return Err(InputError::new(path, format!("line {ln} (header), column {}", cols.len().min(np + 1) + 1), format!("header has {} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", cols.len(), np + 1, electrodes - 1, electrodes)));
             }
             continue;
         }
