@@ -224,6 +224,21 @@ fn landweber_refuses_unstable_step_and_detects_divergence() {
             assert!((0.0..=1.0).contains(v));
         }
     }
+    // The symmetry-adapted path (S block-diagonal under the two mirrors) is
+    // the same iteration in an orthonormal basis: images equal to f32
+    // round-off (1e-7 per operation, ~1e-5 after 110 iterations).
+    let lam2 = faer::Mat::<f64>::from_fn(66, 4, |m, j| 0.05 + 0.2 * (((m * 7 + j * 13) % 11) as f64 / 11.0));
+    assert!(recon.uses_symmetry(), "seed sensor S should have the mirror symmetries");
+    let m = Method::Landweber { iterations: 110, alpha: recon.default_alpha(), project: true };
+    let ks = recon.reconstruct(lam2.as_ref(), m, true).unwrap();
+    let mut plain = Recon::new(&model.s, 66, 1024, &model.grid.active_idx);
+    plain.disable_symmetry();
+    let kp = plain.reconstruct(lam2.as_ref(), m, true).unwrap();
+    for j in 0..4 {
+        for a in 0..ks.nrows() {
+            assert!((ks[(a, j)] - kp[(a, j)]).abs() < 1e-4, "pixel {a} frame {j}: {} vs {}", ks[(a, j)], kp[(a, j)]);
+        }
+    }
     // The CLI refuses with exit 2 naming --relaxation.
     let dir = tempdir("lw");
     let cpath = dir.join("caps.csv");

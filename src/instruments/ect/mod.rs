@@ -16,6 +16,7 @@ pub mod recon;
 pub mod sensitivity;
 pub mod sensor;
 pub mod series;
+pub mod symmetry;
 
 use super::Instrument;
 use crate::config::Case;

@@ -2,7 +2,8 @@
 //! analysis), batched over frames: a block of frames is a matrix and every
 //! step is a faer matrix product. Blocks of [`BLOCK`] frames run in parallel
 //! (rayon), each block sequentially, so results do not depend on the thread
-//! count.
+//! count. Landweber runs in f32 and, when S has the sensor's mirror
+//! symmetries, in the block-diagonal form of [`super::symmetry`].
 //!
 //! Relaxation: our S is the normalised S of [`super::sensitivity`]
 //! (lambda ~ S g, dimensionless). Landweber converges for
@@ -16,7 +17,7 @@ use faer::{Accum, Mat, MatRef, Par};
 use rayon::prelude::*;
 
 /// Frames per block.
-pub const BLOCK: usize = 128;
+pub const BLOCK: usize = 512;
 /// Default Landweber step in units of 1 / sigma_max^2 (< 2 converges).
 pub const DEFAULT_RELAXATION_FACTOR: f64 = 1.8;
 /// Default Tikhonov regularisation in units of sigma_max^2.
@@ -84,6 +85,8 @@ pub struct Recon {
     lbp_norm: Vec<f64>,
     /// sigma_max(S)^2.
     pub sigma2: f64,
+    /// Block-diagonal form under the sensor's mirror symmetries, if S has them.
+    sym: Option<super::symmetry::SymModel>,
 }
 
 impl Recon {
@@ -108,7 +111,20 @@ impl Recon {
         let sst = nalgebra::DMatrix::<f64>::from_fn(n_pairs, n_pairs, |i, j| (0..na).map(|k| s[(i, k)] * s[(j, k)]).sum());
         let eig = nalgebra::SymmetricEigen::new(sst);
         let sigma2 = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-        Recon { n_pairs, npix, active: active.to_vec(), s, st, s32, st32, lbp_norm, sigma2 }
+        let ne = (1..=64usize).find(|e| e * (e - 1) / 2 == n_pairs).unwrap_or(0);
+        let n = (npix as f64).sqrt().round() as usize;
+        let sym = if std::env::var_os("SPOUTLAB_ECT_NO_SYMMETRY").is_some() { None } else { super::symmetry::SymModel::new(s.as_ref(), ne, n, active) };
+        Recon { n_pairs, npix, active: active.to_vec(), s, st, s32, st32, lbp_norm, sigma2, sym }
+    }
+
+    /// Use the plain (full S) Landweber path.
+    pub fn disable_symmetry(&mut self) {
+        self.sym = None;
+    }
+
+    /// Whether the symmetry-adapted (4x cheaper) Landweber path is in use.
+    pub fn uses_symmetry(&self) -> bool {
+        self.sym.is_some()
     }
 
     pub fn default_alpha(&self) -> f64 {
@@ -167,7 +183,15 @@ impl Recon {
     }
 
     fn landweber(&self, lam: MatRef<'_, f64>, iterations: usize, alpha: f64, project: bool) -> Result<Mat<f64>, ReconError> {
-        let g64 = self.lbp(lam);
+        let mut g64 = self.lbp(lam);
+        if let Some(sym) = &self.sym {
+            for j in 0..g64.ncols() {
+                for v in g64.col_mut(j).iter_mut() {
+                    *v = v.clamp(0.0, 1.0);
+                }
+            }
+            return sym.landweber(lam, &g64, iterations, alpha, project).map_err(|(iteration, growth)| ReconError::Diverged { iteration, growth });
+        }
         let (na, f) = (self.active.len(), lam.ncols());
         let mut g = Mat::<f32>::from_fn(na, f, |k, j| (g64[(k, j)] as f32).clamp(0.0, 1.0));
         let l32 = Mat::<f32>::from_fn(self.n_pairs, f, |m, j| lam[(m, j)] as f32);
