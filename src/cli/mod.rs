@@ -71,6 +71,11 @@ enum Command {
         #[command(subcommand)]
         cmd: crate::instruments::pept::cli::Command,
     },
+    /// ECT: sensitivity matrix, reconstruction, field-model checks.
+    Ect {
+        #[command(subcommand)]
+        cmd: crate::instruments::ect::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -133,6 +138,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
+        Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
         },
