@@ -8,8 +8,10 @@
 pub mod bench;
 pub mod cli;
 pub mod config;
+pub mod coupling;
 pub mod dem;
 pub mod error;
+pub mod gas;
 pub mod instruments;
 pub mod io;
 pub mod plot;

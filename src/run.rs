@@ -127,6 +127,10 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
 
     let t0 = Instant::now();
     let mut sim = dem::build(path, case)?;
+    let mut cfd = match &case.gas {
+        Some(g) => Some(crate::coupling::CfdDem::build(path, case, g, &sim)?),
+        None => None,
+    };
     let mut insts = crate::instruments::build_all(path, case)?;
     report.add_stage("setup", t0.elapsed().as_secs_f64());
 
@@ -135,7 +139,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     } else {
         None
     };
-    let result = advance(opts, case, &mut sim, truth.as_mut(), &mut insts, &mut report);
+    let result = advance(opts, case, &mut sim, cfd.as_mut(), truth.as_mut(), &mut insts, &mut report);
     if let Err(e) = result {
         if let Some(t) = truth {
             t.abandon();
@@ -150,6 +154,9 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
         t.write_series("time_s", &series.t, "s")?;
         t.write_series("kinetic_energy", &series.ke, "J")?;
         t.write_series("bed_height", &series.h, "m")?;
+        if let Some(c) = cfd.as_mut() {
+            crate::coupling::output::write_truth(c, &mut t, sim.time, case)?;
+        }
         t.finish()?;
     }
     let (lo, hi) = domain_bounds(&case.domain);
@@ -174,6 +181,12 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
             &[Series::line("bed height", series.t.iter().cloned().zip(series.h.iter().cloned()).collect())],
             plot::Axes::default(),
         )?;
+        if let Some(c) = cfd.as_mut() {
+            crate::coupling::output::plots(c, &plots, case)?;
+        }
+    }
+    if let Some(c) = cfd.as_mut() {
+        report.gas = Some(serde_json::to_value(c.finish_report())?);
     }
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
@@ -220,14 +233,18 @@ fn advance(
     opts: &RunOptions,
     case: &Case,
     sim: &mut DemSystem,
+    mut cfd: Option<&mut crate::coupling::CfdDem>,
     mut truth: Option<&mut TruthWriter>,
     insts: &mut [Box<dyn Instrument>],
     report: &mut Report,
 ) -> Result<TimeSeries> {
     let dt = case.time.dt_coll_s;
-    let total = (case.time.end_s / dt).round() as u64;
-    let snap_every = if case.time.snapshot_every_s > 0.0 { ((case.time.snapshot_every_s / dt).round() as u64).max(1) } else { 0 };
-    let series_every = (total / 500).max(1);
+    // With gas every interval is a whole number of flow steps of k collision steps.
+    let k = cfd.as_ref().map(|c| c.substeps).unwrap_or(1);
+    let up = |e: u64| if e == 0 { 0 } else { e.div_ceil(k) * k };
+    let total = up((case.time.end_s / dt).round() as u64);
+    let snap_every = up(if case.time.snapshot_every_s > 0.0 { ((case.time.snapshot_every_s / dt).round() as u64).max(1) } else { 0 });
+    let series_every = up((total / 500).max(1));
     let mut series = TimeSeries { t: vec![0.0], ke: vec![sim.p.kinetic_energy()], h: vec![bed_height(sim)] };
     let mut progress = Progress::new(case.time.end_s, opts.quiet);
     let mut dem_s = 0.0;
@@ -236,11 +253,14 @@ fn advance(
         if let Some(t) = truth.as_deref_mut() {
             let t_io = Instant::now();
             t.write_particles(sim.time, &sim.p)?;
+            if let Some(c) = cfd.as_deref_mut() {
+                crate::coupling::output::write_snapshot(c, t, sim.time)?;
+            }
             io_s += t_io.elapsed().as_secs_f64();
         }
     }
     let next_multiple = |s: u64, every: u64| if every == 0 { u64::MAX } else { (s / every + 1) * every };
-    let inst_every: Vec<u64> = insts.iter().map(|i| ((i.sample_interval_s() / dt).round() as u64).max(1)).collect();
+    let inst_every: Vec<u64> = insts.iter().map(|i| up(((i.sample_interval_s() / dt).round() as u64).max(1))).collect();
     let mut inst_s = vec![0.0; insts.len()];
     let sample_insts = |insts: &mut [Box<dyn Instrument>], inst_s: &mut [f64], s: u64, sim: &DemSystem| -> Result<()> {
         for (k, inst) in insts.iter_mut().enumerate() {
@@ -255,13 +275,21 @@ fn advance(
     sample_insts(insts, &mut inst_s, 0, sim)?;
     let mut s = 0u64;
     while s < total {
-        let mut next = total.min(s + 200).min(next_multiple(s, series_every)).min(next_multiple(s, snap_every));
+        let mut next = total.min(s + up(200)).min(next_multiple(s, series_every)).min(next_multiple(s, snap_every));
         for &e in &inst_every {
             next = next.min(next_multiple(s, e));
         }
         let t_dem = Instant::now();
-        for _ in s..next {
-            sim.step()?;
+        if let Some(c) = cfd.as_deref_mut() {
+            let mut q = s;
+            while q < next {
+                c.flow_step(sim)?;
+                q += k;
+            }
+        } else {
+            for _ in s..next {
+                sim.step()?;
+            }
         }
         dem_s += t_dem.elapsed().as_secs_f64();
         s = next;
@@ -274,6 +302,9 @@ fn advance(
             if let Some(t) = truth.as_deref_mut() {
                 let t_io = Instant::now();
                 t.write_particles(sim.time, &sim.p)?;
+                if let Some(c) = cfd.as_deref_mut() {
+                    crate::coupling::output::write_snapshot(c, t, sim.time)?;
+                }
                 io_s += t_io.elapsed().as_secs_f64();
             }
         }
@@ -286,6 +317,12 @@ fn advance(
         report.add_stage(inst.name(), inst_s[k]);
     }
     progress.finish();
+    if let Some(c) = cfd.as_deref() {
+        // The flow steps time their own stages.
+        report.add_stage("gas", c.times.gas);
+        report.add_stage("coupling", c.times.coupling);
+        dem_s = c.times.dem;
+    }
     report.add_stage("dem", dem_s);
     report.add_stage("io", io_s);
     Ok(series)

@@ -29,6 +29,9 @@ pub struct Case {
     pub neighbor: Neighbor,
     #[serde(default)]
     pub output: Output,
+    /// Gas phase and two-way coupling (physics.md 1, 2, 5); absent = pure DEM.
+    #[serde(default)]
+    pub gas: Option<crate::gas::config::GasCase>,
     /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
     /// instrument (see `crate::instruments`).
     #[serde(default)]

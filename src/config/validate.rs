@@ -197,6 +197,9 @@ pub fn validate(path: &Path, case: &Case) -> R {
             ),
         ));
     }
+    if let Some(g) = &case.gas {
+        crate::gas::config::validate(path, case, g)?;
+    }
     Ok(())
 }
 

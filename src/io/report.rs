@@ -20,6 +20,10 @@ pub struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dem: Option<DemReport>,
     pub instruments: BTreeMap<String, InstrumentReport>,
+    /// Gas stage statistics (grid, pressure solver, mass balance); absent
+    /// for a pure-DEM scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gas: Option<serde_json::Value>,
     /// Warnings the run printed (too few steps per contact, ...).
     pub warnings: Vec<String>,
 }

@@ -10,6 +10,13 @@
 //!     velocity            (N, 3)   m/s
 //!     angular_velocity    (N, 3)   rad/s
 //! /series/<name>          (n)      time series, attr units (time in /series/time_s)
+//! /gas                    attrs: cells (3), cell_size_m (3), origin_m (3)
+//! /gas/time_s             (n_gas)             gas snapshot times, s
+//! /gas/snap_NNNNNN        attrs: time_s; cell-centre fields, cell index
+//!                         (k ny + j) nx + i, shape (nz, ny, nx[, 3])
+//!     eps_f               gas volume fraction
+//!     u_f                 interstitial gas velocity (m/s)
+//!     p                   gauge pressure relative to the outlet (Pa)
 //! ```
 //!
 //! Every dataset carries a `units` attribute. The file is written under a
@@ -27,6 +34,7 @@ pub struct TruthWriter {
     tmp: PathBuf,
     target: PathBuf,
     times: Vec<f64>,
+    gas_times: Vec<f64>,
 }
 
 /// Attach a string attribute.
@@ -61,7 +69,7 @@ impl TruthWriter {
         file.new_attr::<u64>().create("seed")?.write_scalar(&seed)?;
         file.create_group("particles")?;
         file.create_group("series")?;
-        Ok(TruthWriter { file, tmp, target: path.to_path_buf(), times: Vec::new() })
+        Ok(TruthWriter { file, tmp, target: path.to_path_buf(), times: Vec::new(), gas_times: Vec::new() })
     }
 
     pub fn file(&self) -> &hdf5::File {
@@ -90,6 +98,29 @@ impl TruthWriter {
         write_f64(&g, name, &[data.len()], data, units)
     }
 
+    /// Append a gas snapshot at time `t` (s): cell-centre eps_f, u_f (3 per
+    /// cell) and gauge p on a grid of `cells` (nx, ny, nz) cells of size `h` (m).
+    pub fn write_gas(&mut self, t: f64, cells: [usize; 3], h: [f64; 3], eps: &[f64], u: &[f64], p: &[f64]) -> Result<()> {
+        let root = match self.file.group("gas") {
+            Ok(g) => g,
+            Err(_) => {
+                let g = self.file.create_group("gas")?;
+                g.new_attr::<u64>().shape([3]).create("cells")?.write_raw(&cells.map(|c| c as u64))?;
+                g.new_attr::<f64>().shape([3]).create("cell_size_m")?.write_raw(&h)?;
+                g.new_attr::<f64>().shape([3]).create("origin_m")?.write_raw(&[0.0f64; 3])?;
+                g
+            }
+        };
+        let g = root.create_group(&format!("snap_{:06}", self.gas_times.len()))?;
+        g.new_attr::<f64>().create("time_s")?.write_scalar(&t)?;
+        let [nx, ny, nz] = cells;
+        write_f64(&g, "eps_f", &[nz, ny, nx], eps, "1")?;
+        write_f64(&g, "u_f", &[nz, ny, nx, 3], u, "m/s")?;
+        write_f64(&g, "p", &[nz, ny, nx], p, "Pa")?;
+        self.gas_times.push(t);
+        Ok(())
+    }
+
     /// Number of particle snapshots written.
     pub fn snapshots(&self) -> usize {
         self.times.len()
@@ -99,6 +130,9 @@ impl TruthWriter {
     pub fn finish(self) -> Result<()> {
         let g = self.file.group("particles")?;
         write_f64(&g, "time_s", &[self.times.len()], &self.times, "s")?;
+        if !self.gas_times.is_empty() {
+            write_f64(&self.file.group("gas")?, "time_s", &[self.gas_times.len()], &self.gas_times, "s")?;
+        }
         let TruthWriter { file, tmp, target, .. } = self;
         file.close()?;
         std::fs::rename(&tmp, &target).with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;

@@ -1,0 +1,420 @@
+//! Two-way gas-particle coupling and the flow-step algorithm (physics.md 2
+//! and 5): map particles to the grid (porosity and the drag sink [2.4]),
+//! solve the gas for dt_flow, interpolate u_f and grad p back to the
+//! particles and sub-cycle the DEM dt_flow/dt_coll collision steps.
+//!
+//! Per flow step:
+//! 1. eps_f(cell) = 1 - (1/V_cell) sum_i V_i W_i(cell) [2.32]-[2.34].
+//! 2. At each particle (same kernel): eps_f, u_f of the current gas field;
+//!    beta/(1-eps_f) from the drag closure with the particle's velocity now;
+//!    drag_coef_i = V_i beta/(1-eps_f) (kg/s). The sink per cell is
+//!    B = sum_i drag_coef_i W / V_cell and B v_s = sum_i drag_coef_i v_i W / V_cell
+//!    (particle velocities of this flow step), averaged to the faces.
+//! 3. Gas step ([`crate::gas::solver`]).
+//! 4. u_f and grad p of the new gas field at each particle: the DEM sees
+//!    F = drag_coef (u_f - v) with its current v in every sub-step, plus
+//!    -V_p grad p (ext_force) [2.9].
+
+pub mod drag;
+pub mod kernel;
+pub mod output;
+
+use crate::config::case::Case;
+use crate::dem::contact::V3;
+use crate::dem::DemSystem;
+use crate::error::{InputError, NumericalError};
+use crate::gas::config::{substeps, DragChoice, GasCase};
+use crate::gas::grid::{FaceKind, Grid};
+use crate::gas::solver::{GasParams, GasSystem, StepStats};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
+
+/// Particles are split into this many fixed chunks for the parallel
+/// scatter; partial grids are summed in chunk order, so the result does not
+/// depend on the thread count.
+const CHUNKS: usize = 8;
+
+/// Running statistics of the gas stage (report.json "gas").
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct GasReport {
+    pub cells: [usize; 3],
+    pub cell_size_m: [f64; 3],
+    pub dt_flow_s: f64,
+    pub substeps: u64,
+    pub flow_steps: u64,
+    pub pressure_solver: String,
+    pub pressure_tol: f64,
+    pub pressure_iterations_mean: f64,
+    pub pressure_iterations_max: usize,
+    pub pressure_residual_max: f64,
+    pub pressure_residual_mean: f64,
+    pub momentum_sweeps_max: usize,
+    pub max_cfl: f64,
+    /// Gas mass that entered / left (kg) and the change of the stored mass.
+    pub mass_in_kg: f64,
+    pub mass_out_kg: f64,
+    pub mass_stored_change_kg: f64,
+    /// (out - in + stored change) / in: discrete mass balance error.
+    pub mass_balance_error: f64,
+    /// Time-averaged pressure drop and its RMS after the start-up (first
+    /// 10% of the run or 2 s, whichever is shorter), Pa.
+    pub pressure_drop_mean_pa: f64,
+    pub pressure_drop_rms_pa: f64,
+    pub pressure_drop_heights_m: [f64; 2],
+    pub drag: String,
+}
+
+/// Wall time per stage, s.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StageTimes {
+    pub gas: f64,
+    pub coupling: f64,
+    pub dem: f64,
+}
+
+pub struct CfdDem {
+    pub gas: GasSystem,
+    pub law: DragChoice,
+    pub kernel_radii: f64,
+    /// Collision steps per flow step.
+    pub substeps: u64,
+    /// Mapped particle volume per cell, m^3 (before any clamping).
+    pub solid_vol: Vec<f64>,
+    /// Gas fraction at each particle (interpolated), for diagnostics.
+    pub eps_at_particle: Vec<f64>,
+    /// Do not move the particles (frozen bed): the DEM sub-steps are skipped.
+    pub frozen: bool,
+    /// Write gas fields at each particle snapshot.
+    pub write_fields: bool,
+    pub times: StageTimes,
+    pub report: GasReport,
+    /// Pressure-drop series: time (s) and p(z_a) - p(z_b) (Pa).
+    pub dp_t: Vec<f64>,
+    pub dp: Vec<f64>,
+    pub dp_heights: [f64; 2],
+    dp_every: u64,
+    iter_sum: u64,
+    resid_sum: f64,
+    mass0: f64,
+    cell_b: Vec<f64>,
+    cell_bv: [Vec<f64>; 3],
+    /// Kernel of each particle at its position of this flow step.
+    kern: Vec<kernel::ParticleKernel>,
+}
+
+impl CfdDem {
+    /// Build the gas stage of a validated case.
+    pub fn build(path: &Path, case: &Case, g: &GasCase, dem: &DemSystem) -> Result<Self, InputError> {
+        let grid = Grid::from_case(case, g);
+        let k = substeps(g.dt_flow_s, case.time.dt_coll_s)
+            .ok_or_else(|| InputError::new(path, "gas.dt_flow_s", "not a whole multiple of time.dt_coll_s"))?;
+        if grid.blocked.iter().all(|&b| b) {
+            return Err(InputError::new(path, "gas.cells", "every cell is blocked by solids"));
+        }
+        let par = GasParams::from_case(g, case.gravity_m_s2);
+        let top = grid.lo[2] + grid.n[2] as f64 * grid.h[2];
+        let dp_heights = g.pressure_drop_heights_m.unwrap_or([grid.lo[2], top]);
+        let dp_every = ((g.pressure_every_s / g.dt_flow_s).round() as u64).max(1);
+        let mut s = Self::new(GasSystem::new(grid, par), g.drag, g.kernel_radii, k);
+        s.dp_heights = dp_heights;
+        s.dp_every = dp_every;
+        s.write_fields = g.write_fields;
+        s.report.pressure_solver = format!("{:?}", g.pressure_solver).to_lowercase();
+        s.map_porosity(dem);
+        // Start from the mapped bed (no d(eps)/dt transient in the first step).
+        let eps: Vec<f64> = s.gas.eps.clone();
+        s.gas.eps_old.copy_from_slice(&eps);
+        s.mass0 = s.stored_mass();
+        Ok(s)
+    }
+
+    /// A coupling stage around an existing gas system (tests, sweeps).
+    pub fn new(gas: GasSystem, law: DragChoice, kernel_radii: f64, substeps: u64) -> Self {
+        let nc = gas.grid.ncell();
+        let report = GasReport {
+            cells: gas.grid.n,
+            cell_size_m: gas.grid.h,
+            dt_flow_s: gas.par.dt,
+            substeps,
+            pressure_tol: gas.par.tol,
+            drag: format!("{law:?}"),
+            pressure_solver: format!("{:?}", gas.par.solver).to_lowercase(),
+            ..Default::default()
+        };
+        let top = gas.grid.lo[2] + gas.grid.n[2] as f64 * gas.grid.h[2];
+        let lo = gas.grid.lo[2];
+        CfdDem {
+            law,
+            kernel_radii,
+            substeps,
+            solid_vol: vec![0.0; nc],
+            eps_at_particle: Vec::new(),
+            frozen: false,
+            write_fields: true,
+            times: StageTimes::default(),
+            report,
+            dp_t: Vec::new(),
+            dp: Vec::new(),
+            dp_heights: [lo, top],
+            dp_every: 1,
+            iter_sum: 0,
+            resid_sum: 0.0,
+            mass0: 0.0,
+            cell_b: vec![0.0; nc],
+            cell_bv: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
+            kern: Vec::new(),
+            gas,
+        }
+    }
+
+    /// Gas mass in the domain, kg.
+    pub fn stored_mass(&self) -> f64 {
+        let g = &self.gas.grid;
+        let v = g.cell_volume();
+        (0..g.ncell()).filter(|&c| !g.blocked[c]).map(|c| v * self.gas.eps[c] * self.gas.rho[c]).sum()
+    }
+
+    /// Scatter `value(i) * W` of every particle into `outs` (one grid per
+    /// field), deterministically.
+    fn scatter<const F: usize>(&self, dem: &DemSystem, value: impl Fn(usize) -> [f64; F] + Sync, outs: &mut [Vec<f64>; F]) {
+        let g = &self.gas.grid;
+        let n = dem.p.len();
+        let nc = g.ncell();
+        let kern = &self.kern;
+        let chunk = n.div_ceil(CHUNKS).max(1);
+        let partial: Vec<Vec<[f64; F]>> = (0..CHUNKS)
+            .into_par_iter()
+            .map(|ch| {
+                let mut buf = vec![[0.0; F]; if ch * chunk < n { nc } else { 0 }];
+                for i in ch * chunk..((ch + 1) * chunk).min(n) {
+                    let v = value(i);
+                    kern[i].for_each(g, |c, w| {
+                        for k in 0..F {
+                            buf[c][k] += v[k] * w;
+                        }
+                    });
+                }
+                buf
+            })
+            .collect();
+        for o in outs.iter_mut() {
+            o.iter_mut().for_each(|x| *x = 0.0);
+        }
+        for buf in &partial {
+            if buf.is_empty() {
+                continue;
+            }
+            for c in 0..nc {
+                for k in 0..F {
+                    outs[k][c] += buf[c][k];
+                }
+            }
+        }
+    }
+
+    /// Step 1: mapped solids volume and porosity.
+    pub fn map_porosity(&mut self, dem: &DemSystem) {
+        self.compute_kernels(dem);
+        let nc = self.gas.grid.ncell();
+        let vcell = self.gas.grid.cell_volume();
+        let mut out = [std::mem::take(&mut self.solid_vol)];
+        out[0].resize(nc, 0.0);
+        let p = &dem.p;
+        self.scatter(dem, |i| [4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3)], &mut out);
+        let [sv] = out;
+        let eps: Vec<f64> = sv.iter().map(|v| 1.0 - v / vcell).collect();
+        self.solid_vol = sv;
+        self.gas.set_porosity(&eps);
+    }
+
+    /// Kernels of all particles at their current positions.
+    fn compute_kernels(&mut self, dem: &DemSystem) {
+        let g = &self.gas.grid;
+        let kr = self.kernel_radii;
+        self.kern.resize(dem.p.len(), kernel::ParticleKernel::EMPTY);
+        self.kern.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, k)| {
+            let x = dem.p.pos[i];
+            k.fill(g, kr, &[x.x, x.y, x.z], dem.p.radius[i]);
+        });
+    }
+
+    /// Interpolate cell fields at every particle: returns per particle the
+    /// weighted values.
+    fn interpolate<const F: usize>(&self, dem: &DemSystem, fields: [&[f64]; F]) -> Vec<[f64; F]> {
+        let g = &self.gas.grid;
+        let kern = &self.kern;
+        (0..dem.p.len())
+            .into_par_iter()
+            .with_min_len(256)
+            .map(|i| {
+                let mut acc = [0.0; F];
+                kern[i].for_each(g, |c, w| {
+                    for k in 0..F {
+                        acc[k] += w * fields[k][c];
+                    }
+                });
+                acc
+            })
+            .collect()
+    }
+
+    /// Step 2: drag coefficients at the particles and the sink on the faces.
+    fn map_drag(&mut self, dem: &mut DemSystem) {
+        let n = dem.p.len();
+        let uc = self.gas.centre_velocities().clone();
+        let mu = self.gas.par.mu;
+        let law = self.law;
+        let at = self.interpolate(dem, [&self.gas.eps, &uc[0], &uc[1], &uc[2], &self.gas.rho]);
+        let p = &dem.p;
+        let coef: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let [eps, ux, uy, uz, rho] = at[i];
+                let slip = (V3::new(ux, uy, uz) - p.vel[i]).norm();
+                let d = 2.0 * p.radius[i];
+                let vp = std::f64::consts::PI / 6.0 * d * d * d;
+                vp * drag::beta_over_eps_s(law, eps, slip, d, rho, mu)
+            })
+            .collect();
+        self.eps_at_particle = at.iter().map(|a| a[0]).collect();
+        let vcell = self.gas.grid.cell_volume();
+        let mut out = [std::mem::take(&mut self.cell_b), std::mem::take(&mut self.cell_bv[0]), std::mem::take(&mut self.cell_bv[1]), std::mem::take(&mut self.cell_bv[2])];
+        let coef_ref = &coef;
+        self.scatter(
+            dem,
+            |i| {
+                let c = coef_ref[i] / vcell;
+                let v = p.vel[i];
+                [c, c * v.x, c * v.y, c * v.z]
+            },
+            &mut out,
+        );
+        let [b, bx, by, bz] = out;
+        self.cell_b = b;
+        self.cell_bv = [bx, by, bz];
+        // Faces: mean of the adjacent cells.
+        let g = &self.gas.grid;
+        for d in 0..3 {
+            for f in 0..g.nface(d) {
+                let (b, bv) = match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => {
+                        let (lo, hi) = (lo as usize, hi as usize);
+                        (0.5 * (self.cell_b[lo] + self.cell_b[hi]), 0.5 * (self.cell_bv[d][lo] + self.cell_bv[d][hi]))
+                    }
+                    FaceKind::Outlet { lo } => (self.cell_b[lo as usize], self.cell_bv[d][lo as usize]),
+                    _ => (0.0, 0.0),
+                };
+                self.gas.sink_b[d][f] = b;
+                self.gas.sink_bv[d][f] = bv;
+            }
+        }
+        dem.drag_coef = coef;
+    }
+
+    /// Step 4: gas velocity and pressure-gradient force at the particles.
+    fn interpolate_back(&mut self, dem: &mut DemSystem) {
+        let uc = self.gas.centre_velocities().clone();
+        let gp = self.gas.pressure_gradient();
+        let at = self.interpolate(dem, [&uc[0], &uc[1], &uc[2], &gp[0], &gp[1], &gp[2]]);
+        let p = &dem.p;
+        dem.drag_gas_vel = at.iter().map(|a| V3::new(a[0], a[1], a[2])).collect();
+        dem.ext_force = at
+            .iter()
+            .enumerate()
+            .map(|(i, a)| -V3::new(a[3], a[4], a[5]) * (4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3)))
+            .collect();
+    }
+
+    /// One flow step: map, gas, interpolate, sub-cycle the particles.
+    pub fn flow_step(&mut self, dem: &mut DemSystem) -> Result<StepStats, NumericalError> {
+        let t0 = Instant::now();
+        let has_p = !dem.p.is_empty();
+        if has_p {
+            self.map_porosity(dem);
+            self.map_drag(dem);
+        } else {
+            let eps = self.gas.eps.clone();
+            self.gas.set_porosity(&eps);
+        }
+        let t1 = Instant::now();
+        let st = self.gas.step()?;
+        let t2 = Instant::now();
+        if has_p {
+            self.interpolate_back(dem);
+        }
+        let t3 = Instant::now();
+        if has_p && !self.frozen {
+            for _ in 0..self.substeps {
+                dem.step()?;
+            }
+        } else {
+            // Keep the clocks together when the particles do not move.
+            dem.time += self.substeps as f64 * dem.dt;
+        }
+        let t4 = Instant::now();
+        self.times.coupling += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+        self.times.gas += (t2 - t1).as_secs_f64();
+        self.times.dem += (t4 - t3).as_secs_f64();
+        self.record(&st);
+        Ok(st)
+    }
+
+    fn record(&mut self, st: &StepStats) {
+        let r = &mut self.report;
+        let dt = self.gas.par.dt;
+        r.flow_steps += 1;
+        self.iter_sum += st.solve.iterations as u64;
+        self.resid_sum += st.solve.rel_residual;
+        r.pressure_iterations_max = r.pressure_iterations_max.max(st.solve.iterations);
+        r.pressure_residual_max = r.pressure_residual_max.max(st.solve.rel_residual);
+        r.pressure_iterations_mean = self.iter_sum as f64 / r.flow_steps as f64;
+        r.pressure_residual_mean = self.resid_sum / r.flow_steps as f64;
+        r.momentum_sweeps_max = r.momentum_sweeps_max.max(st.sweeps);
+        r.max_cfl = r.max_cfl.max(st.cfl);
+        r.mass_in_kg += st.mass_in * dt;
+        r.mass_out_kg += st.mass_out * dt;
+        r.mass_stored_change_kg = st.mass - self.mass0;
+        r.mass_balance_error = if r.mass_in_kg > 0.0 { (r.mass_out_kg - r.mass_in_kg + r.mass_stored_change_kg) / r.mass_in_kg } else { 0.0 };
+        if self.gas.steps % self.dp_every == 0 {
+            self.dp_t.push(self.gas.time);
+            self.dp.push(self.pressure_drop());
+        }
+    }
+
+    /// p(z_a) - p(z_b) with layer-averaged pressures; the outlet (top) is 0.
+    pub fn pressure_drop(&self) -> f64 {
+        let g = &self.gas.grid;
+        let top = g.lo[2] + g.n[2] as f64 * g.h[2];
+        let p_at = |z: f64| if z >= top - 1e-12 { 0.0 } else { self.gas.layer_pressure(z) };
+        p_at(self.dp_heights[0]) - p_at(self.dp_heights[1])
+    }
+
+    /// Fill the time-averaged pressure-drop statistics of the report.
+    pub fn finish_report(&mut self) -> GasReport {
+        let n = self.dp.len();
+        let t_end = self.dp_t.last().copied().unwrap_or(0.0);
+        let t_skip = (0.1 * t_end).min(2.0);
+        let vals: Vec<f64> = self.dp_t.iter().zip(&self.dp).filter(|(t, _)| **t >= t_skip).map(|(_, v)| *v).collect();
+        if n > 0 && !vals.is_empty() {
+            let m = vals.iter().sum::<f64>() / vals.len() as f64;
+            let rms = (vals.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / vals.len() as f64).sqrt();
+            self.report.pressure_drop_mean_pa = m;
+            self.report.pressure_drop_rms_pa = rms;
+        }
+        self.report.pressure_drop_heights_m = self.dp_heights;
+        self.report.clone()
+    }
+
+    /// Cell-centre fields for output: eps_f (N), u_f (N x 3 flattened), p (N).
+    pub fn fields(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let uc = self.gas.centre_velocities().clone();
+        let n = self.gas.grid.ncell();
+        let mut u = Vec::with_capacity(3 * n);
+        for c in 0..n {
+            u.extend_from_slice(&[uc[0][c], uc[1][c], uc[2][c]]);
+        }
+        (self.gas.eps.clone(), u, self.gas.p.clone())
+    }
+}

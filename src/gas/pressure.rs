@@ -1,0 +1,189 @@
+//! The pressure-correction system of one flow step and its solvers.
+//!
+//! For every fluid cell c (physics.md 1, [2.1] linearised in p'):
+//!
+//! ```text
+//! (V eps_c psi / dt) p'_c + sum_f G_f (p'_c - p'_nb) = b_c
+//! ```
+//!
+//! with psi = M/(R T) (ideal-gas compressibility), G_f = A_f eps_f / (a_f h)
+//! from the momentum predictor's diagonal a_f, and b_c minus the cell's
+//! mass imbalance after the predictor (kg/s). The matrix is symmetric and
+//! positive definite (the outlet is a Dirichlet boundary, the compressibility
+//! adds to the diagonal), so preconditioned conjugate gradients apply.
+//!
+//! Two solvers: a matrix-free Jacobi-preconditioned CG on the 7-point
+//! stencil (default) and faer's sparse Cholesky (LLT), refactorised every step
+//! (`gas.pressure_solver = "cholesky"`); `spoutlab sweep pressure-solver`
+//! measures both.
+
+use crate::error::NumericalError;
+
+/// 7-point stencil in compact form: per cell a diagonal and six
+/// (neighbour, coefficient) pairs; an absent neighbour points to the cell
+/// itself with coefficient 0.
+#[derive(Debug, Clone, Default)]
+pub struct Stencil {
+    pub diag: Vec<f64>,
+    pub nbr: Vec<[u32; 6]>,
+    pub off: Vec<[f64; 6]>,
+}
+
+impl Stencil {
+    pub fn new(n: usize) -> Self {
+        Stencil { diag: vec![0.0; n], nbr: vec![[0; 6]; n], off: vec![[0.0; 6]; n] }
+    }
+    pub fn len(&self) -> usize {
+        self.diag.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.diag.is_empty()
+    }
+    /// y = A x, A = diag - sum off (off are the positive couplings G).
+    #[inline]
+    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for c in 0..self.diag.len() {
+            let nb = &self.nbr[c];
+            let g = &self.off[c];
+            let mut s = self.diag[c] * x[c];
+            for k in 0..6 {
+                s -= g[k] * x[nb[k] as usize];
+            }
+            y[c] = s;
+        }
+    }
+}
+
+/// Statistics of one pressure solve.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SolveStats {
+    pub iterations: usize,
+    /// Final ||r|| / ||b|| (0 when b = 0).
+    pub rel_residual: f64,
+}
+
+/// Scratch vectors of the CG solver (reused between steps).
+#[derive(Debug, Clone, Default)]
+pub struct CgScratch {
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    inv_d: Vec<f64>,
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four partial sums in a fixed order: deterministic and vectorisable.
+    let mut s = [0.0f64; 4];
+    let n4 = a.len() / 4 * 4;
+    for i in (0..n4).step_by(4) {
+        s[0] += a[i] * b[i];
+        s[1] += a[i + 1] * b[i + 1];
+        s[2] += a[i + 2] * b[i + 2];
+        s[3] += a[i + 3] * b[i + 3];
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for i in n4..a.len() {
+        t += a[i] * b[i];
+    }
+    t
+}
+
+/// Jacobi-preconditioned conjugate gradients from the initial guess in `x`.
+/// Converged when ||r||_2 <= tol ||b||_2 or ||r||_2 <= abs_tol.
+pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: usize, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+    let n = a.len();
+    s.r.resize(n, 0.0);
+    s.z.resize(n, 0.0);
+    s.p.resize(n, 0.0);
+    s.q.resize(n, 0.0);
+    s.inv_d.resize(n, 0.0);
+    for c in 0..n {
+        s.inv_d[c] = 1.0 / a.diag[c];
+    }
+    a.apply(x, &mut s.q);
+    for c in 0..n {
+        s.r[c] = b[c] - s.q[c];
+    }
+    let bnorm = dot(b, b).sqrt();
+    let target = (tol * bnorm).max(abs_tol);
+    let mut rnorm = dot(&s.r, &s.r).sqrt();
+    if !rnorm.is_finite() {
+        return Err(NumericalError { diagnosis: format!("pressure solve: non-finite right-hand side (||b|| = {bnorm:e})") });
+    }
+    let rel = |r: f64| if bnorm > 0.0 { r / bnorm } else { 0.0 };
+    if rnorm <= target {
+        return Ok(SolveStats { iterations: 0, rel_residual: rel(rnorm) });
+    }
+    for c in 0..n {
+        s.z[c] = s.r[c] * s.inv_d[c];
+        s.p[c] = s.z[c];
+    }
+    let mut rz = dot(&s.r, &s.z);
+    for it in 1..=max_iter {
+        a.apply(&s.p, &mut s.q);
+        let pq = dot(&s.p, &s.q);
+        if !(pq > 0.0) {
+            return Err(NumericalError {
+                diagnosis: format!("pressure solve: the matrix is not positive definite (p.Ap = {pq:e} at iteration {it}); check eps_f and the time step"),
+            });
+        }
+        let alpha = rz / pq;
+        for c in 0..n {
+            x[c] += alpha * s.p[c];
+            s.r[c] -= alpha * s.q[c];
+        }
+        rnorm = dot(&s.r, &s.r).sqrt();
+        if rnorm <= target {
+            return Ok(SolveStats { iterations: it, rel_residual: rel(rnorm) });
+        }
+        for c in 0..n {
+            s.z[c] = s.r[c] * s.inv_d[c];
+        }
+        let rz_new = dot(&s.r, &s.z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for c in 0..n {
+            s.p[c] = s.z[c] + beta * s.p[c];
+        }
+    }
+    Err(NumericalError {
+        diagnosis: format!(
+            "pressure solve did not converge: relative residual {:.3e} after {max_iter} iterations (tolerance {tol:e}); raise gas.pressure_max_iter, loosen gas.pressure_tol or reduce gas.dt_flow_s",
+            rel(rnorm)
+        ),
+    })
+}
+
+/// Sparse Cholesky (faer) of the same system: assemble the lower triangle,
+/// factorise, solve. Returns the statistics of one direct solve (1 "iteration").
+pub fn cholesky(a: &Stencil, b: &[f64], x: &mut [f64]) -> Result<SolveStats, NumericalError> {
+    use faer::prelude::Solve;
+    use faer::sparse::{SparseColMat, Triplet};
+    let n = a.len();
+    let mut trip = Vec::with_capacity(n * 4);
+    for c in 0..n {
+        trip.push(Triplet::new(c, c, a.diag[c]));
+        for k in 0..6 {
+            let j = a.nbr[c][k] as usize;
+            if j != c && a.off[c][k] != 0.0 {
+                trip.push(Triplet::new(j, c, -a.off[c][k]));
+            }
+        }
+    }
+    let m = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip)
+        .map_err(|e| NumericalError { diagnosis: format!("pressure matrix assembly failed: {e:?}") })?;
+    let llt = m
+        .sp_cholesky(faer::Side::Lower)
+        .map_err(|e| NumericalError { diagnosis: format!("pressure matrix is not positive definite (Cholesky failed: {e:?})") })?;
+    let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+    let sol = llt.solve(&rhs);
+    for i in 0..n {
+        x[i] = sol[(i, 0)];
+    }
+    let mut y = vec![0.0; n];
+    a.apply(x, &mut y);
+    let rn: f64 = y.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum::<f64>().sqrt();
+    let bn = dot(b, b).sqrt();
+    Ok(SolveStats { iterations: 1, rel_residual: if bn > 0.0 { rn / bn } else { 0.0 } })
+}

@@ -1,0 +1,506 @@
+//! One flow step of the volume-averaged gas equations [2.1]-[2.3] on the
+//! staggered grid (physics.md 1), pressure-correction form:
+//!
+//! 1. Predictor for the interstitial face velocity u* of each component,
+//!    per unit gas mass (the momentum equation [2.2] divided by eps rho):
+//!    `(u* - u^n)/dt + (u.grad) u* = -grad p^n / rho - (B/(eps rho)) (u* - v_s)
+//!    + g + nu lap u^n`, with implicit first-order upwind convection (lagged
+//!    advecting velocity, symmetric Gauss-Seidel sweeps), the drag sink
+//!    [2.4] implicit (B = sum V_i beta_i/(1-eps_f) W / V_cell, kg/(m^3 s),
+//!    v_s its weighted particle velocity) and explicit viscosity (mu_f
+//!    Laplacian; the grad-eps and transpose parts of div(eps tau) [2.3] are
+//!    dropped - they are small next to the drag in a bed).
+//! 2. Pressure correction p' from the linearised continuity equation [2.1]
+//!    with rho = p M/(R T) (see [`super::pressure`]), then
+//!    `u = u* - grad p' / (a rho)`, `p += p'`, `rho = (p_out + p) M/(R T)`.
+//!
+//! Mass is conserved to the pressure-solve tolerance: the discrete
+//! continuity equation holds for the face mass fluxes rho_f eps_f u A.
+
+use crate::error::NumericalError;
+use crate::gas::config::{GasCase, PressureSolverChoice, R_GAS};
+use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
+use crate::gas::pressure::{self, CgScratch, SolveStats, Stencil};
+
+/// Gas properties and numerical settings.
+#[derive(Debug, Clone)]
+pub struct GasParams {
+    /// Flow time step, s.
+    pub dt: f64,
+    /// Dynamic viscosity, Pa s.
+    pub mu: f64,
+    /// Ideal-gas compressibility M/(R T), s^2/m^2.
+    pub psi: f64,
+    /// Absolute outlet pressure, Pa.
+    pub p_out: f64,
+    pub gravity: [f64; 3],
+    pub max_cfl: f64,
+    pub tol: f64,
+    pub max_iter: usize,
+    pub solver: PressureSolverChoice,
+    pub eps_min: f64,
+}
+
+impl GasParams {
+    pub fn from_case(g: &GasCase, gravity: [f64; 3]) -> Self {
+        GasParams {
+            dt: g.dt_flow_s,
+            mu: g.viscosity_pa_s,
+            psi: g.molar_mass_kg_mol / (R_GAS * g.temperature_k),
+            p_out: g.outlet_pressure_pa,
+            gravity,
+            max_cfl: g.max_cfl,
+            tol: g.pressure_tol,
+            max_iter: g.pressure_max_iter,
+            solver: g.pressure_solver,
+            eps_min: g.eps_min,
+        }
+    }
+}
+
+/// Per-step diagnostics.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepStats {
+    pub solve: SolveStats,
+    /// Gauss-Seidel sweeps of the momentum predictor (largest component).
+    pub sweeps: usize,
+    /// Largest |u| dt / h over the faces after the step.
+    pub cfl: f64,
+    /// Mass flow in through the inlets and out through the outlet, kg/s.
+    pub mass_in: f64,
+    pub mass_out: f64,
+    /// Gas mass in the domain after the step, kg.
+    pub mass: f64,
+}
+
+pub struct GasSystem {
+    pub grid: Grid,
+    pub par: GasParams,
+    /// Gauge pressure relative to the outlet, Pa (absolute = p_out + p).
+    pub p: Vec<f64>,
+    /// Density, kg/m^3.
+    pub rho: Vec<f64>,
+    /// Gas volume fraction now and at the previous step.
+    pub eps: Vec<f64>,
+    pub eps_old: Vec<f64>,
+    /// Interstitial velocity per component on its faces, m/s.
+    pub vel: [Vec<f64>; 3],
+    /// Drag coefficient B per face, kg/(m^3 s), and B v_s, kg/(m^2 s^2).
+    pub sink_b: [Vec<f64>; 3],
+    pub sink_bv: [Vec<f64>; 3],
+    pub time: f64,
+    pub steps: u64,
+    pub last: StepStats,
+    // Scratch.
+    diag: [Vec<f64>; 3],
+    rhs: [Vec<f64>; 3],
+    coef: [Vec<[f64; 6]>; 3],
+    centre_vel: [Vec<f64>; 3],
+    stencil: Stencil,
+    b: Vec<f64>,
+    dp: Vec<f64>,
+    cg: CgScratch,
+}
+
+impl GasSystem {
+    /// Gas at rest in hydrostatic equilibrium, eps_f = 1.
+    pub fn new(grid: Grid, par: GasParams) -> Self {
+        let nc = grid.ncell();
+        let mut p = vec![0.0; nc];
+        let top = grid.lo[2] + grid.n[2] as f64 * grid.h[2];
+        let rho0 = par.p_out * par.psi;
+        for (c, pc) in p.iter_mut().enumerate() {
+            let z = grid.centre(c)[2];
+            *pc = -rho0 * par.gravity[2] * (top - z);
+        }
+        let rho = p.iter().map(|q| (par.p_out + q) * par.psi).collect();
+        let vel = [0, 1, 2].map(|d| vec![0.0; grid.nface(d)]);
+        let zeros = |d: usize| vec![0.0; grid.nface(d)];
+        GasSystem {
+            p,
+            rho,
+            eps: vec![1.0; nc],
+            eps_old: vec![1.0; nc],
+            vel,
+            sink_b: [zeros(0), zeros(1), zeros(2)],
+            sink_bv: [zeros(0), zeros(1), zeros(2)],
+            time: 0.0,
+            steps: 0,
+            last: StepStats::default(),
+            diag: [zeros(0), zeros(1), zeros(2)],
+            rhs: [zeros(0), zeros(1), zeros(2)],
+            coef: [0, 1, 2].map(|d| vec![[0.0; 6]; grid.nface(d)]),
+            centre_vel: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
+            stencil: Stencil::new(nc),
+            b: vec![0.0; nc],
+            dp: vec![0.0; nc],
+            cg: CgScratch::default(),
+            grid,
+            par,
+        }
+    }
+
+    /// Set a new porosity field (the previous one is kept for the d(eps)/dt
+    /// term of [2.1]). Values are clamped to [eps_min, 1].
+    pub fn set_porosity(&mut self, eps: &[f64]) {
+        std::mem::swap(&mut self.eps, &mut self.eps_old);
+        let lo = self.par.eps_min;
+        for (e, &v) in self.eps.iter_mut().zip(eps) {
+            *e = v.clamp(lo, 1.0);
+        }
+    }
+
+    fn fixed_face_cell(&self, d: usize, f: usize) -> usize {
+        let g = &self.grid;
+        let mut ijk = g.face_ijk(d, f);
+        if ijk[d] == g.n[d] {
+            ijk[d] -= 1;
+        }
+        g.cell(ijk[0], ijk[1], ijk[2])
+    }
+
+    /// Cell-centre velocity (mean of the two faces), m/s.
+    fn update_centre_velocities(&mut self) {
+        let g = &self.grid;
+        for d in 0..3 {
+            let v = &self.vel[d];
+            let out = &mut self.centre_vel[d];
+            for c in 0..g.ncell() {
+                let f = &g.cell_faces[c];
+                out[c] = 0.5 * (v[f[2 * d] as usize] + v[f[2 * d + 1] as usize]);
+            }
+        }
+    }
+
+    /// Cell-centre velocities of the current field (for interpolation to
+    /// particles and output), m/s.
+    pub fn centre_velocities(&mut self) -> &[Vec<f64>; 3] {
+        self.update_centre_velocities();
+        &self.centre_vel
+    }
+
+    /// Pressure gradient at cell centres (mean of the face gradients), Pa/m.
+    pub fn pressure_gradient(&self) -> [Vec<f64>; 3] {
+        let g = &self.grid;
+        let nc = g.ncell();
+        let mut out = [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]];
+        for d in 0..3 {
+            let fg = |f: usize| -> Option<f64> {
+                match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => Some((self.p[hi as usize] - self.p[lo as usize]) / g.h[d]),
+                    FaceKind::Outlet { lo } => Some(-self.p[lo as usize] / (0.5 * g.h[d])),
+                    _ => None,
+                }
+            };
+            for c in 0..nc {
+                let f = &g.cell_faces[c];
+                let a = fg(f[2 * d] as usize);
+                let b = fg(f[2 * d + 1] as usize);
+                out[d][c] = match (a, b) {
+                    (Some(x), Some(y)) => 0.5 * (x + y),
+                    (Some(x), None) | (None, Some(x)) => x,
+                    (None, None) => 0.0,
+                };
+            }
+        }
+        out
+    }
+
+    /// Advance the gas by one flow step with the current porosity and sink.
+    pub fn step(&mut self) -> Result<StepStats, NumericalError> {
+        let dt = self.par.dt;
+        let nu_mu = self.par.mu;
+        // Inlet faces: interstitial velocity from the superficial one.
+        for d in 0..3 {
+            for f in 0..self.grid.nface(d) {
+                if self.grid.kind[d][f] == FaceKind::Fixed {
+                    let us = self.grid.inflow[d][f];
+                    self.vel[d][f] = if us != 0.0 {
+                        let c = self.fixed_face_cell(d, f);
+                        us / self.eps[c]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        }
+        self.update_centre_velocities();
+        let g = &self.grid;
+        // 1. Momentum predictor, per component.
+        let mut sweeps_max = 0;
+        for d in 0..3 {
+            let nf = g.nface(d);
+            let hd = g.h[d];
+            for f in 0..nf {
+                let (lo, hi, dist, p_hi) = match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, hd, self.p[hi as usize]),
+                    FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * hd, 0.0),
+                    _ => {
+                        self.diag[d][f] = 1.0;
+                        self.rhs[d][f] = self.vel[d][f];
+                        self.coef[d][f] = [0.0; 6];
+                        continue;
+                    }
+                };
+                let rho_f = 0.5 * (self.rho[lo] + self.rho[hi]);
+                let eps_f = 0.5 * (self.eps[lo] + self.eps[hi]);
+                let u0 = self.vel[d][f];
+                let nbr = &g.nb[d][f];
+                let mut a = 1.0 / dt;
+                let mut c6 = [0.0; 6];
+                let mut visc = 0.0;
+                for e in 0..3 {
+                    let adv = 0.5 * (self.centre_vel[e][lo] + self.centre_vel[e][hi]);
+                    let he = g.h[e];
+                    let cc = adv.abs() / he;
+                    // Upwind side: -e when adv > 0.
+                    let side = if adv > 0.0 { 0 } else { 1 };
+                    let code = nbr[2 * e + side];
+                    a += cc;
+                    match code {
+                        GHOST_ANTI => a += cc,
+                        GHOST_SYM => a -= cc,
+                        _ => c6[2 * e + side] = cc,
+                    }
+                    // Explicit viscous term, nu lap u.
+                    let val = |code: i32| -> f64 {
+                        match code {
+                            GHOST_ANTI => -u0,
+                            GHOST_SYM => u0,
+                            k => self.vel[d][k as usize],
+                        }
+                    };
+                    visc += (val(nbr[2 * e]) - 2.0 * u0 + val(nbr[2 * e + 1])) / (he * he);
+                }
+                let eps_rho = eps_f * rho_f;
+                let bf = self.sink_b[d][f];
+                a += bf / eps_rho;
+                let gradp = (p_hi - self.p[lo]) / dist;
+                let rhs = u0 / dt - gradp / rho_f + self.par.gravity[d] + nu_mu / rho_f * visc + self.sink_bv[d][f] / eps_rho;
+                self.diag[d][f] = a;
+                self.rhs[d][f] = rhs;
+                self.coef[d][f] = c6;
+            }
+            // Symmetric Gauss-Seidel sweeps (forward, backward), in place.
+            let vel = &mut self.vel[d];
+            let (diag, rhs, coef, nbt) = (&self.diag[d], &self.rhs[d], &self.coef[d], &g.nb[d]);
+            let kinds = &g.kind[d];
+            let solvable: Vec<usize> = (0..nf).filter(|&f| matches!(kinds[f], FaceKind::Interior { .. } | FaceKind::Outlet { .. })).collect();
+            let scale = solvable.iter().map(|&f| rhs[f].abs() / diag[f]).fold(0.0, f64::max) + 1e-12;
+            let mut sweeps = 0;
+            for _ in 0..50 {
+                let mut change = 0.0f64;
+                let mut upd = |f: usize, vel: &mut Vec<f64>| {
+                    let c6 = &coef[f];
+                    let nb = &nbt[f];
+                    let mut s = rhs[f];
+                    for k in 0..6 {
+                        if c6[k] != 0.0 {
+                            s += c6[k] * vel[nb[k] as usize];
+                        }
+                    }
+                    let v = s / diag[f];
+                    change = change.max((v - vel[f]).abs());
+                    vel[f] = v;
+                };
+                for &f in solvable.iter() {
+                    upd(f, vel);
+                }
+                for &f in solvable.iter().rev() {
+                    upd(f, vel);
+                }
+                sweeps += 1;
+                if change <= 1e-12 * scale.max(1.0) {
+                    break;
+                }
+            }
+            sweeps_max = sweeps_max.max(sweeps);
+            copy_aliases(g, d, vel);
+        }
+        // 2. Pressure correction.
+        let vol = g.cell_volume();
+        let psi = self.par.psi;
+        let nc = g.ncell();
+        for c in 0..nc {
+            self.stencil.nbr[c] = [c as u32; 6];
+            self.stencil.off[c] = [0.0; 6];
+            if g.blocked[c] {
+                self.stencil.diag[c] = 1.0;
+                self.b[c] = 0.0;
+                continue;
+            }
+            let mut diag = vol * self.eps[c] * psi / dt;
+            // Mass imbalance: storage from the porosity change + net outflow.
+            let mut imb = vol * self.rho[c] * (self.eps[c] - self.eps_old[c]) / dt;
+            let faces = &g.cell_faces[c];
+            for d in 0..3 {
+                let area = g.area(d);
+                for s in 0..2 {
+                    let f = faces[2 * d + s] as usize;
+                    let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
+                    let flux = self.face_mass_flux(d, f);
+                    imb += sign * flux;
+                    let (gcoef, other) = match g.kind[d][f] {
+                        FaceKind::Interior { lo, hi } => {
+                            let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
+                            let other = if lo as usize == c { hi } else { lo };
+                            (area * eps_f / (self.diag[d][f] * g.h[d]), Some(other))
+                        }
+                        FaceKind::Outlet { lo } => (area * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]), None),
+                        _ => (0.0, None),
+                    };
+                    diag += gcoef;
+                    if let Some(o) = other {
+                        self.stencil.nbr[c][2 * d + s] = o;
+                        self.stencil.off[c][2 * d + s] = gcoef;
+                    }
+                }
+            }
+            self.stencil.diag[c] = diag;
+            self.b[c] = -imb;
+        }
+        let inflow = self.inflow_mass_rate();
+        let abs_tol = 1e-14 * (inflow + vol * self.rho.first().copied().unwrap_or(1.2) / dt * 1e-6);
+        // Warm start: the previous correction (the corrections of successive
+        // steps are correlated); dp is zeroed only at the first step.
+        let solve = match self.par.solver {
+            PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, &mut self.cg),
+            PressureSolverChoice::Cholesky => pressure::cholesky(&self.stencil, &self.b, &mut self.dp),
+        }
+        .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?;
+        // Correct velocities with the old density (as in the flux), then p, rho.
+        for d in 0..3 {
+            for f in 0..g.nface(d) {
+                let (lo, hi, dist, dphi) = match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, g.h[d], self.dp[hi as usize]),
+                    FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * g.h[d], 0.0),
+                    _ => continue,
+                };
+                let rho_f = 0.5 * (self.rho[lo] + self.rho[hi]);
+                self.vel[d][f] -= (dphi - self.dp[lo]) / (dist * self.diag[d][f] * rho_f);
+            }
+            copy_aliases(g, d, &mut self.vel[d]);
+        }
+        // Mass flows with the corrected velocities and the old density.
+        let mass_out = self.outflow_mass_rate();
+        for c in 0..nc {
+            self.p[c] += self.dp[c];
+            self.rho[c] = (self.par.p_out + self.p[c]) * psi;
+        }
+        let mass: f64 = (0..nc).filter(|&c| !g.blocked[c]).map(|c| vol * self.eps[c] * self.rho[c]).sum();
+        // CFL and finiteness.
+        let mut cfl = 0.0f64;
+        let mut worst = (0usize, 0usize);
+        for d in 0..3 {
+            for (f, v) in self.vel[d].iter().enumerate() {
+                let c = v.abs() * dt / g.h[d];
+                if !(c <= cfl) {
+                    cfl = if c.is_nan() { f64::INFINITY } else { c };
+                    worst = (d, f);
+                }
+            }
+        }
+        if !self.p.iter().all(|x| x.is_finite()) || !cfl.is_finite() {
+            return Err(NumericalError {
+                diagnosis: format!(
+                    "t = {:.6e} s (flow step {}): the gas field became non-finite (pressure or velocity NaN/inf); reduce gas.dt_flow_s",
+                    self.time, self.steps
+                ),
+            });
+        }
+        self.time += dt;
+        self.steps += 1;
+        let st = StepStats { solve, sweeps: sweeps_max, cfl, mass_in: inflow, mass_out, mass };
+        self.last = st;
+        if cfl > self.par.max_cfl {
+            let (d, f) = worst;
+            let ijk = g.face_ijk(d, f);
+            let axis = ["x", "y", "z"][d];
+            return Err(NumericalError {
+                diagnosis: format!(
+                    "t = {:.6e} s (flow step {}): Courant number {:.3} above gas.max_cfl = {} at the {axis}-face ({}, {}, {}) (u_{axis} = {:.3} m/s, h = {:.3e} m, dt_flow = {:e} s); reduce gas.dt_flow_s to below {:.3e} s",
+                    self.time,
+                    self.steps,
+                    cfl,
+                    self.par.max_cfl,
+                    ijk[0],
+                    ijk[1],
+                    ijk[2],
+                    self.vel[d][f],
+                    g.h[d],
+                    dt,
+                    dt * self.par.max_cfl / cfl
+                ),
+            });
+        }
+        Ok(st)
+    }
+
+    /// Mass flux rho_f eps_f u A through a face along +d, kg/s (density of
+    /// the current step).
+    #[inline]
+    pub fn face_mass_flux(&self, d: usize, f: usize) -> f64 {
+        let g = &self.grid;
+        let area = g.area(d);
+        match g.kind[d][f] {
+            FaceKind::Interior { lo, hi } => {
+                let (lo, hi) = (lo as usize, hi as usize);
+                0.5 * (self.rho[lo] + self.rho[hi]) * 0.5 * (self.eps[lo] + self.eps[hi]) * self.vel[d][f] * area
+            }
+            FaceKind::Outlet { lo } => self.rho[lo as usize] * self.eps[lo as usize] * self.vel[d][f] * area,
+            FaceKind::Fixed => {
+                let us = g.inflow[d][f];
+                if us == 0.0 {
+                    0.0
+                } else {
+                    self.rho[self.fixed_face_cell(d, f)] * us * area
+                }
+            }
+            FaceKind::Alias(_) => 0.0,
+        }
+    }
+
+    /// Mass inflow through the inlet faces, kg/s.
+    pub fn inflow_mass_rate(&self) -> f64 {
+        let g = &self.grid;
+        (0..g.nface(2)).filter(|&f| g.inflow[2][f] != 0.0).map(|f| self.face_mass_flux(2, f)).sum()
+    }
+
+    /// Mass outflow through the outlet, kg/s.
+    pub fn outflow_mass_rate(&self) -> f64 {
+        let g = &self.grid;
+        (0..g.nface(2)).filter(|&f| matches!(g.kind[2][f], FaceKind::Outlet { .. })).map(|f| self.face_mass_flux(2, f)).sum()
+    }
+
+    /// Mean gauge pressure of the fluid cells in the layer containing z, Pa.
+    pub fn layer_pressure(&self, z: f64) -> f64 {
+        let g = &self.grid;
+        let k = (((z - g.lo[2]) / g.h[2]).floor().max(0.0) as usize).min(g.n[2] - 1);
+        let mut s = 0.0;
+        let mut n = 0usize;
+        for j in 0..g.n[1] {
+            for i in 0..g.n[0] {
+                let c = g.cell(i, j, k);
+                if !g.blocked[c] {
+                    s += self.p[c];
+                    n += 1;
+                }
+            }
+        }
+        if n == 0 {
+            0.0
+        } else {
+            s / n as f64
+        }
+    }
+}
+
+fn copy_aliases(g: &Grid, d: usize, vel: &mut [f64]) {
+    if g.periodic[d] {
+        for f in 0..vel.len() {
+            if let FaceKind::Alias(t) = g.kind[d][f] {
+                vel[f] = vel[t as usize];
+            }
+        }
+    }
+}
