@@ -79,6 +79,16 @@ enum SweepCommand {
         #[arg(long)]
         quick: bool,
     },
+    /// Fluidization curve of a small 3 mm glass bed: pressure drop vs
+    /// superficial velocity (packed and coupled), u_mf vs Wen-Yu.
+    Fluidization {
+        /// Output directory for fluidization.{csv,json} and fluidization_curve.png.
+        #[arg(long, default_value = "runs/sweep_fluidization")]
+        out: PathBuf,
+        /// Fewer velocities and particles, shorter runs (smoke test).
+        #[arg(long)]
+        quick: bool,
+    },
 }
 
 pub fn main() -> i32 {
@@ -123,6 +133,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         }
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
+            SweepCommand::Fluidization { out, quick } => crate::coupling::sweep::fluidization(&out, quick),
         },
     }
 }

@@ -18,6 +18,7 @@
 pub mod drag;
 pub mod kernel;
 pub mod output;
+pub mod sweep;
 
 use crate::config::case::Case;
 use crate::dem::contact::V3;

@@ -1,0 +1,163 @@
+//! `spoutlab sweep fluidization`: the fluidization curve (pressure drop over
+//! the bed vs superficial velocity) of a small bed of 3 mm glass beads
+//! (0.03 x 0.03 m, free-slip gas walls, Koch-Hill drag).
+//!
+//! 1. The bed settles in a weak upflow (0.3 m/s, 0.25 s).
+//! 2. Packed-bed branch: the settled bed is frozen and the steady pressure
+//!    drop is computed at each velocity; u_mf is where it meets the bed
+//!    weight over the area (linear interpolation), compared with Wen & Yu.
+//! 3. Live branch: from the settled bed, a coupled run per velocity; the
+//!    pressure drop is time-averaged over the last 60% of the run.
+//!
+//! Writes `fluidization.csv` (u_m_s, dp_packed_pa, dp_live_pa,
+//! dp_live_rms_pa, weight_pa), `fluidization.json` (u_mf, Wen-Yu, settings)
+//! and `fluidization_curve.png` into the output directory.
+
+use super::drag::wen_yu_umf;
+use super::CfdDem;
+use crate::config::parse_case;
+use crate::dem::{self, DemSystem};
+use crate::gas::config::R_GAS;
+use crate::plot::{self, Series};
+use anyhow::Result;
+use std::f64::consts::PI;
+use std::path::Path;
+
+fn bed_text(n: usize, u: f64) -> String {
+    format!(
+        r#"
+name = "fluidization"
+[domain]
+shape = "box"
+size_m = [0.03, 0.03, 0.24]
+[[species]]
+name = "glass"
+diameter_m = 3.0e-3
+density_kg_m3 = 2505.0
+[contact.pp]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = {n}
+method = "lattice"
+region_max_m = [0.03, 0.03, 0.2]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 1.0
+[gas]
+cells = [5, 5, 40]
+dt_flow_s = 1.0e-4
+wall = "free_slip"
+background_velocity_m_s = {u:e}
+"#
+    )
+}
+
+fn build(n: usize, u: f64) -> Result<(DemSystem, CfdDem)> {
+    let path = Path::new("<fluidization sweep>");
+    let case = parse_case(path, &bed_text(n, u), &[])?;
+    let sim = dem::build(path, &case)?;
+    let cfd = CfdDem::build(path, &case, case.gas.as_ref().expect("gas"), &sim)?;
+    Ok((sim, cfd))
+}
+
+/// Gauge pressure at the plate (linear extrapolation from the two lowest
+/// layers) minus the gas column's own weight, Pa.
+pub fn bed_pressure_drop(cfd: &CfdDem) -> f64 {
+    let g = &cfd.gas.grid;
+    let p0 = cfd.gas.layer_pressure(g.lo[2] + 0.5 * g.h[2]);
+    let p1 = cfd.gas.layer_pressure(g.lo[2] + 1.5 * g.h[2]);
+    let rho = cfd.gas.par.p_out * cfd.gas.par.psi;
+    p0 + 0.5 * (p0 - p1) - rho * (-cfd.gas.par.gravity[2]) * g.n[2] as f64 * g.h[2]
+}
+
+pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
+    std::fs::create_dir_all(out)?;
+    let n = if quick { 600 } else { 1000 };
+    let t_live = if quick { 0.3 } else { 0.6 };
+    let us: Vec<f64> = if quick { vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0] } else { (1..=14).map(|k| 0.25 * k as f64).collect() };
+    let rho_f = 101_325.0 * 0.02896 / (R_GAS * 293.15);
+    let m = 2505.0 * PI / 6.0 * 27e-9;
+    let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / (0.03 * 0.03);
+    eprintln!("fluidization sweep: {n} beads, W/A = {w:.1} Pa; settling ...");
+    let (mut sim, mut cfd) = build(n, 0.3)?;
+    for _ in 0..2500 {
+        cfd.flow_step(&mut sim)?;
+    }
+    let settled = sim.p.pos.clone();
+    let mut rows = Vec::new();
+    for &u in &us {
+        let (mut s2, mut c2) = build(n, u)?;
+        s2.p.pos.clone_from(&settled);
+        c2.frozen = true;
+        c2.map_porosity(&s2);
+        let e = c2.gas.eps.clone();
+        c2.gas.eps_old.copy_from_slice(&e);
+        for _ in 0..400 {
+            c2.flow_step(&mut s2)?;
+        }
+        let packed = bed_pressure_drop(&c2);
+        // Live run from the settled bed.
+        let (mut s3, mut c3) = build(n, u)?;
+        s3.p.pos.clone_from(&settled);
+        c3.map_porosity(&s3);
+        let e = c3.gas.eps.clone();
+        c3.gas.eps_old.copy_from_slice(&e);
+        let steps = (t_live / 1e-4) as usize;
+        let mut vals = Vec::new();
+        for k in 0..steps {
+            c3.flow_step(&mut s3)?;
+            if k >= steps * 2 / 5 {
+                vals.push(bed_pressure_drop(&c3));
+            }
+        }
+        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+        let rms = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+        eprintln!("  U = {u:.2} m/s: packed {packed:.1} Pa, live {mean:.1} +- {rms:.1} Pa");
+        rows.push((u, packed, mean, rms));
+    }
+    let umf = rows
+        .windows(2)
+        .find(|p| p[0].1 <= w && p[1].1 > w)
+        .map(|p| p[0].0 + (w - p[0].1) * (p[1].0 - p[0].0) / (p[1].1 - p[0].1));
+    let wy = wen_yu_umf(3e-3, 2505.0, rho_f, 1.8e-5, 9.81);
+    let mut csv = String::from("u_m_s,dp_packed_pa,dp_live_pa,dp_live_rms_pa,weight_pa\n");
+    for (u, a, b, c) in &rows {
+        csv.push_str(&format!("{u},{a:.4},{b:.4},{c:.4},{w:.4}\n"));
+    }
+    crate::io::atomic::write_atomic(&out.join("fluidization.csv"), csv.as_bytes())?;
+    let summary = serde_json::json!({
+        "particles": n, "diameter_m": 3e-3, "density_kg_m3": 2505.0, "bed_area_m2": 0.03 * 0.03,
+        "weight_over_area_pa": w, "u_mf_measured_m_s": umf, "u_mf_wen_yu_m_s": wy,
+        "drag": "koch_hill", "live_run_s": t_live,
+    });
+    crate::io::atomic::write_atomic(&out.join("fluidization.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let umax = us.last().copied().unwrap_or(1.0);
+    let mut series = vec![
+        Series::line("packed (frozen) bed", rows.iter().map(|r| (r.0, r.1)).collect()),
+        Series::markers("coupled CFD-DEM, time average", rows.iter().map(|r| (r.0, r.2)).collect()),
+        Series::line("bed weight / area", vec![(0.0, w), (umax, w)]),
+    ];
+    if let Some(u) = umf {
+        series.push(Series::line(format!("u_mf measured {u:.2} m/s"), vec![(u, 0.0), (u, w)]));
+    }
+    series.push(Series::line(format!("u_mf Wen-Yu {wy:.2} m/s"), vec![(wy, 0.0), (wy, 0.5 * w)]));
+    plot::chart(
+        &out.join("fluidization_curve.png"),
+        &format!("Fluidization curve: {n} x 3 mm glass, 0.03 x 0.03 m bed"),
+        "superficial gas velocity U [m/s]",
+        "pressure drop over the bed [Pa]",
+        &series,
+        plot::Axes::default(),
+    )?;
+    println!("u_mf measured {:?} m/s, Wen-Yu {wy:.3} m/s; wrote {}", umf, out.display());
+    Ok(())
+}

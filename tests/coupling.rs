@@ -1,0 +1,342 @@
+//! Coupling tests (physics.md 2): drag closures in the dilute limit, the
+//! terminal velocity of a single particle (free and periodic), mapped volume
+//! conservation at walls and corners, the frozen packed bed against the drag
+//! law, and fluidization (pressure drop = bed weight / area, u_mf).
+//!
+//! The long fluidization test is cheap enough for `cargo test --release`;
+//! the full fluidization curve is `spoutlab sweep fluidization`.
+
+mod common_gas;
+
+use common_gas::{build, glass_header, plate_pressure};
+use spoutlab::coupling::drag::{beta_over_eps_s, koch_hill_f0, koch_hill_f3, wen_yu_umf};
+use spoutlab::coupling::kernel::for_each_weight;
+use spoutlab::gas::config::{DragChoice, R_GAS};
+use std::f64::consts::PI;
+
+const MU: f64 = 1.8e-5;
+
+fn rho_air() -> f64 {
+    101_325.0 * 0.02896 / (R_GAS * 293.15)
+}
+
+#[test]
+fn dilute_limit_is_stokes_for_every_closure() {
+    // At eps_s = 0 and vanishing slip V_p beta/(1-eps_f) must be 3 pi mu d
+    // (Stokes) exactly, and finite (eps_s ln eps_s -> 0, no 0/0).
+    let d = 1e-3;
+    let vp = PI / 6.0 * d * d * d;
+    for law in [DragChoice::KochHill, DragChoice::ErgunWenYu, DragChoice::Beetstra] {
+        let c = vp * beta_over_eps_s(law, 1.0, 0.0, d, 1.2, MU);
+        assert!(c.is_finite(), "{law:?}");
+        assert!((c / (3.0 * PI * MU * d) - 1.0).abs() < 1e-12, "{law:?}: {c} vs Stokes {}", 3.0 * PI * MU * d);
+    }
+    assert_eq!(koch_hill_f0(0.0), 1.0);
+    assert!((koch_hill_f3(0.0) - 0.0905).abs() < 1e-12);
+    // Continuity of F0 around the eps_s = 0.4 switch is not required by
+    // [2.7]; both branches must be finite and positive over (0, 0.65).
+    for k in 0..=65 {
+        let es = k as f64 / 100.0;
+        for law in [DragChoice::KochHill, DragChoice::ErgunWenYu, DragChoice::Beetstra] {
+            let b = beta_over_eps_s(law, 1.0 - es, 3.0, 3e-3, 1.2, MU);
+            assert!(b.is_finite() && b > 0.0, "{law:?} at eps_s = {es}: {b}");
+        }
+    }
+}
+
+/// Terminal velocity of Koch-Hill in the dilute limit (F0 = 1, F3 = 0.0905):
+/// 3 pi mu d u (1 + 0.5 F3 rho u d / mu) = (rho_p - rho_f) V g, solved.
+fn koch_hill_terminal(d: f64, rho_p: f64, rho_f: f64, g: f64) -> f64 {
+    let w = (rho_p - rho_f) * PI / 6.0 * d.powi(3) * g;
+    let a = 3.0 * PI * MU * d * 0.5 * koch_hill_f3(0.0) * rho_f * d / MU;
+    let b = 3.0 * PI * MU * d;
+    (-b + (b * b + 4.0 * a * w).sqrt()) / (2.0 * a)
+}
+
+fn terminal_case(walls: &str) -> String {
+    // A 100 um glass bead (Re ~ 4 at terminal velocity) in still air. Soft
+    // contacts (k_n = 0.01 N/m) only to satisfy the collision-step guard:
+    // the particle never touches anything. Cells of 10 mm: the bead's
+    // volume fraction in its cell is 5e-7, so F0 differs from 1 by 0.15%.
+    format!(
+        r#"{}
+[[placement]]
+species = "glass"
+count = 1
+method = "random"
+region_min_m = [0.0195, 0.0195, 0.37]
+region_max_m = [0.0205, 0.0205, 0.3802]
+[time]
+dt_coll_s = 5.0e-5
+end_s = 1.0
+[gas]
+cells = [4, 4, 40]
+dt_flow_s = 1.0e-4
+"#,
+        glass_header("terminal", [0.04, 0.04, 0.4], walls, 1e-4, 1e-2, 0.3)
+    )
+}
+
+fn run_terminal(walls: &str) {
+    let (_case, mut sim, mut cfd) = build(&terminal_case(walls), &[]);
+    let rho_f = rho_air();
+    let ut = koch_hill_terminal(1e-4, 2505.0, rho_f, 9.81);
+    // tau_p = m / (3 pi mu d) ~ 0.08 s; after 0.6 s (7.5 tau) the transient
+    // is below exp(-7.5) = 5.5e-4 of u_t.
+    //
+    // The particle is advanced here with the DEM's integrator [2.35] and the
+    // coupling's hooks (drag_coef, drag_gas_vel, ext_force = -V grad p,
+    // gravity) rather than by DemSystem::step: the DEM neighbour grid has
+    // cells of one diameter over the whole bounding box, (0.4 m / 100 um)^3
+    // cells here, which makes a 100 um particle in a 0.4 m column
+    // impractically slow (reported to the DEM owner).
+    cfd.frozen = true;
+    let g = sim.gravity;
+    let m = sim.p.mass[0];
+    for _ in 0..6000 {
+        cfd.flow_step(&mut sim).unwrap();
+        for _ in 0..cfd.substeps {
+            let f = sim.drag_coef[0] * (sim.drag_gas_vel[0] - sim.p.vel[0]) + sim.ext_force[0] + g * m;
+            sim.p.vel[0] += f * (sim.dt / m);
+            let v = sim.p.vel[0];
+            sim.p.pos[0] += v * sim.dt;
+        }
+    }
+    let v = sim.p.vel[0].z;
+    let ug = sim.drag_gas_vel[0].z;
+    let slip = ug - v;
+    eprintln!("walls [{walls}]: v_z = {v:.5} m/s, gas at particle {ug:.2e} m/s, slip {slip:.5}, analytic u_t = {ut:.5} m/s, z = {:.3}", sim.p.pos[0].z);
+    // 1%: the analytic solution neglects the bead's own volume fraction
+    // (0.15% in F0) and the gas it drags along (two-way coupling, ~d/h).
+    assert!(((-v) / ut - 1.0).abs() < 0.01, "fall velocity {} vs Koch-Hill terminal {ut}", -v);
+    assert!((slip / ut - 1.0).abs() < 0.01, "slip {slip} vs {ut}");
+}
+
+#[test]
+fn terminal_velocity_free_column() {
+    run_terminal(r#""x-", "x+", "y-", "y+", "z-", "z+""#);
+}
+
+#[test]
+fn terminal_velocity_periodic_column() {
+    // Gas periodic in x and y (no side walls).
+    run_terminal(r#""z-", "z+""#);
+}
+
+#[test]
+fn mapped_volume_is_particle_volume_at_walls_corners_and_faces() {
+    use spoutlab::gas::config::GasCase;
+    let text = format!(
+        r#"{}
+[[placement]]
+species = "glass"
+count = 1
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.01
+[gas]
+cells = [6, 3, 10]
+dt_flow_s = 1.0e-4
+"#,
+        glass_header("map", [0.03, 0.015, 0.05], r#""x-", "x+", "y-", "y+", "z-", "z+""#, 3e-3, 1e4, 0.3)
+    );
+    let case = spoutlab::config::parse_case(std::path::Path::new("t.toml"), &text, &[]).unwrap();
+    let g: &GasCase = case.gas.as_ref().unwrap();
+    let grid0 = spoutlab::gas::grid::Grid::from_case(&case, g);
+    let r: f64 = 1.5e-3;
+    let (lx, ly, lz): (f64, f64, f64) = (0.03, 0.015, 0.05);
+    // Touching walls, in corners, exactly on faces and cell centres, and a
+    // grid with a blocked solid block (weights renormalised over fluid cells).
+    let pts = [
+        [r, r, r],
+        [lx - r, ly - r, lz - r],
+        [r, ly / 2.0, lz / 2.0],
+        [0.005, 0.005, 0.005], // on three cell faces
+        [0.0075, 0.0075, 0.0075],
+        [lx / 2.0, r, lz - r],
+        [0.0123, 0.0071, 0.0333],
+    ];
+    let mut blocked = grid0.clone();
+    for c in 0..blocked.ncell() {
+        let x = blocked.centre(c);
+        blocked.blocked[c] = x[0] > 0.015 && x[0] < 0.02 && x[2] < 0.02;
+    }
+    blocked.build_faces(g, g.wall);
+    for grid in [&grid0, &blocked] {
+        for x in pts {
+            let vp = 4.0 / 3.0 * PI * r.powi(3);
+            let mut sum = 0.0;
+            let mut neg = false;
+            for_each_weight(grid, 5.0, &x, r, |c, w| {
+                sum += vp * w;
+                neg |= w < 0.0 || grid.blocked[c];
+            });
+            assert!(!neg, "negative weight or weight on a blocked cell at {x:?}");
+            assert!((sum / vp - 1.0).abs() < 1e-10, "mapped volume {sum} vs {vp} at {x:?}");
+        }
+    }
+    // A whole bed through the coupling stage: sum of eps_s V_cell = sum V_p.
+    let text = format!(
+        r#"{}
+[[placement]]
+species = "glass"
+count = 300
+method = "random"
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.01
+[gas]
+cells = [6, 3, 10]
+dt_flow_s = 1.0e-4
+"#,
+        glass_header("map2", [0.03, 0.015, 0.05], r#""x-", "x+", "y-", "y+", "z-", "z+""#, 3e-3, 1e4, 0.3)
+    );
+    let (_c, sim, cfd) = build(&text, &[]);
+    let vp: f64 = sim.p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+    let mapped: f64 = cfd.solid_vol.iter().sum();
+    assert!((mapped / vp - 1.0).abs() < 1e-10, "{mapped} vs {vp}");
+}
+
+fn packed_bed_text(drag: &str) -> String {
+    // Simple-cubic lattice of touching 3 mm beads (eps_f = 1 - pi/6 = 0.476)
+    // filling 10 x 10 x 30 sites; gas periodic in x and y, so the flow is
+    // one-dimensional; 6 mm cells hold exactly 2 x 2 x 2 sites.
+    format!(
+        r#"{}
+[[placement]]
+species = "glass"
+count = 3000
+method = "lattice"
+spacing_over_d = 1.0
+jitter = 0.0
+region_max_m = [0.03, 0.03, 0.0905]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 1.0
+[gas]
+cells = [5, 5, 25]
+dt_flow_s = 1.0e-4
+drag = "{drag}"
+"#,
+        glass_header("packed", [0.03, 0.03, 0.15], r#""z-", "z+""#, 3e-3, 1e4, 0.3)
+    )
+}
+
+#[test]
+fn frozen_packed_bed_pressure_drop_matches_drag_law() {
+    let rho_f = rho_air();
+    for drag in ["koch_hill", "ergun_wen_yu"] {
+        let law = if drag == "koch_hill" { DragChoice::KochHill } else { DragChoice::ErgunWenYu };
+        for u in [0.3, 0.6, 0.9, 1.2, 1.5] {
+            let (_c, mut sim, mut cfd) = build(&packed_bed_text(drag), &[&format!("gas.background_velocity_m_s={u}")]);
+            cfd.frozen = true;
+            // Drag relaxation time eps rho / B ~ 1e-4 s, acoustic crossing
+            // 0.15 m / 340 m/s = 4.4e-4 s: 400 steps (0.04 s) reach steady state.
+            for _ in 0..400 {
+                cfd.flow_step(&mut sim).unwrap();
+            }
+            let g = &cfd.gas.grid;
+            // Interior layers 5 and 10 (z = 33 and 63 mm), away from the plate
+            // (kernel folding) and the bed surface at 90 mm.
+            let (k1, k2) = (5usize, 10usize);
+            let z1 = (k1 as f64 + 0.5) * g.h[2];
+            let z2 = (k2 as f64 + 0.5) * g.h[2];
+            let dp = cfd.gas.layer_pressure(z1) - cfd.gas.layer_pressure(z2);
+            let c = g.cell(2, 2, 7);
+            let eps = cfd.gas.eps[c];
+            // Steady 1-D momentum [2.2]: -dp/dz = beta U / eps^2 + rho g, with
+            // beta = eps_s * (beta/eps_s) at interstitial slip U/eps.
+            let beta = (1.0 - eps) * beta_over_eps_s(law, eps, u / eps, 3e-3, rho_f, MU);
+            let pred = (z2 - z1) * (beta * u / (eps * eps) + rho_f * 9.81);
+            eprintln!("{drag} U = {u}: eps = {eps:.4}, dp = {dp:.2} Pa, drag law {pred:.2} Pa");
+            // 3%: the issue's tolerance; the discrete 1-D problem should be
+            // far closer (uniform mapped porosity in the interior layers).
+            assert!((dp / pred - 1.0).abs() < 0.03, "{drag} U = {u}: {dp} vs {pred}");
+        }
+    }
+}
+
+fn fluid_bed_text(n: usize) -> String {
+    format!(
+        r#"{}
+[[placement]]
+species = "glass"
+count = {n}
+method = "lattice"
+region_max_m = [0.03, 0.03, 0.2]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 1.0
+[gas]
+cells = [5, 5, 40]
+dt_flow_s = 1.0e-4
+wall = "free_slip"
+"#,
+        glass_header("fluid", [0.03, 0.03, 0.24], r#""x-", "x+", "y-", "y+", "z-", "z+""#, 3e-3, 1e4, 0.1)
+    )
+}
+
+#[test]
+fn fluidized_bed_carries_its_weight_and_u_mf_is_reported() {
+    let n = 1000;
+    let rho_f = rho_air();
+    let area = 0.03 * 0.03;
+    let m = 2505.0 * PI / 6.0 * 27e-9;
+    // Bed weight minus buoyancy over the area.
+    let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / area;
+    // 1. Settle in a weak upflow (0.3 m/s) for 0.25 s, then freeze and
+    //    measure the packed-bed curve: u_mf where dp(U) meets W/A.
+    let (_c, mut sim, mut cfd) = build(&fluid_bed_text(n), &["gas.background_velocity_m_s=0.3"]);
+    for _ in 0..2500 {
+        cfd.flow_step(&mut sim).unwrap();
+    }
+    let settled = sim.p.pos.clone();
+    let h_gas = |cfd: &spoutlab::coupling::CfdDem| rho_f * 9.81 * (cfd.gas.grid.n[2] as f64 * cfd.gas.grid.h[2]);
+    let mut curve = Vec::new();
+    for u in [0.5, 1.0, 1.5, 2.0, 2.5] {
+        let (_c, mut s2, mut c2) = build(&fluid_bed_text(n), &[&format!("gas.background_velocity_m_s={u}")]);
+        s2.p.pos.clone_from(&settled);
+        c2.frozen = true;
+        c2.map_porosity(&s2);
+        let e = c2.gas.eps.clone();
+        c2.gas.eps_old.copy_from_slice(&e);
+        for _ in 0..400 {
+            c2.flow_step(&mut s2).unwrap();
+        }
+        curve.push((u, plate_pressure(&c2) - h_gas(&c2)));
+    }
+    let umf = curve
+        .windows(2)
+        .find(|p| p[0].1 <= w && p[1].1 > w)
+        .map(|p| p[0].0 + (w - p[0].1) * (p[1].0 - p[0].0) / (p[1].1 - p[0].1))
+        .expect("the packed-bed curve crosses the bed weight below 2.5 m/s");
+    let wy = wen_yu_umf(3e-3, 2505.0, rho_f, MU, 9.81);
+    eprintln!("packed-bed curve {curve:?}; W/A = {w:.1} Pa; u_mf measured {umf:.3} m/s, Wen-Yu {wy:.3} m/s");
+    // Wen & Yu's correlation carries about +-34% scatter (their own
+    // estimate); Koch-Hill is a different closure: agreement within that band.
+    assert!((umf / wy - 1.0).abs() < 0.34, "u_mf {umf} vs Wen-Yu {wy}");
+
+    // 2. Fluidize at about 1.4 u_mf and time-average the pressure drop.
+    let u = (1.4 * umf * 10.0).round() / 10.0;
+    let (_c, mut sim, mut cfd) = build(&fluid_bed_text(n), &[&format!("gas.background_velocity_m_s={u}")]);
+    let mut acc = 0.0;
+    let mut cnt = 0;
+    let (mut m_in, mut m_out) = (0.0, 0.0);
+    for step in 0..7000 {
+        let st = cfd.flow_step(&mut sim).unwrap();
+        if step >= 2500 {
+            acc += plate_pressure(&cfd) - h_gas(&cfd);
+            cnt += 1;
+            m_in += st.mass_in;
+            m_out += st.mass_out;
+        }
+    }
+    let dp = acc / cnt as f64;
+    eprintln!("U = {u} m/s: time-averaged dp = {dp:.1} Pa vs W/A = {w:.1} Pa; outflow/inflow = {:.6}", m_out / m_in);
+    // 3%: the issue's tolerance (the mean momentum balance is exact; what is
+    // left is the bed's momentum change over the 0.45 s window and
+    // particle-wall/plate contacts).
+    assert!((dp / w - 1.0).abs() < 0.03, "dp {dp} vs W/A {w}");
+    // Mass: time-averaged outflow equals inflow within 0.1%.
+    assert!((m_out / m_in - 1.0).abs() < 1e-3, "outflow/inflow {}", m_out / m_in);
+}
