@@ -231,7 +231,7 @@ count = 27
 method = "lattice"
 spacing_over_d = 1.0
 jitter = 0.0
-region_max_m = [0.009, 0.009, 0.009]
+region_max_m = [0.0095, 0.0095, 0.0095]
 [time]
 dt_coll_s = 1.0e-5
 end_s = 0.01
@@ -250,7 +250,7 @@ eps_min = 0.3
     eprintln!("densest mapped cell eps_f = {raw_min:.3} (clamped to {min_eps:.3})");
     assert!(min_eps >= 0.3 && min_eps < 0.6);
     // One more particle exactly on a cell face and on the wall.
-    sim.p.pos[0] = spoutlab::dem::contact::V3::new(0.006, 0.0015, 0.0015);
+    sim.p.pos[26] = spoutlab::dem::contact::V3::new(0.015, 0.0015, 0.0015);
     for _ in 0..200 {
         cfd.flow_step(&mut sim).unwrap();
     }

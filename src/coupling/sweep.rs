@@ -82,8 +82,8 @@ pub fn bed_pressure_drop(cfd: &CfdDem) -> f64 {
 pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let n = if quick { 600 } else { 1000 };
-    let t_live = if quick { 0.3 } else { 0.6 };
-    let us: Vec<f64> = if quick { vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0] } else { (1..=14).map(|k| 0.25 * k as f64).collect() };
+    let t_live = if quick { 0.3 } else { 0.5 };
+    let us: Vec<f64> = if quick { vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0] } else { (1..=7).map(|k| 0.5 * k as f64).collect() };
     let rho_f = 101_325.0 * 0.02896 / (R_GAS * 293.15);
     let m = 2505.0 * PI / 6.0 * 27e-9;
     let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / (0.03 * 0.03);
