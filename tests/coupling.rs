@@ -345,7 +345,7 @@ fn fluidized_bed_carries_its_weight() {
     let m = 2505.0 * PI / 6.0 * 27e-9;
     let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / area;
     let h_gas = |cfd: &spoutlab::coupling::CfdDem| rho_f * 9.81 * (cfd.gas.grid.n[2] as f64 * cfd.gas.grid.h[2]);
-    let umf = 2.04; // measured by the packed-bed test
+    let umf: f64 = 2.04; // measured by the packed-bed test
     // Fluidize just above u_mf (1.15 u_mf: a 10-diameter column slugs as
     //    a piston at higher velocities, and a collapsing slug rests on the
     //    plate, which then carries part of the weight) and time-average.
