@@ -317,3 +317,69 @@ fn pressure_solver_timing() {
         eprintln!("{solver}: {:.2} ms wall, {:.2} ms CPU per flow step (whole gas step), {:.1} iterations per solve", 1e3 * wall, 1e3 * cpu, its as f64 / steps as f64);
     }
 }
+
+#[test]
+fn blocked_cells_of_a_cylinder_and_an_internal_solid_carry_no_flow() {
+    // A cylindrical column (cells outside the circle blocked) and a box with
+    // an internal solid block (an elevated spout tube wall): the gas must
+    // conserve mass, keep every face of a blocked cell at rest and enter
+    // only through open plate faces.
+    let cyl = r#"
+name = "cyl"
+[domain]
+shape = "cylinder"
+diameter_m = 0.04
+height_m = 0.1
+[[species]]
+name = "glass"
+diameter_m = 3.0e-3
+density_kg_m3 = 2505.0
+[contact.pp]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = 1
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.1
+[gas]
+cells = [8, 8, 20]
+dt_flow_s = 1.0e-4
+background_velocity_m_s = 1.0
+"#;
+    let solid = column_case("").replace("walls = [", "solids = [{ min_m = [0.0, 0.0, 0.0], max_m = [0.01, 0.02, 0.05] }]\nwalls = [");
+    for text in [cyl.to_string(), solid] {
+        let mut gas = gas_only(&text);
+        assert!(gas.grid.any_blocked);
+        let (mut m_in, mut m_out) = (0.0, 0.0);
+        for step in 0..800 {
+            let st = gas.step().unwrap();
+            if step >= 400 {
+                m_in += st.mass_in;
+                m_out += st.mass_out;
+            }
+        }
+        assert!((m_out / m_in - 1.0).abs() < 1e-3, "{}", m_out / m_in);
+        let g = &gas.grid;
+        for c in 0..g.ncell() {
+            if g.blocked[c] {
+                for (d, &f) in g.cell_faces[c].iter().enumerate() {
+                    assert_eq!(gas.vel[d / 2][f as usize], 0.0, "face {d} of blocked cell {c}");
+                }
+            }
+        }
+        let open = (0..g.n[0] * g.n[1]).filter(|&c| !g.blocked[c]).count() as f64 * g.area(2);
+        let u_bg = if text.contains("cylinder") { 1.0 } else { 1.0 };
+        let sp = if text.contains("cylinder") { 0.0 } else { (20.0 - u_bg) * 0.005 * 0.02 };
+        let expect = gas.rho[g.cell(g.n[0] - 1, g.n[1] / 2, 0)] * (u_bg * open + sp);
+        assert!((gas.last.mass_in / expect - 1.0).abs() < 1e-3, "{} vs {expect}", gas.last.mass_in);
+    }
+}
