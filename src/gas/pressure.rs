@@ -129,18 +129,24 @@ pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_it
             });
         }
         let alpha = rz / pq;
+        // Fused updates: x, r, ||r||^2, z = D^-1 r and r.z in one pass
+        // (fixed summation order, four partial sums).
+        let mut rr = [0.0f64; 4];
+        let mut rzs = [0.0f64; 4];
         for c in 0..n {
             x[c] += alpha * s.p[c];
-            s.r[c] -= alpha * s.q[c];
+            let r = s.r[c] - alpha * s.q[c];
+            s.r[c] = r;
+            let z = r * s.inv_d[c];
+            s.z[c] = z;
+            rr[c & 3] += r * r;
+            rzs[c & 3] += r * z;
         }
-        rnorm = dot(&s.r, &s.r).sqrt();
+        rnorm = ((rr[0] + rr[1]) + (rr[2] + rr[3])).sqrt();
         if rnorm <= target {
             return Ok(SolveStats { iterations: it, rel_residual: rel(rnorm) });
         }
-        for c in 0..n {
-            s.z[c] = s.r[c] * s.inv_d[c];
-        }
-        let rz_new = dot(&s.r, &s.z);
+        let rz_new = (rzs[0] + rzs[1]) + (rzs[2] + rzs[3]);
         let beta = rz_new / rz;
         rz = rz_new;
         for c in 0..n {

@@ -310,7 +310,9 @@ impl GasSystem {
                     upd(f, vel);
                 }
                 sweeps += 1;
-                if change <= 1e-12 * scale.max(1.0) {
+                // Converged to 1e-9 of the velocity scale (far below the
+                // splitting error of the step).
+                if change <= 1e-9 * scale.max(1.0) {
                     break;
                 }
             }
