@@ -338,10 +338,10 @@ fn packed_bed_curve_gives_u_mf_close_to_ergun_for_the_same_bed() {
 /// balances). Run: `cargo test --release --test coupling -- --ignored --nocapture fluidized`.
 #[test]
 #[ignore]
-fn fluidized_bed_carries_its_weight() {
-    let n = 1000;
+fn fluidized_wide_bed_carries_its_weight() {
+    let n = 4000; // 0.06 x 0.06 m: 20 diameters wide
     let rho_f = rho_air();
-    let area = 0.03 * 0.03;
+    let area = 0.06 * 0.06;
     let m = 2505.0 * PI / 6.0 * 27e-9;
     let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / area;
     let h_gas = |cfd: &spoutlab::coupling::CfdDem| rho_f * 9.81 * (cfd.gas.grid.n[2] as f64 * cfd.gas.grid.h[2]);
@@ -350,7 +350,7 @@ fn fluidized_bed_carries_its_weight() {
     //    a piston at higher velocities, and a collapsing slug rests on the
     //    plate, which then carries part of the weight) and time-average.
     let u = (1.15 * umf * 20.0).round() / 20.0;
-    let (_c, mut sim, mut cfd) = build(&fluid_bed_text(n), &[&format!("gas.background_velocity_m_s={u}")]);
+    let (_c, mut sim, mut cfd) = build(&fluid_bed_text(n).replace("0.03, 0.03, 0.2]", "0.06, 0.06, 0.2]").replace("size_m = [0.03, 0.03, 0.24]", "size_m = [0.06, 0.06, 0.24]").replace("cells = [5, 5, 40]", "cells = [10, 10, 40]"), &[&format!("gas.background_velocity_m_s={u}")]);
     let mut acc = 0.0;
     let mut cnt = 0;
     let (mut m_in, mut m_out) = (0.0, 0.0);
