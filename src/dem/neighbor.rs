@@ -117,10 +117,15 @@ impl CellGrid {
 
 impl NeighborList {
     /// Prepare for a domain bounding box `lo..hi` (m), largest diameter
-    /// `d_max` and skin `skin` (m).
-    pub fn new(lo: V3, hi: V3, d_max: f64, skin: f64) -> Self {
+    /// `d_max`, skin `skin` (m) and `n` particles. Cells are at least
+    /// d_max + skin wide, and wide enough that there are no more than about
+    /// two cells per particle (a few small particles in a tall vessel would
+    /// otherwise need a huge, mostly empty grid).
+    pub fn new(lo: V3, hi: V3, d_max: f64, skin: f64, n: usize) -> Self {
         let mut nl = NeighborList { skin, ..Default::default() };
-        nl.grid.setup(lo, hi, d_max + skin);
+        let volume = (0..3).map(|k| (hi[k] - lo[k]).max(d_max)).product::<f64>();
+        let sparse = (volume / (2.0 * n.max(1) as f64)).cbrt();
+        nl.grid.setup(lo, hi, (d_max + skin).max(sparse));
         nl
     }
 

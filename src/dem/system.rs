@@ -97,7 +97,7 @@ impl DemSystem {
     ) -> Self {
         let d_max = p.max_diameter().max(1e-12);
         let margin = V3::repeat(d_max);
-        let nl = NeighborList::new(bbox.0 - margin, bbox.1 + margin, d_max, skin_over_d * d_max);
+        let nl = NeighborList::new(bbox.0 - margin, bbox.1 + margin, d_max, skin_over_d * d_max, p.len());
         let nw = walls.len();
         let n = p.len();
         DemSystem {
