@@ -60,6 +60,16 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// PIV: analyse frame pairs, generate synthetic pairs, sweep window/passes.
+    Piv {
+        #[command(subcommand)]
+        cmd: crate::instruments::piv::cli::Command,
+    },
+    /// DIA: calibrate the 2D-to-3D volume fraction conversion.
+    Dia {
+        #[command(subcommand)]
+        cmd: crate::instruments::dia::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -121,6 +131,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Bench { case, steps, warmup, threads, out, set } => {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
         }
+        Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
+        Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
         },

@@ -1,4 +1,19 @@
-//! PIV instrument (instruments.md). Work in progress.
+//! PIV instrument (instruments.md, PIV): camera emulator on simulation
+//! snapshots, analytic tracer-image generator, and a stand-alone
+//! multi-pass cross-correlation analysis for any grey image pair.
+
+pub mod analyze;
+pub mod camera;
+pub mod emulator;
+pub mod plots;
+pub mod cli;
+pub mod correlate;
+pub mod image;
+pub mod interp;
+pub mod metrics;
+pub mod sweep;
+pub mod synth;
+pub mod validate;
 
 use super::Instrument;
 use crate::config::Case;
@@ -6,6 +21,6 @@ use crate::error::InputError;
 use std::path::Path;
 
 /// Build the emulator from the case's `[instruments.piv]` table.
-pub fn emulator_from_case(path: &Path, _case: &Case, _table: &toml::Value, field: &str) -> Result<Box<dyn Instrument>, InputError> {
-    Err(InputError::new(path, field, "the piv emulator is not available in this build yet"))
+pub fn emulator_from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<Box<dyn Instrument>, InputError> {
+    emulator::from_case(path, case, table, field)
 }

@@ -1,0 +1,309 @@
+//! Multi-pass PIV analysis (instruments.md, PIV analysis): FFT
+//! cross-correlation of interrogation areas, window offset and symmetric
+//! window deformation from the previous pass's validated field, three-point
+//! Gaussian sub-pixel fit, normalised median test with median replacement.
+//!
+//! Pass schedule for `passes` = P and final window w: pass 1 uses a 2w
+//! window (when it fits in the image), passes 2..P use w. Pass 1 is a
+//! plain correlation; each later pass deforms both frames by -/+ half the
+//! predicted displacement (so the estimate belongs to the window centre at
+//! mid-time), measures the residual and adds it to the predictor.
+
+use super::correlate::{find_peak, Correlator, Peak};
+use super::image::Img;
+use super::interp::{deform, GridField, Interp, Kernel};
+use super::validate::{median_test, replace_flagged};
+use rayon::prelude::*;
+
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// Final interrogation window, px (square).
+    pub window: usize,
+    /// Window overlap fraction in [0, 1).
+    pub overlap: f64,
+    /// Number of passes (>= 1).
+    pub passes: usize,
+    /// First-pass window, px (default 2 x window, capped by the image).
+    pub first_window: Option<usize>,
+    /// Deformation: true = symmetric image deformation, false = integer
+    /// window offset only.
+    pub deform: bool,
+    pub interp: Interp,
+    /// Normalised median test threshold and noise level eps (px).
+    pub median_threshold: f64,
+    pub median_eps: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            window: 32,
+            overlap: 0.5,
+            passes: 3,
+            first_window: None,
+            deform: true,
+            interp: Interp::Quintic,
+            median_threshold: 2.0,
+            median_eps: 0.1,
+        }
+    }
+}
+
+impl Settings {
+    /// Window size of each pass.
+    pub fn schedule(&self, w: usize, h: usize) -> Vec<usize> {
+        let fw = self.first_window.unwrap_or(2 * self.window).min(w.min(h)).max(self.window);
+        (0..self.passes.max(1)).map(|p| if p == 0 && self.passes > 1 { fw } else { self.window }).collect()
+    }
+
+    pub fn check(&self, w: usize, h: usize) -> Result<(), String> {
+        if self.window < 4 {
+            return Err(format!("window {} px is below 4", self.window));
+        }
+        if self.window > w || self.window > h {
+            return Err(format!("window {} px does not fit in the {w} x {h} px image", self.window));
+        }
+        if !(0.0..0.95).contains(&self.overlap) {
+            return Err(format!("overlap {} must be in [0, 0.95)", self.overlap));
+        }
+        if self.passes == 0 || self.passes > 10 {
+            return Err(format!("passes {} must be 1..10", self.passes));
+        }
+        Ok(())
+    }
+}
+
+/// The grid of interrogation areas of one pass, centred in the image.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    pub win: usize,
+    pub step: usize,
+    pub nx: usize,
+    pub ny: usize,
+    /// Top-left pixel of window (0, 0).
+    pub x0: usize,
+    pub y0: usize,
+}
+
+impl Grid {
+    pub fn new(w: usize, h: usize, win: usize, overlap: f64) -> Self {
+        let step = ((win as f64 * (1.0 - overlap)).round() as usize).max(1);
+        let nx = (w - win) / step + 1;
+        let ny = (h - win) / step + 1;
+        let x0 = (w - win - (nx - 1) * step) / 2;
+        let y0 = (h - win - (ny - 1) * step) / 2;
+        Grid { win, step, nx, ny, x0, y0 }
+    }
+    /// Window centre in the pixel-centre convention: columns c0..c0+w-1 -> c0 + (w-1)/2.
+    pub fn xc(&self, i: usize) -> f64 {
+        (self.x0 + i * self.step) as f64 + (self.win as f64 - 1.0) / 2.0
+    }
+    pub fn yc(&self, j: usize) -> f64 {
+        (self.y0 + j * self.step) as f64 + (self.win as f64 - 1.0) / 2.0
+    }
+    pub fn xs(&self) -> Vec<f64> {
+        (0..self.nx).map(|i| self.xc(i)).collect()
+    }
+    pub fn ys(&self) -> Vec<f64> {
+        (0..self.ny).map(|j| self.yc(j)).collect()
+    }
+}
+
+/// Result of an analysis: vectors on the final grid.
+#[derive(Debug, Clone)]
+pub struct VectorField {
+    pub grid: Grid,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub u: Vec<f64>,
+    pub v: Vec<f64>,
+    /// 1 = measured and accepted; 0 = replaced (median test or empty window).
+    pub valid: Vec<bool>,
+    /// Per pass: (window, vectors, replaced fraction).
+    pub passes: Vec<(usize, usize, f64)>,
+}
+
+impl VectorField {
+    pub fn to_csv(&self) -> String {
+        let mut s = String::with_capacity(self.x.len() * 48);
+        s.push_str("x_px,y_px,dx_px,dy_px,valid\n");
+        for k in 0..self.x.len() {
+            use std::fmt::Write;
+            let _ = writeln!(s, "{:.2},{:.2},{:.5},{:.5},{}", self.x[k], self.y[k], self.u[k], self.v[k], self.valid[k] as u8);
+        }
+        s
+    }
+}
+
+/// Copy a window out of `img` at top-left (x0, y0) (may lie partly outside:
+/// clamped to the border), subtract its mean; returns the variance.
+fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
+    let (w, h) = (img.w as isize, img.h as isize);
+    let inside = x0 >= 0 && y0 >= 0 && x0 + n as isize <= w && y0 + n as isize <= h;
+    let mut s = 0f32;
+    if inside {
+        for r in 0..n {
+            let base = (y0 as usize + r) * img.w + x0 as usize;
+            let src = &img.data[base..base + n];
+            let dst = &mut out[r * n..(r + 1) * n];
+            dst.copy_from_slice(src);
+            let mut rs = 0f32;
+            for v in dst.iter() {
+                rs += *v;
+            }
+            s += rs;
+        }
+    } else {
+        for r in 0..n {
+            let yy = (y0 + r as isize).clamp(0, h - 1) as usize;
+            for c in 0..n {
+                let xx = (x0 + c as isize).clamp(0, w - 1) as usize;
+                out[r * n + c] = img.data[yy * img.w + xx];
+                s += out[r * n + c];
+            }
+        }
+    }
+    let mean = s / (n * n) as f32;
+    let mut var = 0f32;
+    for v in out.iter_mut() {
+        *v -= mean;
+        var += *v * *v;
+    }
+    var as f64 / (n * n) as f64
+}
+
+/// Correlate every window of `grid` between `a` and `b`, with integer
+/// offsets (oa for frame A, ob for frame B) per window. Parallel over
+/// window pairs, bit-identical for any thread count.
+fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Peak> {
+    let n = grid.win;
+    let corr = Correlator::new(n);
+    let nwin = grid.nx * grid.ny;
+    let max_lag = n / 2 - 1;
+    // variance below this (grey levels^2) means the window holds no image
+    let tiny = 1e-8f64;
+    let pairs: Vec<(Peak, Peak)> = (0..nwin.div_ceil(2))
+        .into_par_iter()
+        .map_init(
+            || (corr.scratch(), vec![0f32; n * n], vec![0f32; n * n], vec![0f32; n * n], vec![0f32; n * n]),
+            |(s, wa1, wb1, wa2, wb2), p| {
+                let k1 = 2 * p;
+                let k2 = 2 * p + 1;
+                let load = |k: usize, wa: &mut [f32], wb: &mut [f32]| -> bool {
+                    let (i, j) = (k % grid.nx, k / grid.nx);
+                    let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
+                    let (ax, ay, bx, by) = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
+                    let va = extract(a, x0 + ax, y0 + ay, n, wa);
+                    let vb = extract(b, x0 + bx, y0 + by, n, wb);
+                    va > tiny && vb > tiny
+                };
+                let ok1 = load(k1, wa1, wb1);
+                let ok2 = k2 < nwin && load(k2, wa2, wb2);
+                match (ok1, ok2) {
+                    (false, false) => (Peak::NONE, Peak::NONE),
+                    (true, false) => {
+                        corr.correlate(s, wa1, wb1, None);
+                        (find_peak(&s.plane1, n, max_lag), Peak::NONE)
+                    }
+                    (false, true) => {
+                        corr.correlate(s, wa2, wb2, None);
+                        (Peak::NONE, find_peak(&s.plane1, n, max_lag))
+                    }
+                    (true, true) => {
+                        corr.correlate(s, wa1, wb1, Some((wa2, wb2)));
+                        (find_peak(&s.plane1, n, max_lag), find_peak(&s.plane2, n, max_lag))
+                    }
+                }
+            },
+        )
+        .collect();
+    let mut out = Vec::with_capacity(nwin);
+    for (p1, p2) in pairs {
+        out.push(p1);
+        if out.len() < nwin {
+            out.push(p2);
+        }
+    }
+    out
+}
+
+/// Run the multi-pass analysis on a frame pair.
+pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> {
+    if a.w != b.w || a.h != b.h {
+        return Err(format!("frames differ in size: {} x {} vs {} x {}", a.w, a.h, b.w, b.h));
+    }
+    set.check(a.w, a.h)?;
+    let (w, h) = (a.w, a.h);
+    let sched = set.schedule(w, h);
+    let kernel = Kernel::new(set.interp);
+    let need_coef = set.deform && sched.len() > 1;
+    let (ca, cb) = if need_coef {
+        rayon::join(|| kernel.prefilter(a), || kernel.prefilter(b))
+    } else {
+        (a.clone(), b.clone())
+    };
+    let mut pred: Option<GridField> = None;
+    let mut passes = Vec::new();
+    let mut last = None;
+    for &win in sched.iter() {
+        let grid = Grid::new(w, h, win, set.overlap);
+        let nwin = grid.nx * grid.ny;
+        let (xs, ys) = (grid.xs(), grid.ys());
+        let mut u = vec![0f64; nwin];
+        let mut v = vec![0f64; nwin];
+        let peaks = match &pred {
+            None => correlate_grid(a, b, &grid, None),
+            Some(f) if set.deform => {
+                let (da, db) = rayon::join(|| deform(&ca, &kernel, f, -1.0), || deform(&cb, &kernel, f, 1.0));
+                for j in 0..grid.ny {
+                    for i in 0..grid.nx {
+                        let (pu, pv) = f.at(xs[i], ys[j]);
+                        u[j * grid.nx + i] = pu;
+                        v[j * grid.nx + i] = pv;
+                    }
+                }
+                correlate_grid(&da, &db, &grid, None)
+            }
+            Some(f) => {
+                let mut offs = Vec::with_capacity(nwin);
+                for j in 0..grid.ny {
+                    for i in 0..grid.nx {
+                        let (pu, pv) = f.at(xs[i], ys[j]);
+                        let (ou, ov) = (pu.round() as isize, pv.round() as isize);
+                        let (hu, hv) = (ou.div_euclid(2), ov.div_euclid(2));
+                        offs.push((-hu, -hv, ou - hu, ov - hv));
+                        u[j * grid.nx + i] = ou as f64;
+                        v[j * grid.nx + i] = ov as f64;
+                    }
+                }
+                correlate_grid(a, b, &grid, Some(&offs))
+            }
+        };
+        let bad: Vec<bool> = peaks.iter().map(|p| !p.ok).collect();
+        for (k, p) in peaks.iter().enumerate() {
+            if p.ok {
+                u[k] += p.dx;
+                v[k] += p.dy;
+            }
+        }
+        let flags = median_test(&u, &v, grid.nx, grid.ny, &bad, set.median_eps, set.median_threshold);
+        replace_flagged(&mut u, &mut v, grid.nx, grid.ny, &flags);
+        let nbad = flags.iter().filter(|f| **f).count();
+        passes.push((win, nwin, nbad as f64 / nwin as f64));
+        pred = Some(GridField { xs: xs.clone(), ys: ys.clone(), u: u.clone(), v: v.clone() });
+        last = Some((grid, xs, ys, u, v, flags));
+    }
+    let (grid, xs, ys, u, v, flags) = last.ok_or("no pass ran")?;
+    let mut x = Vec::with_capacity(u.len());
+    let mut y = Vec::with_capacity(u.len());
+    for &yy in &ys {
+        for &xx in &xs {
+            x.push(xx);
+            y.push(yy);
+        }
+    }
+    if u.iter().chain(v.iter()).any(|q| !q.is_finite()) {
+        return Err("non-finite displacement after validation (internal error)".into());
+    }
+    Ok(VectorField { grid, x, y, u, v, valid: flags.iter().map(|f| !f).collect(), passes })
+}

@@ -1,0 +1,184 @@
+//! FFT cross-correlation of interrogation areas (rustfft, plans built once
+//! per window size and shared by all threads).
+//!
+//! Two real windows are packed into one complex FFT (a + i b) and split by
+//! Hermitian symmetry; the correlation planes of two window pairs come back
+//! from one inverse FFT (R1 + i R2). The correlation
+//! R(l) = sum_x a(x) b(x + l) peaks at l = displacement from A to B.
+
+use rustfft::num_complex::Complex32;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+pub struct Correlator {
+    pub n: usize,
+    fwd: Arc<dyn Fft<f32>>,
+    inv: Arc<dyn Fft<f32>>,
+}
+
+/// Per-thread buffers.
+pub struct Scratch {
+    z: Vec<Complex32>,
+    t: Vec<Complex32>,
+    s: Vec<Complex32>,
+    fft: Vec<Complex32>,
+    pub plane1: Vec<f32>,
+    pub plane2: Vec<f32>,
+}
+
+/// A correlation peak with its sub-pixel location.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    pub dx: f64,
+    pub dy: f64,
+    /// Peak height (correlation units).
+    pub strength: f64,
+    pub ok: bool,
+}
+
+impl Peak {
+    pub const NONE: Peak = Peak { dx: 0.0, dy: 0.0, strength: 0.0, ok: false };
+}
+
+impl Correlator {
+    pub fn new(n: usize) -> Self {
+        let mut p = FftPlanner::<f32>::new();
+        Correlator { n, fwd: p.plan_fft_forward(n), inv: p.plan_fft_inverse(n) }
+    }
+
+    pub fn scratch(&self) -> Scratch {
+        let nn = self.n * self.n;
+        let len = self.fwd.get_inplace_scratch_len().max(self.inv.get_inplace_scratch_len());
+        Scratch {
+            z: vec![Complex32::default(); nn],
+            t: vec![Complex32::default(); nn],
+            s: vec![Complex32::default(); nn],
+            fft: vec![Complex32::default(); len],
+            plane1: vec![0.0; nn],
+            plane2: vec![0.0; nn],
+        }
+    }
+
+    fn transpose(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
+        const B: usize = 8;
+        for rb in (0..n).step_by(B) {
+            for cb in (0..n).step_by(B) {
+                for r in rb..(rb + B).min(n) {
+                    for c in cb..(cb + B).min(n) {
+                        dst[c * n + r] = src[r * n + c];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Forward 2D FFT of s.z, result in s.t in transposed layout [kx][ky].
+    fn fwd2(&self, s: &mut Scratch) {
+        self.fwd.process_with_scratch(&mut s.z, &mut s.fft);
+        Self::transpose(self.n, &s.z, &mut s.t);
+        self.fwd.process_with_scratch(&mut s.t, &mut s.fft);
+    }
+
+    /// Cross-spectrum conj(A) B of the windows packed in s.t, accumulated
+    /// into s.s times `mul` (1 or i).
+    fn cross(&self, s: &mut Scratch, imag: bool) {
+        let n = self.n;
+        let t = &s.t[..n * n];
+        let out = &mut s.s[..n * n];
+        for kx in 0..n {
+            let mx = if kx == 0 { 0 } else { n - kx };
+            let row = &t[kx * n..kx * n + n];
+            let mrow = &t[mx * n..mx * n + n];
+            let orow = &mut out[kx * n..kx * n + n];
+            for ky in 0..n {
+                let my = if ky == 0 { 0 } else { n - ky };
+                let zk = row[ky];
+                let zm = mrow[my].conj();
+                // a = (zk + zm)/2, b = -i (zk - zm)/2, c = conj(a) b
+                let (ar, ai) = (0.5 * (zk.re + zm.re), 0.5 * (zk.im + zm.im));
+                let (br, bi) = (0.5 * (zk.im - zm.im), -0.5 * (zk.re - zm.re));
+                let cr = ar * br + ai * bi;
+                let ci = ar * bi - ai * br;
+                if imag {
+                    orow[ky].re -= ci;
+                    orow[ky].im += cr;
+                } else {
+                    orow[ky] = Complex32::new(cr, ci);
+                }
+            }
+        }
+    }
+
+    /// Correlate window pair 1 (a1, b1) and optionally pair 2; planes land in
+    /// s.plane1 / s.plane2, row-major [y lag][x lag] with wrap-around lags.
+    /// Windows must be mean-subtracted, n*n each.
+    pub fn correlate(&self, s: &mut Scratch, a1: &[f32], b1: &[f32], second: Option<(&[f32], &[f32])>) {
+        let n = self.n;
+        for i in 0..n * n {
+            s.z[i] = Complex32::new(a1[i], b1[i]);
+        }
+        self.fwd2(s);
+        self.cross(s, false);
+        if let Some((a2, b2)) = second {
+            for i in 0..n * n {
+                s.z[i] = Complex32::new(a2[i], b2[i]);
+            }
+            self.fwd2(s);
+            self.cross(s, true);
+        }
+        // inverse: rows of s.s are along ky
+        self.inv.process_with_scratch(&mut s.s, &mut s.fft);
+        Self::transpose(n, &s.s, &mut s.z);
+        self.inv.process_with_scratch(&mut s.z, &mut s.fft);
+        for i in 0..n * n {
+            s.plane1[i] = s.z[i].re;
+            s.plane2[i] = s.z[i].im;
+        }
+    }
+}
+
+/// Locate the highest peak of a wrap-around correlation plane of side n and
+/// fit it with the three-point Gaussian estimator in x and y separately
+/// (parabolic where a neighbour is not positive). Lags beyond `max_lag`
+/// are not searched.
+pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
+    let (mut best, mut bi) = (f32::NEG_INFINITY, usize::MAX);
+    let ok = |i: usize| i <= max_lag || i >= n - max_lag;
+    for y in 0..n {
+        if !ok(y) {
+            continue;
+        }
+        let row = &plane[y * n..y * n + n];
+        for (x, &v) in row.iter().enumerate() {
+            if v > best && ok(x) {
+                best = v;
+                bi = y * n + x;
+            }
+        }
+    }
+    if bi == usize::MAX || !(best > 0.0) || !best.is_finite() {
+        return Peak::NONE;
+    }
+    let lag = |i: usize| -> isize { if i < n / 2 { i as isize } else { i as isize - n as isize } };
+    let (px, py) = (bi % n, bi / n);
+    let at = |x: usize, y: usize| plane[y * n + x] as f64;
+    let c0 = best as f64;
+    let fit = |cm: f64, cp: f64| -> f64 {
+        if cm > 0.0 && cp > 0.0 {
+            let (lm, l0, lp) = (cm.ln(), c0.ln(), cp.ln());
+            let den = 2.0 * (lm - 2.0 * l0 + lp);
+            if den < 0.0 {
+                return ((lm - lp) / den).clamp(-0.5, 0.5);
+            }
+        }
+        let den = 2.0 * (cm - 2.0 * c0 + cp);
+        if den < 0.0 {
+            ((cm - cp) / den).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        }
+    };
+    let ddx = fit(at((px + n - 1) % n, py), at((px + 1) % n, py));
+    let ddy = fit(at(px, (py + n - 1) % n), at(px, (py + 1) % n));
+    Peak { dx: lag(px) as f64 + ddx, dy: lag(py) as f64 + ddy, strength: c0, ok: true }
+}

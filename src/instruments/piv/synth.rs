@@ -1,0 +1,321 @@
+//! `spoutlab piv synth`: analytic tracer-image pairs with exact truth
+//! (standard Monte-Carlo synthetic PIV, Raffel et al. 2018, ch. 6).
+//!
+//! Conventions (shared with the analysis and `interface.md`): pixel
+//! (row r, col c) is the unit square centred at (x = c, y = r); x right,
+//! y down; displacements in px per frame pair, defined at the pair's
+//! midpoint: a particle at midpoint X is drawn at X - d(X)/2 in frame A and
+//! X + d(X)/2 in frame B, so the truth is d at the midpoint.
+//!
+//! Particle image: Gaussian with e^-2 diameter `diameter` (sigma = d/4)
+//! integrated exactly over each pixel (separable erf form), peak intensity
+//! I0 = imax exp(-8 z^2) with z ~ U(-1/2, 1/2) (Gaussian light sheet, no
+//! out-of-plane motion). Optional background and read noise (an
+//! Irwin-Hall approximation to a Gaussian: sum of 4 uniforms, tails cut at
+//! 3.46 sigma), then rounding and clipping to the bit depth.
+
+use super::image::Img;
+use rand::{RngExt, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use serde::Serialize;
+
+/// An analytic displacement field, px per frame pair.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+#[serde(tag = "field", rename_all = "snake_case")]
+pub enum Field {
+    Uniform { dx: f64, dy: f64 },
+    /// Lamb-Oseen vortex centred in the image: core radius rc (px), peak
+    /// tangential displacement vmax (px) at r = 1.12092 rc; plus (dx, dy).
+    Lamb { rc: f64, vmax: f64, dx: f64, dy: f64 },
+    /// Sinusoidal shear u = amp sin(2 pi y / wavelength) + dx, v = dy.
+    Shear { amp: f64, wavelength: f64, dx: f64, dy: f64 },
+}
+
+impl Field {
+    /// Displacement at (x, y) for an image of w x h px.
+    pub fn at(&self, x: f64, y: f64, w: usize, h: usize) -> (f64, f64) {
+        let (xc, yc) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+        match *self {
+            Field::Uniform { dx, dy } => (dx, dy),
+            Field::Lamb { rc, vmax, dx, dy } => {
+                let (rx, ry) = (x - xc, y - yc);
+                let r = (rx * rx + ry * ry).sqrt();
+                if r < 1e-9 {
+                    return (dx, dy);
+                }
+                let rmax = 1.120_916_3 * rc;
+                let fmax = (1.0 - (-(rmax / rc).powi(2)).exp()) / rmax;
+                let vt = vmax * ((1.0 - (-(r / rc).powi(2)).exp()) / r) / fmax;
+                (-vt * ry / r + dx, vt * rx / r + dy)
+            }
+            Field::Shear { amp, wavelength, dx, dy } => (amp * (2.0 * std::f64::consts::PI * y / wavelength).sin() + dx, dy),
+        }
+    }
+    /// An upper bound of |d| over the image, px.
+    pub fn max_abs(&self, w: usize, h: usize) -> f64 {
+        match *self {
+            Field::Uniform { dx, dy } => dx.abs().max(dy.abs()),
+            Field::Lamb { vmax, dx, dy, .. } => vmax.abs() + dx.abs().max(dy.abs()),
+            Field::Shear { amp, dx, dy, .. } => amp.abs() + dx.abs() + dy.abs(),
+        }
+        .max(0.0 * (w + h) as f64)
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SynthParams {
+    pub width: usize,
+    pub height: usize,
+    /// Particles per pixel inside the image.
+    pub ppp: f64,
+    /// Particle image e^-2 diameter, px.
+    pub diameter: f64,
+    pub field: Field,
+    /// Bit depth of the output (8, 12 or 16); full scale 2^bits - 1.
+    pub bits: u32,
+    /// Peak particle intensity, fraction of full scale.
+    pub imax: f64,
+    /// Read-noise standard deviation, fraction of full scale.
+    pub noise: f64,
+    /// Constant background, fraction of full scale.
+    pub background: f64,
+    /// Gaussian light-sheet intensity spread (false: all particles at imax).
+    pub sheet: bool,
+    pub seed: u64,
+}
+
+impl Default for SynthParams {
+    fn default() -> Self {
+        SynthParams {
+            width: 1280,
+            height: 608,
+            ppp: 0.02,
+            diameter: 3.0,
+            field: Field::Uniform { dx: 0.0, dy: 0.0 },
+            bits: 16,
+            imax: 0.7,
+            noise: 0.0,
+            background: 0.0,
+            sheet: true,
+            seed: 1,
+        }
+    }
+}
+
+impl SynthParams {
+    pub fn check(&self) -> Result<(), String> {
+        if self.width < 16 || self.height < 16 || self.width > 20000 || self.height > 20000 {
+            return Err(format!("image size {} x {} must be 16..20000 px", self.width, self.height));
+        }
+        if !(self.ppp > 0.0 && self.ppp <= 1.0) {
+            return Err(format!("ppp {} must be in (0, 1]", self.ppp));
+        }
+        if !(self.diameter >= 0.5 && self.diameter <= 30.0) {
+            return Err(format!("diameter {} px must be in [0.5, 30]", self.diameter));
+        }
+        if ![8, 12, 16].contains(&self.bits) {
+            return Err(format!("bits {} must be 8, 12 or 16", self.bits));
+        }
+        for (n, v) in [("imax", self.imax), ("noise", self.noise), ("background", self.background)] {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(format!("{n} {v} must be in [0, 1]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// erf by table (step 1/512 on [0, 6], linear interpolation, error < 2e-7).
+struct ErfTable {
+    t: Vec<f32>,
+}
+
+const ERF_N: f32 = 512.0;
+
+impl ErfTable {
+    fn new() -> Self {
+        let n = (6.0 * ERF_N) as usize + 2;
+        ErfTable { t: (0..n).map(|i| erf64(i as f64 / ERF_N as f64) as f32).collect() }
+    }
+    #[inline(always)]
+    fn erf(&self, x: f32) -> f32 {
+        let a = x.abs() * ERF_N;
+        let i = a as usize;
+        let v = if i + 1 >= self.t.len() {
+            1.0
+        } else {
+            let f = a - i as f32;
+            self.t[i] + f * (self.t[i + 1] - self.t[i])
+        };
+        if x < 0.0 {
+            -v
+        } else {
+            v
+        }
+    }
+}
+
+/// erf to ~1e-16 (series for small x, continued fraction complement).
+pub fn erf64(x: f64) -> f64 {
+    if x < 0.0 {
+        return -erf64(-x);
+    }
+    if x < 2.5 {
+        // Maclaurin series: erf x = 2/sqrt(pi) sum (-1)^n x^(2n+1) / (n! (2n+1))
+        let mut term = x;
+        let mut s = x;
+        let x2 = x * x;
+        let mut n = 0.0;
+        loop {
+            n += 1.0;
+            term *= -x2 / n;
+            let add = term / (2.0 * n + 1.0);
+            s += add;
+            if add.abs() < 1e-17 * s.abs() {
+                break;
+            }
+        }
+        s * 2.0 / std::f64::consts::PI.sqrt()
+    } else {
+        // erfc by Lentz continued fraction
+        let x2 = x * x;
+        let mut f = x;
+        let mut c = x;
+        let mut d = 0.0;
+        for k in 1..200 {
+            let a = k as f64 / 2.0;
+            d = x + a * d;
+            d = 1.0 / d;
+            c = x + a / c;
+            let delta = c * d;
+            f *= delta;
+            if (delta - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        1.0 - (-x2).exp() / (f * std::f64::consts::PI.sqrt())
+    }
+}
+
+/// One particle in a frame: centre (px) and peak intensity (grey levels).
+#[derive(Clone, Copy)]
+pub struct Blob {
+    pub x: f64,
+    pub y: f64,
+    pub i0: f32,
+}
+
+/// Add pixel-integrated Gaussian particle images (sigma px) to `img`.
+pub fn stamp_gaussians(img: &mut Img, blobs: &[Blob], sigma: f64) {
+    let erf = ErfTable::new();
+    let half = (3.0 * sigma + 1.0).ceil() as isize;
+    let k = (2 * half + 1) as usize;
+    let inv = (1.0 / (std::f64::consts::SQRT_2 * sigma)) as f32;
+    let norm = (2.0 * std::f64::consts::PI * sigma * sigma) as f32;
+    let mut ex = vec![0f32; k];
+    let mut ey = vec![0f32; k];
+    let (w, h) = (img.w as isize, img.h as isize);
+    for b in blobs {
+        let cx = b.x.round() as isize;
+        let cy = b.y.round() as isize;
+        if cx + half < 0 || cy + half < 0 || cx - half >= w || cy - half >= h {
+            continue;
+        }
+        let fx = (b.x - cx as f64) as f32;
+        let fy = (b.y - cy as f64) as f32;
+        let edges = |f: f32, e: &mut [f32]| {
+            let mut prev = erf.erf(((-half) as f32 - 0.5 - f) * inv);
+            for (i, o) in e.iter_mut().enumerate() {
+                let next = erf.erf(((i as isize - half) as f32 + 0.5 - f) * inv);
+                *o = 0.5 * (next - prev);
+                prev = next;
+            }
+        };
+        edges(fx, &mut ex);
+        edges(fy, &mut ey);
+        // i0 * (integral over the pixel of exp(-r^2/2s^2)) = i0 * norm * ex * ey
+        let a = b.i0 * norm;
+        for (j, eyj) in ey.iter().enumerate() {
+            let yy = cy + j as isize - half;
+            if yy < 0 || yy >= h {
+                continue;
+            }
+            let row = &mut img.data[yy as usize * img.w..(yy as usize + 1) * img.w];
+            let ay = a * eyj;
+            for (i, exi) in ex.iter().enumerate() {
+                let xx = cx + i as isize - half;
+                if xx >= 0 && xx < w {
+                    row[xx as usize] += ay * exi;
+                }
+            }
+        }
+    }
+}
+
+/// Add background and read noise (std in grey levels), round and clip to [0, fs].
+pub fn noise_and_quantise(img: &mut Img, background: f32, noise_std: f32, fs: f32, seed: u64) {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    // Irwin-Hall(4): sum of 4 U(0,1) has mean 2, variance 1/3
+    let scale = noise_std * 3f32.sqrt() / 65536.0;
+    for v in img.data.iter_mut() {
+        let mut n = 0.0f32;
+        if noise_std > 0.0 {
+            let r: u64 = rng.random();
+            let s = (r & 0xffff) + ((r >> 16) & 0xffff) + ((r >> 32) & 0xffff) + (r >> 48);
+            n = (s as f32 - 2.0 * 65535.0) * scale;
+        }
+        *v = (*v + background + n).round().clamp(0.0, fs);
+    }
+}
+
+/// A generated pair.
+pub struct Pair {
+    pub a: Img,
+    pub b: Img,
+    /// Particles drawn (including the margin).
+    pub particles: usize,
+}
+
+/// Generate a pair (deterministic for a given seed).
+pub fn generate(p: &SynthParams) -> Pair {
+    let (w, h) = (p.width, p.height);
+    let sigma = p.diameter / 4.0;
+    let dmax = p.field.max_abs(w, h);
+    let margin = (dmax + 3.0 * sigma + 2.0).ceil();
+    let (wm, hm) = (w as f64 + 2.0 * margin, h as f64 + 2.0 * margin);
+    let n = (p.ppp * wm * hm).round() as usize;
+    let fs = ((1u64 << p.bits) - 1) as f32;
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(p.seed);
+    let mut ba = Vec::with_capacity(n);
+    let mut bb = Vec::with_capacity(n);
+    for _ in 0..n {
+        let x = rng.random::<f64>() * wm - margin - 0.5;
+        let y = rng.random::<f64>() * hm - margin - 0.5;
+        let z: f64 = rng.random::<f64>() - 0.5;
+        let i0 = (p.imax * if p.sheet { (-8.0 * z * z).exp() } else { 1.0 }) as f32 * fs;
+        let (dx, dy) = p.field.at(x, y, w, h);
+        ba.push(Blob { x: x - 0.5 * dx, y: y - 0.5 * dy, i0 });
+        bb.push(Blob { x: x + 0.5 * dx, y: y + 0.5 * dy, i0 });
+    }
+    let render = |blobs: &[Blob], s: u64| {
+        let mut img = Img::new(w, h);
+        stamp_gaussians(&mut img, blobs, sigma);
+        noise_and_quantise(&mut img, p.background as f32 * fs, p.noise as f32 * fs, fs, s);
+        img
+    };
+    let (a, b) = rayon::join(|| render(&ba, p.seed ^ 0xA5A5_0001), || render(&bb, p.seed ^ 0x5A5A_0002));
+    Pair { a, b, particles: n }
+}
+
+/// The truth field at every pixel centre, row-major (u, v) px.
+pub fn truth_field(p: &SynthParams) -> Vec<[f64; 2]> {
+    let (w, h) = (p.width, p.height);
+    let mut out = Vec::with_capacity(w * h);
+    for r in 0..h {
+        for c in 0..w {
+            let (u, v) = p.field.at(c as f64, r as f64, w, h);
+            out.push([u, v]);
+        }
+    }
+    out
+}
