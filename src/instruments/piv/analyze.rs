@@ -32,6 +32,9 @@ pub struct Settings {
     /// Normalised median test threshold and noise level eps (px).
     pub median_threshold: f64,
     pub median_eps: f64,
+    /// Add the residual to the predictor averaged over the window (true)
+    /// instead of the predictor at the window centre (false).
+    pub window_mean_predictor: bool,
 }
 
 impl Default for Settings {
@@ -45,6 +48,7 @@ impl Default for Settings {
             interp: Interp::Quintic,
             median_threshold: 2.0,
             median_eps: 0.1,
+            window_mean_predictor: true,
         }
     }
 }
@@ -257,7 +261,23 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
                 let (da, db) = rayon::join(|| deform(&ca, &kernel, f, -1.0), || deform(&cb, &kernel, f, 1.0));
                 for j in 0..grid.ny {
                     for i in 0..grid.nx {
-                        let (pu, pv) = f.at(xs[i], ys[j]);
+                        let (pu, pv) = if set.window_mean_predictor {
+                            // mean of the applied pixel field over the window
+                            let (x0, y0) = ((grid.x0 + i * grid.step) as f64, (grid.y0 + j * grid.step) as f64);
+                            let m = 8usize;
+                            let st = grid.win as f64 / m as f64;
+                            let (mut su, mut sv) = (0.0, 0.0);
+                            for a in 0..m {
+                                for b in 0..m {
+                                    let (q, r) = f.at(x0 + (a as f64 + 0.5) * st - 0.5, y0 + (b as f64 + 0.5) * st - 0.5);
+                                    su += q;
+                                    sv += r;
+                                }
+                            }
+                            (su / (m * m) as f64, sv / (m * m) as f64)
+                        } else {
+                            f.at(xs[i], ys[j])
+                        };
                         u[j * grid.nx + i] = pu;
                         v[j * grid.nx + i] = pv;
                     }

@@ -171,7 +171,7 @@ pub fn erf64(x: f64) -> f64 {
             term *= -x2 / n;
             let add = term / (2.0 * n + 1.0);
             s += add;
-            if add.abs() < 1e-17 * s.abs() {
+            if add.abs() <= 1e-17 * s.abs() || n > 200.0 {
                 break;
             }
         }
@@ -208,7 +208,7 @@ pub struct Blob {
 /// Add pixel-integrated Gaussian particle images (sigma px) to `img`.
 pub fn stamp_gaussians(img: &mut Img, blobs: &[Blob], sigma: f64) {
     let erf = ErfTable::new();
-    let half = (3.0 * sigma + 1.0).ceil() as isize;
+    let half = (3.0 * sigma + 0.5).ceil() as isize;
     let k = (2 * half + 1) as usize;
     let inv = (1.0 / (std::f64::consts::SQRT_2 * sigma)) as f32;
     let norm = (2.0 * std::f64::consts::PI * sigma * sigma) as f32;
