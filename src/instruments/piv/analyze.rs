@@ -35,6 +35,10 @@ pub struct Settings {
     /// Add the residual to the predictor averaged over the window (true)
     /// instead of the predictor at the window centre (false).
     pub window_mean_predictor: bool,
+    /// Smooth the predictor with a separable [1 2 1]/4 filter before
+    /// deforming (suppresses the grid-scale noise feedback of iterative
+    /// deformation, Scarano 2002).
+    pub smooth_predictor: bool,
 }
 
 impl Default for Settings {
@@ -48,7 +52,8 @@ impl Default for Settings {
             interp: Interp::Quintic,
             median_threshold: 2.0,
             median_eps: 0.1,
-            window_mean_predictor: true,
+            window_mean_predictor: false,
+            smooth_predictor: true,
         }
     }
 }
@@ -231,6 +236,27 @@ fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize
     out
 }
 
+/// Separable [1 2 1]/4 smoothing of a grid field (edges replicated).
+fn smooth121(a: &[f64], nx: usize, ny: usize) -> Vec<f64> {
+    let mut t = vec![0f64; a.len()];
+    for j in 0..ny {
+        for i in 0..nx {
+            let l = a[j * nx + i.saturating_sub(1)];
+            let r = a[j * nx + (i + 1).min(nx - 1)];
+            t[j * nx + i] = 0.25 * l + 0.5 * a[j * nx + i] + 0.25 * r;
+        }
+    }
+    let mut o = vec![0f64; a.len()];
+    for j in 0..ny {
+        for i in 0..nx {
+            let u = t[j.saturating_sub(1) * nx + i];
+            let d = t[(j + 1).min(ny - 1) * nx + i];
+            o[j * nx + i] = 0.25 * u + 0.5 * t[j * nx + i] + 0.25 * d;
+        }
+    }
+    o
+}
+
 /// Run the multi-pass analysis on a frame pair.
 pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> {
     if a.w != b.w || a.h != b.h {
@@ -310,7 +336,8 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
         replace_flagged(&mut u, &mut v, grid.nx, grid.ny, &flags);
         let nbad = flags.iter().filter(|f| **f).count();
         passes.push((win, nwin, nbad as f64 / nwin as f64));
-        pred = Some(GridField { xs: xs.clone(), ys: ys.clone(), u: u.clone(), v: v.clone() });
+        let (pu, pv) = if set.smooth_predictor { (smooth121(&u, grid.nx, grid.ny), smooth121(&v, grid.nx, grid.ny)) } else { (u.clone(), v.clone()) };
+        pred = Some(GridField { xs: xs.clone(), ys: ys.clone(), u: pu, v: pv });
         last = Some((grid, xs, ys, u, v, flags));
     }
     let (grid, xs, ys, u, v, flags) = last.ok_or("no pass ran")?;
