@@ -76,6 +76,16 @@ enum Command {
         #[command(subcommand)]
         cmd: crate::instruments::ect::cli::Command,
     },
+    /// PIV: analyse frame pairs, generate synthetic pairs, sweep window/passes.
+    Piv {
+        #[command(subcommand)]
+        cmd: crate::instruments::piv::cli::Command,
+    },
+    /// DIA: calibrate the 2D-to-3D volume fraction conversion.
+    Dia {
+        #[command(subcommand)]
+        cmd: crate::instruments::dia::cli::Command,
+    },
     /// Error-versus-run-time sweeps.
     Sweep {
         #[command(subcommand)]
@@ -149,6 +159,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
         Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
+        Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
+        Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
             SweepCommand::Fluidization { out, quick } => crate::coupling::sweep::fluidization(&out, quick),
