@@ -169,7 +169,7 @@ fn run_with_gas_reports_stages_fields_and_solver_statistics() {
 
     // Without [gas]: pure DEM, no gas stage, no gas group.
     let out = tmp("nogas");
-    let (code, err) = run_bin(&["run", "cases/quickstart.toml", "--until", "0.001", "--out", out.to_str().unwrap()]);
+    let (code, err) = run_bin(&["run", "cases/settle_small.toml", "--until", "0.001", "--out", out.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert!(r.get("gas").is_none() && r["stages_s"].get("gas").is_none() && r["stages_s"].get("coupling").is_none(), "{r}");
