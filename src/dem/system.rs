@@ -129,52 +129,47 @@ impl DemSystem {
         self.nl.hist.iter().filter(|h| h.is_active()).count()
     }
 
-    /// Elastic energy stored in the normal and tangential springs of all
-    /// current contacts, sum of k_n delta^2/2 + k_t |d_t|^2/2, J.
-    pub fn spring_energy(&self) -> f64 {
+    /// Visit every current overlap (listed pairs and walls) with
+    /// `f(is_wall, delta, smaller_diameter, tangential_spring)`.
+    fn for_each_overlap(&self, mut f: impl FnMut(bool, f64, f64, V3)) {
         let p = &self.p;
-        let mut e = 0.0;
         let listed = self.nl.start.len() == p.len() + 1;
+        let stride = self.walls.len().max(1);
         for i in 0..p.len() {
             let pairs = if listed { self.nl.start[i] as usize..self.nl.start[i + 1] as usize } else { 0..0 };
             for k in pairs {
                 let j = self.nl.partner[k] as usize;
                 let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
                 if delta > 0.0 {
-                    e += 0.5 * self.pp.k_n * delta * delta + 0.5 * self.pp.k_t * self.nl.hist[k].spring.norm_squared();
+                    f(false, delta, 2.0 * p.radius[i].min(p.radius[j]), self.nl.hist[k].spring);
                 }
             }
             for (w, wall) in self.walls.iter().enumerate() {
                 if let Some(g) = wall.gap(&p.pos[i], p.radius[i]) {
                     let delta = p.radius[i] - g.distance;
                     if delta > 0.0 {
-                        let s = self.wall_hist[i * self.walls.len().max(1) + w].spring;
-                        e += 0.5 * self.pw.k_n * delta * delta + 0.5 * self.pw.k_t * s.norm_squared();
+                        f(true, delta, 2.0 * p.radius[i], self.wall_hist[i * stride + w].spring);
                     }
                 }
             }
         }
+    }
+
+    /// Elastic energy stored in the normal and tangential springs of all
+    /// current contacts, sum of k_n delta^2/2 + k_t |d_t|^2/2, J.
+    pub fn spring_energy(&self) -> f64 {
+        let mut e = 0.0;
+        self.for_each_overlap(|wall, delta, _, spring| {
+            let law = if wall { &self.pw } else { &self.pp };
+            e += 0.5 * law.k_n * delta * delta + 0.5 * law.k_t * spring.norm_squared();
+        });
         e
     }
 
     /// Largest current overlap over the smaller diameter (pairs and walls).
     pub fn current_max_overlap(&self) -> f64 {
-        let p = &self.p;
         let mut m = 0.0f64;
-        let listed = self.nl.start.len() == p.len() + 1;
-        for i in 0..p.len() {
-            let pairs = if listed { self.nl.start[i] as usize..self.nl.start[i + 1] as usize } else { 0..0 };
-            for k in pairs {
-                let j = self.nl.partner[k] as usize;
-                let delta = p.radius[i] + p.radius[j] - (p.pos[j] - p.pos[i]).norm();
-                m = m.max(delta / (2.0 * p.radius[i].min(p.radius[j])));
-            }
-            for wall in &self.walls {
-                if let Some(g) = wall.gap(&p.pos[i], p.radius[i]) {
-                    m = m.max((p.radius[i] - g.distance) / (2.0 * p.radius[i]));
-                }
-            }
-        }
+        self.for_each_overlap(|_, delta, d, _| m = m.max(delta / d));
         m
     }
 
