@@ -140,3 +140,35 @@ pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
     }
     Ok(())
 }
+
+/// `spoutlab bench CASE --gas-solvers`: time one flow step of the gas phase
+/// alone (no particles) with each pressure solver on the case's grid,
+/// after 20 warm-up steps; prints wall and CPU ms per step and CG iterations.
+pub fn bench_gas_solvers(path: &Path, set: &[String], steps: u64) -> Result<()> {
+    use crate::gas::grid::Grid;
+    use crate::gas::solver::{GasParams, GasSystem};
+    for solver in ["pcg", "cholesky"] {
+        let mut ov = set.to_vec();
+        ov.push(format!("gas.pressure_solver=\"{solver}\""));
+        let case = load_case(path, &ov)?;
+        let g = case.gas.as_ref().ok_or_else(|| anyhow::anyhow!("{}: the case has no [gas] section", path.display()))?;
+        let mut gas = GasSystem::new(Grid::from_case(&case, g), GasParams::from_case(g, case.gravity_m_s2));
+        for _ in 0..20 {
+            gas.step()?;
+        }
+        let c0 = cpu_time_s();
+        let t0 = Instant::now();
+        let mut its = 0;
+        for _ in 0..steps {
+            its += gas.step()?.solve.iterations;
+        }
+        let n = steps.max(1) as f64;
+        println!(
+            "{solver}: {:.2} ms wall, {:.2} ms CPU per flow step (whole gas step), {:.1} iterations per solve",
+            1e3 * t0.elapsed().as_secs_f64() / n,
+            1e3 * (cpu_time_s() - c0) / n,
+            its as f64 / n
+        );
+    }
+    Ok(())
+}

@@ -292,32 +292,6 @@ fn coupled_steps_do_not_depend_on_thread_count() {
     assert!(x1.iter().zip(&x2).all(|(a, b)| (0..3).all(|k| a[k].to_bits() == b[k].to_bits())));
 }
 
-/// Timing of the two pressure solvers on the pseudo-2D grid (29 x 2 x 250,
-/// empty column with the scene's inflow). Prints, asserts nothing:
-/// `cargo test --release --test gas -- --ignored --nocapture pressure_solver_timing`.
-#[test]
-#[ignore]
-fn pressure_solver_timing() {
-    let text = std::fs::read_to_string("cases/pseudo2d_single_spout.toml").unwrap();
-    for solver in ["pcg", "cholesky"] {
-        let t = text.replace("[gas]\n", &format!("[gas]\npressure_solver = \"{solver}\"\n"));
-        let mut gas = gas_only(&t);
-        for _ in 0..20 {
-            gas.step().unwrap();
-        }
-        let c0 = spoutlab::bench::cpu_time_s();
-        let t0 = std::time::Instant::now();
-        let mut its = 0;
-        let steps = 100;
-        for _ in 0..steps {
-            its += gas.step().unwrap().solve.iterations;
-        }
-        let wall = t0.elapsed().as_secs_f64() / steps as f64;
-        let cpu = (spoutlab::bench::cpu_time_s() - c0) / steps as f64;
-        eprintln!("{solver}: {:.2} ms wall, {:.2} ms CPU per flow step (whole gas step), {:.1} iterations per solve", 1e3 * wall, 1e3 * cpu, its as f64 / steps as f64);
-    }
-}
-
 #[test]
 fn blocked_cells_of_a_cylinder_and_an_internal_solid_carry_no_flow() {
     // A cylindrical column (cells outside the circle blocked) and a box with

@@ -63,6 +63,10 @@ enum Command {
         /// Save the state after the warm-up steps.
         #[arg(long)]
         save_state: Option<PathBuf>,
+        /// Instead of the DEM, time the gas phase alone with each pressure
+        /// solver (--steps flow steps on the case's grid).
+        #[arg(long)]
+        gas_solvers: bool,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -154,7 +158,8 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Check { case, set } => check::check(&case, &set),
-        Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set } => {
+        Command::Bench { case, steps, gas_solvers: true, set, .. } => crate::bench::bench_gas_solvers(&case, &set, steps),
+        Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
