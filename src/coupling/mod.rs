@@ -339,20 +339,34 @@ impl CfdDem {
         let [b, bx, by, bz] = out;
         self.cell_b = b;
         self.cell_bv = [bx, by, bz];
-        // Faces: mean of the adjacent cells.
+        // Faces: each cell hands its sink to its solved faces along d, half
+        // to each, or all of it to the one solved face when the other is an
+        // inlet or a wall: every newton of drag the particles receive is
+        // taken from some gas control volume ([2.4], momentum conserved in
+        // the exchange; docs/gas.md "sink at fixed faces").
         let g = &self.gas.grid;
+        let solved = |d: usize, f: u32| matches!(g.kind[d][f as usize], FaceKind::Interior { .. } | FaceKind::Outlet { .. });
         for d in 0..3 {
-            for f in 0..g.nface(d) {
-                let (b, bv) = match g.kind[d][f] {
-                    FaceKind::Interior { lo, hi } => {
-                        let (lo, hi) = (lo as usize, hi as usize);
-                        (0.5 * (self.cell_b[lo] + self.cell_b[hi]), 0.5 * (self.cell_bv[d][lo] + self.cell_bv[d][hi]))
-                    }
-                    FaceKind::Outlet { lo } => (self.cell_b[lo as usize], self.cell_bv[d][lo as usize]),
-                    _ => (0.0, 0.0),
+            self.gas.sink_b[d].fill(0.0);
+            self.gas.sink_bv[d].fill(0.0);
+            for c in 0..g.ncell() {
+                if g.blocked[c] || self.cell_b[c] == 0.0 {
+                    continue;
+                }
+                let (f0, f1) = (g.cell_faces[c][2 * d], g.cell_faces[c][2 * d + 1]);
+                let (s0, s1) = (solved(d, f0), solved(d, f1));
+                let share = match (s0, s1) {
+                    (true, true) => 0.5,
+                    (false, false) => continue,
+                    _ => 1.0,
                 };
-                self.gas.sink_b[d][f] = b;
-                self.gas.sink_bv[d][f] = bv;
+                let (b, bv) = (share * self.cell_b[c], share * self.cell_bv[d][c]);
+                for (f, s) in [(f0, s0), (f1, s1)] {
+                    if s {
+                        self.gas.sink_b[d][f as usize] += b;
+                        self.gas.sink_bv[d][f as usize] += bv;
+                    }
+                }
             }
         }
         dem.drag_coef = coef;
@@ -439,11 +453,20 @@ impl CfdDem {
         }
     }
 
-    /// p(z_a) - p(z_b) with layer-averaged pressures; the outlet (top) is 0.
+    /// p(z_a) - p(z_b) with layer-averaged pressures; the outlet (top) is 0
+    /// and a height at the bottom means the plate ([`GasSystem::plate_pressure`]).
     pub fn pressure_drop(&self) -> f64 {
         let g = &self.gas.grid;
         let top = g.lo[2] + g.n[2] as f64 * g.h[2];
-        let p_at = |z: f64| if z >= top - 1e-12 { 0.0 } else { self.gas.layer_pressure(z) };
+        let p_at = |z: f64| {
+            if z >= top - 1e-12 {
+                0.0
+            } else if z <= g.lo[2] + 1e-12 {
+                self.gas.plate_pressure()
+            } else {
+                self.gas.layer_pressure(z)
+            }
+        };
         p_at(self.dp_heights[0]) - p_at(self.dp_heights[1])
     }
 

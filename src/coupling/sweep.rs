@@ -1,14 +1,22 @@
 //! `spoutlab sweep fluidization`: the fluidization curve (pressure drop over
-//! the bed vs superficial velocity) of a small bed of 3 mm glass beads
-//! (0.03 x 0.03 m, free-slip gas walls, Koch-Hill drag).
+//! the bed vs superficial velocity) of the slice bed the fluidization tests
+//! use: 1800 x 3 mm glass beads in a pseudo-2D box 0.06 x 0.012 m (20 x 4
+//! diameters; 10 x 2 cells of 6 mm, 0.702 m tall), free-slip gas walls,
+//! frictionless particle-wall contacts, Koch-Hill drag.
 //!
-//! 1. The bed settles in a weak upflow (0.3 m/s, 0.25 s).
+//! 1. The beads, placed at random in the lower 0.15 m, settle in a weak
+//!    upflow (0.3 m/s, 0.25 s): a bed 62 mm = 10 cells tall.
 //! 2. Packed-bed branch: the settled bed is frozen and the steady pressure
 //!    drop is computed at each velocity; u_mf is where it meets the bed
 //!    weight over the area (linear interpolation), compared with Wen & Yu.
-//! 3. Live branch: from the settled bed, a coupled run per velocity; the
-//!    pressure drop is time-averaged over the last 60% of the run.
+//! 3. Live branch: from the settled bed, a coupled run per velocity (in
+//!    parallel, each deterministic): the inflow ramps from 0.3 m/s over
+//!    0.3 s (a step lifts the packed bed as one start-up slug), 0.5 s more
+//!    are discarded, the pressure drop is averaged over the next 2 s
+//!    (0.5 s with `--quick`).
 //!
+//! The pressure drop is the plate pressure
+//! ([`crate::gas::solver::GasSystem::plate_pressure`]) minus the gas head.
 //! Writes `fluidization.csv` (u_m_s, dp_packed_pa, dp_live_pa,
 //! dp_live_rms_pa, weight_pa), `fluidization.json` (u_mf, Wen-Yu, settings)
 //! and `fluidization_curve.png` into the output directory.
@@ -20,16 +28,22 @@ use crate::dem::{self, DemSystem};
 use crate::gas::config::R_GAS;
 use crate::plot::{self, Series};
 use anyhow::Result;
+use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::path::Path;
+
+/// Bed width and depth, m.
+const LX: f64 = 0.06;
+const LY: f64 = 0.012;
 
 fn bed_text(n: usize, u: f64) -> String {
     format!(
         r#"
 name = "fluidization"
+seed = 7
 [domain]
 shape = "box"
-size_m = [0.03, 0.03, 0.24]
+size_m = [{LX}, {LY}, 0.702]
 [[species]]
 name = "glass"
 diameter_m = 3.0e-3
@@ -38,22 +52,22 @@ density_kg_m3 = 2505.0
 e_n = 0.9
 e_t = 0.33
 mu = 0.1
-k_n = 1.0e4
+k_n = 2.5e3
 [contact.pw]
 e_n = 0.9
 e_t = 0.33
-mu = 0.1
-k_n = 1.0e4
+mu = 0.0
+k_n = 2.5e3
 [[placement]]
 species = "glass"
 count = {n}
-method = "lattice"
-region_max_m = [0.03, 0.03, 0.2]
+method = "random"
+region_max_m = [{LX}, {LY}, 0.15]
 [time]
-dt_coll_s = 1.0e-5
-end_s = 1.0
+dt_coll_s = 2.0e-5
+end_s = 10.0
 [gas]
-cells = [5, 5, 40]
+cells = [10, 2, 117]
 dt_flow_s = 1.0e-4
 wall = "free_slip"
 background_velocity_m_s = {u:e}
@@ -69,61 +83,76 @@ fn build(n: usize, u: f64) -> Result<(DemSystem, CfdDem)> {
     Ok((sim, cfd))
 }
 
-/// Gauge pressure at the plate (linear extrapolation from the two lowest
-/// layers) minus the gas column's own weight, Pa.
+/// Gauge pressure at the plate ([`crate::gas::solver::GasSystem::plate_pressure`])
+/// minus the gas column's own weight, Pa.
 pub fn bed_pressure_drop(cfd: &CfdDem) -> f64 {
     let g = &cfd.gas.grid;
-    let p0 = cfd.gas.layer_pressure(g.lo[2] + 0.5 * g.h[2]);
-    let p1 = cfd.gas.layer_pressure(g.lo[2] + 1.5 * g.h[2]);
     let rho = cfd.gas.par.p_out * cfd.gas.par.psi;
-    p0 + 0.5 * (p0 - p1) - rho * (-cfd.gas.par.gravity[2]) * g.n[2] as f64 * g.h[2]
+    cfd.gas.plate_pressure() - rho * (-cfd.gas.par.gravity[2]) * g.n[2] as f64 * g.h[2]
+}
+
+/// Set every open bottom face to the superficial velocity `u`, m/s.
+fn set_inflow(cfd: &mut CfdDem, u: f64) {
+    for v in cfd.gas.grid.inflow[2].iter_mut() {
+        if *v != 0.0 {
+            *v = u;
+        }
+    }
 }
 
 pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     std::fs::create_dir_all(out)?;
-    let n = if quick { 600 } else { 1000 };
-    let t_live = if quick { 0.3 } else { 0.5 };
-    let us: Vec<f64> = if quick { vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0] } else { (1..=7).map(|k| 0.5 * k as f64).collect() };
+    let n = 1800;
+    let (t_ramp, t_warm) = (0.3, 0.5);
+    let t_avg = if quick { 0.5 } else { 2.0 };
+    let us: Vec<f64> = if quick { vec![1.0, 2.0, 3.0, 5.0] } else { vec![0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0] };
     let rho_f = 101_325.0 * 0.02896 / (R_GAS * 293.15);
     let m = 2505.0 * PI / 6.0 * 27e-9;
-    let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / (0.03 * 0.03);
+    let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / (LX * LY);
     eprintln!("fluidization sweep: {n} beads, W/A = {w:.1} Pa; settling ...");
     let (mut sim, mut cfd) = build(n, 0.3)?;
     for _ in 0..2500 {
         cfd.flow_step(&mut sim)?;
     }
-    let settled = sim.p.pos.clone();
-    let mut rows = Vec::new();
-    for &u in &us {
-        let (mut s2, mut c2) = build(n, u)?;
-        s2.p.pos.clone_from(&settled);
-        c2.frozen = true;
-        c2.map_porosity(&s2);
-        let e = c2.gas.eps.clone();
-        c2.gas.eps_old.copy_from_slice(&e);
-        for _ in 0..400 {
-            c2.flow_step(&mut s2)?;
-        }
-        let packed = bed_pressure_drop(&c2);
-        // Live run from the settled bed.
-        let (mut s3, mut c3) = build(n, u)?;
-        s3.p.pos.clone_from(&settled);
-        c3.map_porosity(&s3);
-        let e = c3.gas.eps.clone();
-        c3.gas.eps_old.copy_from_slice(&e);
-        let steps = (t_live / 1e-4) as usize;
-        let mut vals = Vec::new();
-        for k in 0..steps {
-            c3.flow_step(&mut s3)?;
-            if k >= steps * 2 / 5 {
+    let settled = (sim.p.pos.clone(), sim.p.vel.clone());
+    let steps = |t: f64| (t / 1e-4).round() as usize;
+    let rows: Vec<(f64, f64, f64, f64)> = us
+        .par_iter()
+        .map(|&u| -> Result<(f64, f64, f64, f64)> {
+            let (mut s2, mut c2) = build(n, u)?;
+            s2.p.pos.clone_from(&settled.0);
+            c2.frozen = true;
+            c2.map_porosity(&s2);
+            let e = c2.gas.eps.clone();
+            c2.gas.eps_old.copy_from_slice(&e);
+            for _ in 0..400 {
+                c2.flow_step(&mut s2)?;
+            }
+            let packed = bed_pressure_drop(&c2);
+            // Live run from the settled bed.
+            let (mut s3, mut c3) = build(n, 0.3)?;
+            s3.p.pos.clone_from(&settled.0);
+            s3.p.vel.clone_from(&settled.1);
+            c3.map_porosity(&s3);
+            let e = c3.gas.eps.clone();
+            c3.gas.eps_old.copy_from_slice(&e);
+            for k in 0..steps(t_ramp + t_warm) {
+                let t = k as f64 * 1e-4;
+                set_inflow(&mut c3, if t < t_ramp { 0.3 + (u - 0.3) * t / t_ramp } else { u });
+                c3.flow_step(&mut s3)?;
+            }
+            set_inflow(&mut c3, u);
+            let mut vals = Vec::with_capacity(steps(t_avg));
+            for _ in 0..steps(t_avg) {
+                c3.flow_step(&mut s3)?;
                 vals.push(bed_pressure_drop(&c3));
             }
-        }
-        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-        let rms = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
-        eprintln!("  U = {u:.2} m/s: packed {packed:.1} Pa, live {mean:.1} +- {rms:.1} Pa");
-        rows.push((u, packed, mean, rms));
-    }
+            let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+            let rms = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt();
+            eprintln!("  U = {u:.2} m/s: packed {packed:.1} Pa, live {mean:.1} +- {rms:.1} Pa ({:.3} W/A)", mean / w);
+            Ok((u, packed, mean, rms))
+        })
+        .collect::<Result<Vec<_>>>()?;
     let umf = rows
         .windows(2)
         .find(|p| p[0].1 <= w && p[1].1 > w)
@@ -135,9 +164,9 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     }
     crate::io::atomic::write_atomic(&out.join("fluidization.csv"), csv.as_bytes())?;
     let summary = serde_json::json!({
-        "particles": n, "diameter_m": 3e-3, "density_kg_m3": 2505.0, "bed_area_m2": 0.03 * 0.03,
+        "particles": n, "diameter_m": 3e-3, "density_kg_m3": 2505.0, "bed_area_m2": LX * LY,
         "weight_over_area_pa": w, "u_mf_measured_m_s": umf, "u_mf_wen_yu_m_s": wy,
-        "drag": "koch_hill", "live_run_s": t_live,
+        "drag": "koch_hill", "ramp_s": t_ramp, "warm_s": t_warm, "average_s": t_avg,
     });
     crate::io::atomic::write_atomic(&out.join("fluidization.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
     let umax = us.last().copied().unwrap_or(1.0);
@@ -152,7 +181,7 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     series.push(Series::line(format!("u_mf Wen-Yu {wy:.2} m/s"), vec![(wy, 0.0), (wy, 0.5 * w)]));
     plot::chart(
         &out.join("fluidization_curve.png"),
-        &format!("Fluidization curve: {n} x 3 mm glass, 0.03 x 0.03 m bed"),
+        &format!("Fluidization curve: {n} x 3 mm glass, {LX} x {LY} m slice bed"),
         "superficial gas velocity U [m/s]",
         "pressure drop over the bed [Pa]",
         &series,

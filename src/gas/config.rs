@@ -81,8 +81,9 @@ pub struct GasCase {
     #[serde(default)]
     pub pressure_solver: PressureSolverChoice,
     /// Heights (m) between which the pressure drop series is measured
-    /// (layer-averaged pressure in the cells containing them); default
-    /// from the first cell layer to the outlet.
+    /// (layer-averaged pressure in the cells containing them; 0 = at the
+    /// plate, the momentum-consistent extrapolation of
+    /// `GasSystem::plate_pressure`); default from the plate to the outlet.
     pub pressure_drop_heights_m: Option<[f64; 2]>,
     /// Sampling interval of the pressure-drop series, s (250 Hz default).
     #[serde(default = "default_probe")]

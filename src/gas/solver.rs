@@ -440,6 +440,35 @@ impl GasSystem {
         (0..g.nface(2)).filter(|&f| matches!(g.kind[2][f], FaceKind::Outlet { .. })).map(|f| self.face_mass_flux(2, f)).sum()
     }
 
+    /// Gauge pressure at the bottom plate, Pa: per column of fluid cells
+    /// p_0 + (1 - eps_0)(p_0 - p_1)/2, averaged over the columns. This is the
+    /// extrapolation for which the discrete momentum sums close: with the
+    /// whole drag of the bottom cell on its upper face (the plate face has
+    /// no gas control volume) and the one-sided gradient gp_0 = gp_1/2 on its
+    /// particles, A (p_plate - p_top) = gas force on the particles + gas
+    /// weight - the inflow's momentum flux, for a steady gas (docs/gas.md
+    /// "Fluidization: momentum balance"). An empty bottom cell gives p_0.
+    pub fn plate_pressure(&self) -> f64 {
+        let g = &self.grid;
+        let (mut s, mut n) = (0.0, 0usize);
+        for j in 0..g.n[1] {
+            for i in 0..g.n[0] {
+                let c0 = g.cell(i, j, 0);
+                if g.blocked[c0] {
+                    continue;
+                }
+                let p1 = if g.n[2] > 1 && !g.blocked[g.cell(i, j, 1)] { self.p[g.cell(i, j, 1)] } else { self.p[c0] };
+                s += self.p[c0] + 0.5 * (1.0 - self.eps[c0]) * (self.p[c0] - p1);
+                n += 1;
+            }
+        }
+        if n == 0 {
+            0.0
+        } else {
+            s / n as f64
+        }
+    }
+
     /// Mean gauge pressure of the fluid cells in the layer containing z, Pa.
     pub fn layer_pressure(&self, z: f64) -> f64 {
         let g = &self.grid;

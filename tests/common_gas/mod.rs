@@ -44,11 +44,8 @@ k_n = {k_n:e}
     )
 }
 
-/// Gauge pressure at the bottom plate by linear extrapolation from the two
-/// lowest cell layers, Pa.
+/// Gauge pressure at the bottom plate, Pa (the library's momentum-consistent
+/// extrapolation from the two lowest layers).
 pub fn plate_pressure(cfd: &CfdDem) -> f64 {
-    let g = &cfd.gas.grid;
-    let p0 = cfd.gas.layer_pressure(g.lo[2] + 0.5 * g.h[2]);
-    let p1 = cfd.gas.layer_pressure(g.lo[2] + 1.5 * g.h[2]);
-    p0 + 0.5 * (p0 - p1)
+    cfd.gas.plate_pressure()
 }
