@@ -5,10 +5,11 @@
 //! frictionless particle-wall contacts, Koch-Hill drag.
 //!
 //! 1. The beads, placed at random in the lower 0.15 m, settle in a weak
-//!    upflow (0.3 m/s, 0.25 s): a bed 62 mm = 10 cells tall.
-//! 2. Packed-bed branch: the settled bed is frozen and the steady pressure
-//!    drop is computed at each velocity; u_mf is where it meets the bed
-//!    weight over the area (linear interpolation), compared with Wen & Yu.
+//!    upflow (0.3 m/s, 0.6 s): a bed 62 mm = 10 cells tall.
+//! 2. Packed-bed branch: the settled bed is frozen and the pressure drop at
+//!    each velocity averaged over 0.1 s (after a 0.05 s ramp and 0.05 s at
+//!    U); u_mf is where it meets the bed weight over the area (linear
+//!    interpolation), compared with Wen & Yu.
 //! 3. Live branch: from the settled bed, a coupled run per velocity (in
 //!    parallel, each deterministic): the inflow ramps from 0.3 m/s over
 //!    0.3 s (a step lifts the packed bed as one start-up slug), 0.5 s more
@@ -111,24 +112,41 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     let w = n as f64 * m * (1.0 - rho_f / 2505.0) * 9.81 / (LX * LY);
     eprintln!("fluidization sweep: {n} beads, W/A = {w:.1} Pa; settling ...");
     let (mut sim, mut cfd) = build(n, 0.3)?;
-    for _ in 0..2500 {
+    // 0.6 s: the beads fall from up to 0.15 m (0.17 s), land as one
+    // compressed heap on the soft contacts and need ~0.3 s more to relax
+    // (the packed branch freezes this state).
+    for _ in 0..6000 {
         cfd.flow_step(&mut sim)?;
     }
+    let v_max = sim.p.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let z_mean = sim.p.pos.iter().map(|x| x.z).sum::<f64>() / n as f64;
+    eprintln!("settled: bed height 2<z> = {:.1} mm, fastest bead {v_max:.3} m/s", 2e3 * z_mean);
     let settled = (sim.p.pos.clone(), sim.p.vel.clone());
     let steps = |t: f64| (t / 1e-4).round() as usize;
     let rows: Vec<(f64, f64, f64, f64)> = us
         .par_iter()
         .map(|&u| -> Result<(f64, f64, f64, f64)> {
-            let (mut s2, mut c2) = build(n, u)?;
+            // Packed branch: the frozen settled bed, the inflow ramped from
+            // 0.3 m/s over 0.05 s (a step excites the column's quarter-wave
+            // acoustic mode, 4 L / c = 8 ms here, which decays slowly in the
+            // empty freeboard: +-70 Pa on 100 Pa after 400 steps), then the
+            // plate pressure averaged over 0.1 s after 0.05 s at U.
+            let (mut s2, mut c2) = build(n, 0.3)?;
             s2.p.pos.clone_from(&settled.0);
             c2.frozen = true;
             c2.map_porosity(&s2);
             let e = c2.gas.eps.clone();
             c2.gas.eps_old.copy_from_slice(&e);
-            for _ in 0..400 {
+            for k in 0..steps(0.1) {
+                let t = k as f64 * 1e-4;
+                set_inflow(&mut c2, if t < 0.05 { 0.3 + (u - 0.3) * t / 0.05 } else { u });
                 c2.flow_step(&mut s2)?;
             }
-            let packed = bed_pressure_drop(&c2);
+            let mut packed = 0.0;
+            for _ in 0..steps(0.1) {
+                c2.flow_step(&mut s2)?;
+                packed += bed_pressure_drop(&c2) / steps(0.1) as f64;
+            }
             // Live run from the settled bed.
             let (mut s3, mut c3) = build(n, 0.3)?;
             s3.p.pos.clone_from(&settled.0);
