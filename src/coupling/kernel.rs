@@ -132,6 +132,28 @@ impl ParticleKernel {
         }
     }
 
+    /// Half-open range of cell indices `[lo, hi)` that [`Self::for_each`]
+    /// may visit (empty kernel: `(usize::MAX, 0)`).
+    #[inline]
+    pub fn cell_range(&self, g: &Grid) -> (usize, usize) {
+        if self.single != u32::MAX {
+            return (self.single as usize, self.single as usize + 1);
+        }
+        let ax = &self.ax;
+        if ax.iter().any(|a| a.len == 0) {
+            return (usize::MAX, 0);
+        }
+        let mm = |a: &Axis| {
+            let s = &a.idx[..a.len];
+            (*s.iter().min().unwrap_or(&0) as usize, *s.iter().max().unwrap_or(&0) as usize)
+        };
+        let (x0, x1) = mm(&ax[0]);
+        let (y0, y1) = mm(&ax[1]);
+        let (z0, z1) = mm(&ax[2]);
+        let (nx, ny) = (g.n[0], g.n[1]);
+        ((z0 * ny + y0) * nx + x0, (z1 * ny + y1) * nx + x1 + 1)
+    }
+
     /// Call `f(cell, weight)` for every fluid cell the kernel touches; the
     /// weights sum to one.
     #[inline]

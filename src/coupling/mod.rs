@@ -213,22 +213,38 @@ impl CfdDem {
     /// Scatter `value(i) * W` of every particle into `outs` (one grid per
     /// field), deterministically: [`CHUNKS`] fixed particle chunks each
     /// scatter into their own grid (kept between steps), summed in chunk
-    /// order.
+    /// order. Each chunk zeroes and contributes only the cell range its
+    /// kernels touch (cells outside it would add +0.0, which leaves a sum
+    /// that started at +0.0 bit-identical), and the chunk sum runs in
+    /// parallel over cells (each cell adds its chunks in chunk order), so the
+    /// result does not depend on the thread count.
     fn scatter<const F: usize>(&mut self, dem: &DemSystem, value: impl Fn(usize) -> [f64; F] + Sync, outs: &mut [Vec<f64>; F]) {
         let mut bufs = std::mem::take(&mut self.chunk_buf);
         bufs.resize_with(CHUNKS, Vec::new);
+        let mut ranges = [(0usize, 0usize); CHUNKS];
         let g = &self.gas.grid;
         let n = dem.p.len();
         let nc = g.ncell();
         let kern = &self.kern;
         let chunk = n.div_ceil(CHUNKS).max(1);
-        bufs.par_iter_mut().enumerate().for_each(|(ch, buf)| {
-            buf.clear();
+        bufs.par_iter_mut().zip(ranges.par_iter_mut()).enumerate().for_each(|(ch, (buf, range))| {
             let (lo, hi) = (ch * chunk, ((ch + 1) * chunk).min(n));
+            *range = (0, 0);
             if lo >= hi {
                 return;
             }
+            // Cell range touched by this chunk's kernels.
+            let (mut c_lo, mut c_hi) = (usize::MAX, 0usize);
+            for k in &kern[lo..hi] {
+                let (a, b) = k.cell_range(g);
+                c_lo = c_lo.min(a);
+                c_hi = c_hi.max(b);
+            }
+            if c_lo >= c_hi {
+                return;
+            }
             buf.resize(nc * F, 0.0);
+            buf[c_lo * F..c_hi * F].iter_mut().for_each(|x| *x = 0.0);
             for i in lo..hi {
                 let v = value(i);
                 kern[i].for_each(g, |c, w| {
@@ -238,20 +254,23 @@ impl CfdDem {
                     }
                 });
             }
+            *range = (c_lo, c_hi);
         });
-        for o in outs.iter_mut() {
-            o.iter_mut().for_each(|x| *x = 0.0);
-        }
-        for buf in &bufs {
-            if buf.is_empty() {
-                continue;
-            }
-            for c in 0..nc {
-                for k in 0..F {
-                    outs[k][c] += buf[c * F + k];
+        let (bufs_ref, ranges_ref) = (&bufs, &ranges);
+        // Per field, per cell: chunks added in chunk order.
+        outs.par_iter_mut().enumerate().for_each(|(k, o)| {
+            o.par_chunks_mut(1024).enumerate().for_each(|(blk, oc)| {
+                let c0 = blk * 1024;
+                let c1 = c0 + oc.len();
+                oc.iter_mut().for_each(|x| *x = 0.0);
+                for (buf, &(lo, hi)) in bufs_ref.iter().zip(ranges_ref.iter()) {
+                    let (a, b) = (lo.max(c0), hi.min(c1));
+                    for c in a..b {
+                        oc[c - c0] += buf[c * F + k];
+                    }
                 }
-            }
-        }
+            });
+        });
         self.chunk_buf = bufs;
     }
 
