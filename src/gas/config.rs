@@ -75,7 +75,9 @@ pub struct GasCase {
     #[serde(default = "default_max_iter")]
     pub pressure_max_iter: usize,
     /// Pressure solver: "mgpcg" (default; CG with an aggregation-multigrid
-    /// V-cycle preconditioner), "pcg" (matrix-free, Jacobi preconditioned) or
+    /// V-cycle preconditioner; lexicographic Gauss-Seidel smoother),
+    /// "mgpcg_rb" (the same with a parallel red-black smoother), "pcg"
+    /// (matrix-free, Jacobi preconditioned) or
     /// "cholesky" (faer sparse Cholesky, symbolic analysis once, numeric
     /// factorisation every step).
     #[serde(default)]
@@ -136,6 +138,11 @@ pub enum PressureSolverChoice {
     /// CG preconditioned by an aggregation-multigrid V-cycle (default).
     #[default]
     Mgpcg,
+    /// The same with a red-black (multicolour) Gauss-Seidel smoother whose
+    /// colour sweeps run in parallel: the same answer to the solve
+    /// tolerance, not bit-identical to "mgpcg" (different smoother), but
+    /// identical for any thread count.
+    MgpcgRb,
 }
 
 fn default_p_out() -> f64 {

@@ -16,17 +16,34 @@
 //! inherited through the Galerkin product; A_c is SPD because P has full
 //! column rank.
 //!
-//! One V-cycle from a zero guess: forward Gauss-Seidel pre-smoothing, the
-//! residual restricted, the coarse problem solved recursively (densely by
-//! Cholesky on the coarsest level), the correction prolonged (scaled by
-//! [`OVER_CORRECTION`], the usual remedy for the too-small energy of a
-//! piecewise-constant coarse correction) and backward Gauss-Seidel
-//! post-smoothing. Pre- and post-smoother are each other's adjoints and the
+//! One V-cycle from a zero guess: forward Gauss-Seidel pre-smoothing
+//! (or, with [`Multigrid::red_black`], multicolour Gauss-Seidel with the
+//! colours in ascending order), the residual restricted, the
+//! coarse problem solved recursively (densely by Cholesky on the coarsest
+//! level), the correction prolonged (scaled by [`OVER_CORRECTION`], the
+//! usual remedy for the too-small energy of a piecewise-constant coarse
+//! correction) and backward Gauss-Seidel post-smoothing (colours in
+//! reverse order). Pre- and post-smoother are each other's adjoints and the
 //! scaling is a scalar, so the cycle is a symmetric operator, as CG needs;
 //! with exact coarse solves and a convergent smoother it is also positive
 //! definite (CG checks r.z > 0 and stops with a diagnosis otherwise).
 //! Setup and cycles allocate nothing after the first solve.
-
+//!
+//! Red-black option (session 3, `gas.pressure_solver = "mgpcg_rb"`): the cells of a level are coloured greedily in
+//! index order on the graph of the nonzero couplings, so no two coupled
+//! cells share a colour; on the 7-point grid this is the red-black (i+j+k
+//! parity) colouring, an odd periodic axis gets a third colour. Within a
+//! colour the updates are independent, so a colour sweep runs in parallel
+//! on the large levels with the same result for any thread count (each
+//! cell's update reads only cells of other colours, in its fixed stencil
+//! order). For both smoothers the residual and the restriction are fused
+//! into one gather per aggregate (members in ascending order: the
+//! summation order of the former scatter, so "mgpcg" is bit-identical to
+//! session 2) and the prolongation is per cell, both parallel on the large
+//! levels. Measured (docs/gas.md "Speed, session 3"): red-black needs ~20%
+//! more CG iterations than the lexicographic smoother for a ~15% cheaper
+//! V-cycle on one thread; its colour sweeps are the part that can use a
+//! second core.
 use super::pressure::Stencil;
 
 /// Stop coarsening at this many cells; the coarsest level is solved densely.
@@ -41,8 +58,85 @@ pub const OVER_CORRECTION: f64 = 1.0;
 pub const SWEEPS: usize = 1;
 
 const NONE: u32 = u32::MAX;
+/// Levels with at least this many cells run their colour sweeps, residual
+/// and transfers in parallel.
+const PAR_MIN: usize = 4096;
+/// Cells per parallel task.
+const PAR_CHUNK: usize = 1024;
 
-#[derive(Debug, Clone)]
+/// Cells grouped by colour: colour k holds `cells[start[k]..start[k+1]]`,
+/// ascending.
+#[derive(Debug, Clone, Default)]
+struct Colouring {
+    start: Vec<u32>,
+    cells: Vec<u32>,
+    /// Per cell its colour (scratch of the greedy colouring).
+    of: Vec<u8>,
+}
+
+impl Colouring {
+    /// Greedy colouring in index order of the coupling graph of `a`.
+    fn build(&mut self, a: &Stencil) {
+        let n = a.len();
+        self.of.clear();
+        self.of.resize(n, u8::MAX);
+        let mut ncol = 0usize;
+        for c in 0..n {
+            let mut used = 0u8;
+            for k in 0..6 {
+                let j = a.nbr[c][k] as usize;
+                if j != c && a.off[c][k] != 0.0 && self.of[j] != u8::MAX {
+                    used |= 1 << self.of[j];
+                }
+            }
+            let col = used.trailing_ones() as u8; // at most 6 neighbours: < 7
+            self.of[c] = col;
+            ncol = ncol.max(col as usize + 1);
+        }
+        self.start.clear();
+        self.start.resize(ncol + 1, 0);
+        for &col in &self.of {
+            self.start[col as usize + 1] += 1;
+        }
+        for k in 0..ncol {
+            self.start[k + 1] += self.start[k];
+        }
+        self.cells.clear();
+        self.cells.resize(n, 0);
+        let mut fill: Vec<u32> = self.start[..ncol].to_vec();
+        for (c, &col) in self.of.iter().enumerate() {
+            self.cells[fill[col as usize] as usize] = c as u32;
+            fill[col as usize] += 1;
+        }
+    }
+
+    fn colours(&self) -> usize {
+        self.start.len().saturating_sub(1)
+    }
+
+    fn colour(&self, k: usize) -> &[u32] {
+        &self.cells[self.start[k] as usize..self.start[k + 1] as usize]
+    }
+}
+
+/// A raw pointer into the solution vector shared by the tasks of one colour
+/// sweep (each task writes only its own cells of the colour, and reads only
+/// cells of other colours, which nobody writes during the sweep).
+#[derive(Clone, Copy)]
+struct SharedX(*mut f64);
+// SAFETY: see the type's comment: the writes of one sweep go to disjoint
+// cells and no cell is both read and written within a sweep.
+unsafe impl Send for SharedX {}
+unsafe impl Sync for SharedX {}
+
+impl SharedX {
+    #[inline]
+    fn ptr(self) -> *mut f64 {
+        self.0
+    }
+}
+
+#[derive(Debug, Clone, Default)]
 struct Level {
     /// Matrix of this level (level 0: a copy is not kept, the caller's is used).
     a: Stencil,
@@ -54,6 +148,18 @@ struct Level {
     b: Vec<f64>,
     /// 1 / diagonal of this level's matrix.
     inv_d: Vec<f64>,
+    /// Per cell of this level: its fine member cells, ascending, are
+    /// `members[mstart[c]..mstart[c+1]]`.
+    mstart: Vec<u32>,
+    members: Vec<u32>,
+    /// Colours of this level's matrix.
+    col: Colouring,
+}
+
+impl Level {
+    fn placeholder() -> Self {
+        Level::default()
+    }
 }
 
 /// The level hierarchy of one grid (structure fixed; values per solve).
@@ -61,14 +167,15 @@ struct Level {
 pub struct Multigrid {
     /// Coarse levels 1.. (level 0 is the fine matrix passed to `setup`).
     levels: Vec<Level>,
-    /// Residual scratch of the fine level.
-    r0: Vec<f64>,
     /// Dense Cholesky factor (row-major lower triangle) of the coarsest level.
     chol: Vec<f64>,
-    /// Residual scratch of the coarse levels (indexed by level).
-    res: Vec<Vec<f64>>,
     /// 1 / diagonal of the fine matrix.
     inv_d0: Vec<f64>,
+    /// Colours of the fine matrix.
+    col0: Colouring,
+    /// Smoother: multicolour (red-black) Gauss-Seidel instead of the
+    /// lexicographic forward / backward sweeps.
+    rb: bool,
 }
 
 impl Multigrid {
@@ -99,12 +206,45 @@ impl Multigrid {
                 *a = cc as u32;
                 empty[cc] = false;
             }
-            levels.push(Level { a: Stencil::new(ncc), agg, empty: empty.clone(), x: vec![0.0; ncc], b: vec![0.0; ncc], inv_d: vec![0.0; ncc] });
+            let mut mstart = vec![0u32; ncc + 1];
+            for &a in &agg {
+                if a != NONE {
+                    mstart[a as usize + 1] += 1;
+                }
+            }
+            for k in 0..ncc {
+                mstart[k + 1] += mstart[k];
+            }
+            let mut members = vec![0u32; mstart[ncc] as usize];
+            let mut fill: Vec<u32> = mstart[..ncc].to_vec();
+            for (c, &a) in agg.iter().enumerate() {
+                if a != NONE {
+                    members[fill[a as usize] as usize] = c as u32;
+                    fill[a as usize] += 1;
+                }
+            }
+            levels.push(Level {
+                a: Stencil::new(ncc),
+                agg,
+                empty: empty.clone(),
+                x: vec![0.0; ncc],
+                b: vec![0.0; ncc],
+                inv_d: vec![0.0; ncc],
+                mstart,
+                members,
+                col: Colouring::default(),
+            });
             fine_excluded = empty;
             dims = cd;
         }
-        let res = levels.iter().map(|l| vec![0.0; l.a.len()]).collect();
-        Multigrid { levels, r0: vec![0.0; blocked.len()], chol: Vec::new(), res, inv_d0: vec![0.0; blocked.len()] }
+        Multigrid { levels, chol: Vec::new(), inv_d0: vec![0.0; blocked.len()], col0: Colouring::default(), rb: false }
+    }
+
+    /// Use the multicolour (red-black) smoother (`true`) or the
+    /// lexicographic one (`false`, the default).
+    pub fn red_black(mut self, on: bool) -> Self {
+        self.rb = on;
+        self
     }
 
     /// Number of levels including the fine one.
@@ -119,6 +259,9 @@ impl Multigrid {
         self.inv_d0.resize(a.len(), 0.0);
         for (v, d) in self.inv_d0.iter_mut().zip(&a.diag) {
             *v = 1.0 / d;
+        }
+        if self.rb {
+            self.col0.build(a);
         }
         for l in 0..self.levels.len() {
             let (done, rest) = self.levels.split_at_mut(l);
@@ -157,6 +300,9 @@ impl Multigrid {
             }
             for (v, d) in lev.inv_d.iter_mut().zip(&lev.a.diag) {
                 *v = 1.0 / d;
+            }
+            if self.rb {
+                lev.col.build(&lev.a);
             }
         }
         // Dense Cholesky of the coarsest matrix.
@@ -203,46 +349,60 @@ impl Multigrid {
             self.coarse_solve(r, z);
             return;
         }
-        let mut r0 = std::mem::take(&mut self.r0);
         let inv_d0 = std::mem::take(&mut self.inv_d0);
-        self.cycle_level(a, &inv_d0, r, z, &mut r0, 0);
-        self.r0 = r0;
+        let col0 = std::mem::take(&mut self.col0);
+        self.cycle_level(a, &inv_d0, &col0, r, z, 0);
         self.inv_d0 = inv_d0;
+        self.col0 = col0;
     }
 
     /// V-cycle on level `l` (0 = fine, matrix `a`): solve a x ~= b, x zero on entry.
-    fn cycle_level(&mut self, a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64], res: &mut [f64], l: usize) {
+    #[allow(clippy::too_many_arguments)]
+    fn cycle_level(&mut self, a: &Stencil, inv_d: &[f64], col: &Colouring, b: &[f64], x: &mut [f64], l: usize) {
         let (omega, sweeps) = (OVER_CORRECTION, SWEEPS);
+        let par = a.len() >= PAR_MIN;
         for _ in 0..sweeps {
-            gs_forward(a, inv_d, b, x);
-        }
-        residual(a, b, x, res);
-        {
-            let lev = &mut self.levels[l];
-            lev.b.iter_mut().for_each(|v| *v = 0.0);
-            lev.x.iter_mut().for_each(|v| *v = 0.0);
-            for (c, &ca) in lev.agg.iter().enumerate() {
-                if ca != NONE {
-                    lev.b[ca as usize] += res[c];
+            if self.rb {
+                for k in 0..col.colours() {
+                    sweep_colour(a, inv_d, b, x, col.colour(k), par);
                 }
+            } else {
+                gs_forward(a, inv_d, b, x);
             }
         }
-        let mut lev = std::mem::replace(&mut self.levels[l], Level { a: Stencil::default(), agg: Vec::new(), empty: Vec::new(), x: Vec::new(), b: Vec::new(), inv_d: Vec::new() });
+        let mut lev = std::mem::replace(&mut self.levels[l], Level::placeholder());
+        restrict_residual(a, b, x, &lev.mstart, &lev.members, &mut lev.b, par);
+        lev.x.iter_mut().for_each(|v| *v = 0.0);
         if l + 1 == self.levels.len() {
             self.coarse_solve(&lev.b, &mut lev.x);
         } else {
-            let mut rc = std::mem::take(&mut self.res[l]);
-            self.cycle_level(&lev.a, &lev.inv_d, &lev.b, &mut lev.x, &mut rc, l + 1);
-            self.res[l] = rc;
+            let col_c = std::mem::take(&mut lev.col);
+            self.cycle_level(&lev.a, &lev.inv_d, &col_c, &lev.b, &mut lev.x, l + 1);
+            lev.col = col_c;
         }
-        for (c, &ca) in lev.agg.iter().enumerate() {
-            if ca != NONE {
-                x[c] += omega * lev.x[ca as usize];
+        {
+            let (agg, xc) = (&lev.agg, &lev.x);
+            let prolong = |(xf, &ca): (&mut f64, &u32)| {
+                if ca != NONE {
+                    *xf += omega * xc[ca as usize];
+                }
+            };
+            if par {
+                use rayon::prelude::*;
+                x.par_iter_mut().zip(agg.par_iter()).with_min_len(PAR_CHUNK).for_each(prolong);
+            } else {
+                x.iter_mut().zip(agg.iter()).for_each(prolong);
             }
         }
         self.levels[l] = lev;
         for _ in 0..sweeps {
-            gs_backward(a, inv_d, b, x);
+            if self.rb {
+                for k in (0..col.colours()).rev() {
+                    sweep_colour(a, inv_d, b, x, col.colour(k), par);
+                }
+            } else {
+                gs_backward(a, inv_d, b, x);
+            }
         }
     }
 
@@ -289,8 +449,59 @@ fn gs_backward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {
     }
 }
 
-fn residual(a: &Stencil, b: &[f64], x: &[f64], r: &mut [f64]) {
-    for c in 0..a.len() {
-        r[c] = b[c] - (a.diag[c] * x[c] - row_sum(a, x, c));
+/// One Gauss-Seidel pass over the cells of one colour: x_c = (b_c + sum
+/// off x_nb) / diag. The cells of a colour are not coupled to each other, so
+/// the order within the colour (and the split over threads) does not change
+/// the result.
+fn sweep_colour(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64], cells: &[u32], par: bool) {
+    if !par {
+        for &c in cells {
+            let c = c as usize;
+            x[c] = (b[c] + row_sum(a, x, c)) * inv_d[c];
+        }
+        return;
+    }
+    use rayon::prelude::*;
+    let n = x.len();
+    let shared = SharedX(x.as_mut_ptr());
+    cells.par_chunks(PAR_CHUNK).for_each(|chunk| {
+        let p = shared.ptr();
+        for &c in chunk {
+            let c = c as usize;
+            let nb = &a.nbr[c];
+            let g = &a.off[c];
+            let mut s = 0.0;
+            for k in 0..6 {
+                let j = nb[k] as usize;
+                debug_assert!(j < n);
+                // SAFETY: j < n (a stencil index); x_j is of another colour
+                // (or the cell itself with coefficient 0, which no other task
+                // writes), so nobody writes it during this sweep.
+                s += g[k] * unsafe { p.add(j).read() };
+            }
+            // SAFETY: c < n and only this task writes cell c.
+            unsafe { p.add(c).write((b[c] + s) * inv_d[c]) };
+        }
+    });
+}
+
+/// Restriction of the residual: b_c(A) = sum over the fine members c of
+/// aggregate A, ascending, of (b - a x)_c.
+fn restrict_residual(a: &Stencil, b: &[f64], x: &[f64], mstart: &[u32], members: &[u32], bc: &mut [f64], par: bool) {
+    let one = |ca: usize| -> f64 {
+        let mut s = 0.0;
+        for &c in &members[mstart[ca] as usize..mstart[ca + 1] as usize] {
+            let c = c as usize;
+            s += b[c] - (a.diag[c] * x[c] - row_sum(a, x, c));
+        }
+        s
+    };
+    if par {
+        use rayon::prelude::*;
+        bc.par_iter_mut().enumerate().with_min_len(PAR_CHUNK / 8).for_each(|(ca, v)| *v = one(ca));
+    } else {
+        for (ca, v) in bc.iter_mut().enumerate() {
+            *v = one(ca);
+        }
     }
 }

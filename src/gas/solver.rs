@@ -321,8 +321,9 @@ impl GasSystem {
         // steps are correlated); dp is zeroed only at the first step.
         let solve = match self.par.solver {
             PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, &mut self.cg),
-            PressureSolverChoice::Mgpcg => {
-                let mg = self.mg.get_or_insert_with(|| Multigrid::new(g.n, &g.blocked));
+            PressureSolverChoice::Mgpcg | PressureSolverChoice::MgpcgRb => {
+                let rb = self.par.solver == PressureSolverChoice::MgpcgRb;
+                let mg = self.mg.get_or_insert_with(|| Multigrid::new(g.n, &g.blocked).red_black(rb));
                 pressure::mgpcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, mg, &mut self.cg)
             }
             PressureSolverChoice::Cholesky => {
