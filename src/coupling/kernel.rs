@@ -20,10 +20,13 @@ pub struct Axis {
     pub idx: [u32; MAX_1D],
     pub w: [f64; MAX_1D],
     pub len: usize,
+    /// Smallest and largest of `idx[..len]`.
+    pub min: u32,
+    pub max: u32,
 }
 
 impl Axis {
-    pub const EMPTY: Axis = Axis { idx: [0; MAX_1D], w: [0.0; MAX_1D], len: 0 };
+    pub const EMPTY: Axis = Axis { idx: [0; MAX_1D], w: [0.0; MAX_1D], len: 0, min: 0, max: 0 };
 }
 
 /// Weights along one axis for a particle at `x` with kernel half-width `half`.
@@ -67,6 +70,12 @@ pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, per
         };
         a.idx[a.len] = kk as u32;
         a.w[a.len] = w;
+        if a.len == 0 {
+            (a.min, a.max) = (kk as u32, kk as u32);
+        } else {
+            a.min = a.min.min(kk as u32);
+            a.max = a.max.max(kk as u32);
+        }
         a.len += 1;
         sum += w;
     }
@@ -80,6 +89,7 @@ pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, per
         a.idx[0] = k as u32;
         a.w[0] = 1.0;
         a.len = 1;
+        (a.min, a.max) = (k as u32, k as u32);
     }
 }
 
@@ -143,13 +153,9 @@ impl ParticleKernel {
         if ax.iter().any(|a| a.len == 0) {
             return (usize::MAX, 0);
         }
-        let mm = |a: &Axis| {
-            let s = &a.idx[..a.len];
-            (*s.iter().min().unwrap_or(&0) as usize, *s.iter().max().unwrap_or(&0) as usize)
-        };
-        let (x0, x1) = mm(&ax[0]);
-        let (y0, y1) = mm(&ax[1]);
-        let (z0, z1) = mm(&ax[2]);
+        let (x0, x1) = (ax[0].min as usize, ax[0].max as usize);
+        let (y0, y1) = (ax[1].min as usize, ax[1].max as usize);
+        let (z0, z1) = (ax[2].min as usize, ax[2].max as usize);
         let (nx, ny) = (g.n[0], g.n[1]);
         ((z0 * ny + y0) * nx + x0, (z1 * ny + y1) * nx + x1 + 1)
     }

@@ -130,6 +130,8 @@ pub struct CfdDem {
     kern: Vec<kernel::ParticleKernel>,
     /// Per-chunk scatter grids, kept between steps (no per-step allocation).
     chunk_buf: Vec<Vec<f64>>,
+    /// Per chunk the cell range `[lo, hi)` its particles' kernels touch.
+    chunk_range: [(usize, usize); CHUNKS],
     /// Porosity and pressure-gradient scratch grids.
     eps_buf: Vec<f64>,
     gradp_buf: [Vec<f64>; 3],
@@ -197,6 +199,7 @@ impl CfdDem {
             cell_bv: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
             kern: Vec::new(),
             chunk_buf: Vec::new(),
+            chunk_range: [(usize::MAX, 0); CHUNKS],
             eps_buf: Vec::new(),
             gradp_buf: [Vec::new(), Vec::new(), Vec::new()],
             gas,
@@ -226,6 +229,7 @@ impl CfdDem {
         let n = dem.p.len();
         let nc = g.ncell();
         let kern = &self.kern;
+        let chunk_range = &self.chunk_range;
         let chunk = n.div_ceil(CHUNKS).max(1);
         bufs.par_iter_mut().zip(ranges.par_iter_mut()).enumerate().for_each(|(ch, (buf, range))| {
             let (lo, hi) = (ch * chunk, ((ch + 1) * chunk).min(n));
@@ -233,13 +237,7 @@ impl CfdDem {
             if lo >= hi {
                 return;
             }
-            // Cell range touched by this chunk's kernels.
-            let (mut c_lo, mut c_hi) = (usize::MAX, 0usize);
-            for k in &kern[lo..hi] {
-                let (a, b) = k.cell_range(g);
-                c_lo = c_lo.min(a);
-                c_hi = c_hi.max(b);
-            }
+            let (c_lo, c_hi) = chunk_range[ch];
             if c_lo >= c_hi {
                 return;
             }
@@ -300,6 +298,14 @@ impl CfdDem {
         self.kern.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, k)| {
             let x = dem.p.pos[i];
             k.fill(g, kr, &[x.x, x.y, x.z], dem.p.radius[i]);
+        });
+        // Cell range of each scatter chunk (used by both scatters of the step).
+        let n = self.kern.len();
+        let chunk = n.div_ceil(CHUNKS).max(1);
+        let kern = &self.kern;
+        self.chunk_range.par_iter_mut().enumerate().for_each(|(ch, r)| {
+            let (lo, hi) = ((ch * chunk).min(n), ((ch + 1) * chunk).min(n));
+            *r = kern[lo..hi].iter().map(|k| k.cell_range(g)).fold((usize::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
         });
     }
 
