@@ -173,6 +173,8 @@ pub struct Multigrid {
     inv_d0: Vec<f64>,
     /// Colours of the fine matrix.
     col0: Colouring,
+    /// Residual scratch (lexicographic smoother; any level, sized on use).
+    r: Vec<f64>,
     /// Smoother: multicolour (red-black) Gauss-Seidel instead of the
     /// lexicographic forward / backward sweeps.
     rb: bool,
@@ -237,7 +239,7 @@ impl Multigrid {
             fine_excluded = empty;
             dims = cd;
         }
-        Multigrid { levels, chol: Vec::new(), inv_d0: vec![0.0; blocked.len()], col0: Colouring::default(), rb: false }
+        Multigrid { levels, chol: Vec::new(), inv_d0: vec![0.0; blocked.len()], col0: Colouring::default(), r: Vec::new(), rb: false }
     }
 
     /// Use the multicolour (red-black) smoother (`true`) or the
@@ -371,7 +373,22 @@ impl Multigrid {
             }
         }
         let mut lev = std::mem::replace(&mut self.levels[l], Level::placeholder());
-        restrict_residual(a, b, x, &lev.mstart, &lev.members, &mut lev.b, par);
+        if self.rb {
+            restrict_residual(a, b, x, &lev.mstart, &lev.members, &mut lev.b, par);
+        } else {
+            // Residual, then restriction by a scatter in cell order (the
+            // cache-friendly sequential form; same sums as the gather).
+            let mut r = std::mem::take(&mut self.r);
+            r.resize(a.len(), 0.0);
+            residual(a, b, x, &mut r);
+            lev.b.iter_mut().for_each(|v| *v = 0.0);
+            for (c, &ca) in lev.agg.iter().enumerate() {
+                if ca != NONE {
+                    lev.b[ca as usize] += r[c];
+                }
+            }
+            self.r = r;
+        }
         lev.x.iter_mut().for_each(|v| *v = 0.0);
         if l + 1 == self.levels.len() {
             self.coarse_solve(&lev.b, &mut lev.x);
@@ -387,7 +404,7 @@ impl Multigrid {
                     *xf += omega * xc[ca as usize];
                 }
             };
-            if par {
+            if par && self.rb {
                 use rayon::prelude::*;
                 x.par_iter_mut().zip(agg.par_iter()).with_min_len(PAR_CHUNK).for_each(prolong);
             } else {
@@ -435,6 +452,12 @@ fn row_sum(a: &Stencil, x: &[f64], c: usize) -> f64 {
         s += g[k] * x[nb[k] as usize];
     }
     s
+}
+
+fn residual(a: &Stencil, b: &[f64], x: &[f64], r: &mut [f64]) {
+    for c in 0..a.len() {
+        r[c] = b[c] - (a.diag[c] * x[c] - row_sum(a, x, c));
+    }
 }
 
 fn gs_forward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {

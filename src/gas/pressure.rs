@@ -44,27 +44,16 @@ impl Stencil {
         self.diag.is_empty()
     }
     /// y = A x, A = diag - sum off (off are the positive couplings G).
-    /// Rows are independent, so large systems run in parallel with the
-    /// same result.
     #[inline]
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        let row = |c: usize| {
+        for c in 0..self.diag.len() {
             let nb = &self.nbr[c];
             let g = &self.off[c];
             let mut s = self.diag[c] * x[c];
             for k in 0..6 {
                 s -= g[k] * x[nb[k] as usize];
             }
-            s
-        };
-        let n = self.diag.len();
-        if n >= 4096 {
-            use rayon::prelude::*;
-            y[..n].par_iter_mut().enumerate().with_min_len(1024).for_each(|(c, v)| *v = row(c));
-        } else {
-            for (c, v) in y[..n].iter_mut().enumerate() {
-                *v = row(c);
-            }
+            y[c] = s;
         }
     }
 }

@@ -186,13 +186,14 @@ impl GasSystem {
 
     /// Cell-centre velocity (mean of the two faces), m/s.
     fn update_centre_velocities(&mut self) {
-        use rayon::prelude::*;
         let g = &self.grid;
         for d in 0..3 {
             let v = &self.vel[d];
-            self.centre_vel[d].par_iter_mut().zip(g.cell_faces.par_iter()).with_min_len(2048).for_each(|(o, f)| {
-                *o = 0.5 * (v[f[2 * d] as usize] + v[f[2 * d + 1] as usize]);
-            });
+            let out = &mut self.centre_vel[d];
+            for c in 0..g.ncell() {
+                let f = &g.cell_faces[c];
+                out[c] = 0.5 * (v[f[2 * d] as usize] + v[f[2 * d + 1] as usize]);
+            }
         }
     }
 
@@ -231,16 +232,16 @@ impl GasSystem {
                     _ => None,
                 }
             };
-            use rayon::prelude::*;
-            out[d].par_iter_mut().zip(g.cell_faces.par_iter()).with_min_len(2048).for_each(|(o, f)| {
+            for c in 0..nc {
+                let f = &g.cell_faces[c];
                 let a = fg(f[2 * d] as usize);
                 let b = fg(f[2 * d + 1] as usize);
-                *o = match (a, b) {
+                out[d][c] = match (a, b) {
                     (Some(x), Some(y)) => 0.5 * (x + y),
                     (Some(x), None) | (None, Some(x)) => x,
                     (None, None) => 0.0,
                 };
-            });
+            }
         }
     }
 
@@ -281,70 +282,58 @@ impl GasSystem {
         let vol = g.cell_volume();
         let psi = self.par.psi;
         let nc = g.ncell();
-        {
-            use rayon::prelude::*;
-            // Per face (once, not from both cells): the mass flux after the
-            // predictor and the pressure coupling G_f (0 where none).
-            let mut flux = std::mem::take(&mut self.face_flux);
-            let mut gf = std::mem::take(&mut self.face_g);
-            for d in 0..3 {
-                let nf = g.nface(d);
-                flux[d].resize(nf, 0.0);
-                gf[d].resize(nf, 0.0);
-                let this = &*self;
-                let area = g.area(d);
-                flux[d].par_iter_mut().zip(gf[d].par_iter_mut()).enumerate().with_min_len(1024).for_each(|(f, (fl, gc))| {
-                    *fl = this.face_mass_flux(d, f);
-                    *gc = match g.kind[d][f] {
-                        FaceKind::Interior { lo, hi } => {
-                            let eps_f = 0.5 * (this.eps[lo as usize] + this.eps[hi as usize]);
-                            area * eps_f / (this.diag[d][f] * g.h[d])
-                        }
-                        FaceKind::Outlet { lo } => area * this.eps[lo as usize] / (this.diag[d][f] * 0.5 * g.h[d]),
-                        _ => 0.0,
-                    };
+        // Per face (once, not from both cells): the mass flux after the
+        // predictor and the pressure coupling G_f (0 where none); the same
+        // expressions as before, so the assembled system is bit-identical.
+        let mut flux = std::mem::take(&mut self.face_flux);
+        let mut gf = std::mem::take(&mut self.face_g);
+        for d in 0..3 {
+            let nf = g.nface(d);
+            flux[d].clear();
+            gf[d].clear();
+            let area = g.area(d);
+            for f in 0..nf {
+                flux[d].push(self.face_mass_flux(d, f));
+                gf[d].push(match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => {
+                        let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
+                        area * eps_f / (self.diag[d][f] * g.h[d])
+                    }
+                    FaceKind::Outlet { lo } => area * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]),
+                    _ => 0.0,
                 });
             }
-            let (eps, eps_old, rho) = (&self.eps, &self.eps_old, &self.rho);
-            let (flux_r, gf_r) = (&flux, &gf);
-            let st = &mut self.stencil;
-            (st.diag.par_iter_mut(), st.nbr.par_iter_mut(), st.off.par_iter_mut(), self.b.par_iter_mut()).into_par_iter().enumerate().with_min_len(512).for_each(
-                |(c, (sdiag, snbr, soff, bc))| {
-                    *snbr = [c as u32; 6];
-                    *soff = [0.0; 6];
-                    if g.blocked[c] {
-                        *sdiag = 1.0;
-                        *bc = 0.0;
-                        return;
-                    }
-                    let mut diag = vol * eps[c] * psi / dt;
-                    // Mass imbalance: storage from the porosity change + net outflow.
-                    let mut imb = vol * rho[c] * (eps[c] - eps_old[c]) / dt;
-                    let faces = &g.cell_faces[c];
-                    for d in 0..3 {
-                        for s in 0..2 {
-                            let f = faces[2 * d + s] as usize;
-                            let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
-                            imb += sign * flux_r[d][f];
-                            let gcoef = gf_r[d][f];
-                            let other = match g.kind[d][f] {
-                                FaceKind::Interior { lo, hi } => Some(if lo as usize == c { hi } else { lo }),
-                                _ => None,
-                            };
-                            diag += gcoef;
-                            if let Some(o) = other {
-                                snbr[2 * d + s] = o;
-                                soff[2 * d + s] = gcoef;
-                            }
-                        }
-                    }
-                    *sdiag = diag;
-                    *bc = -imb;
-                },
-            );
-            self.face_flux = flux;
-            self.face_g = gf;
         }
+        for c in 0..nc {
+            self.stencil.nbr[c] = [c as u32; 6];
+            self.stencil.off[c] = [0.0; 6];
+            if g.blocked[c] {
+                self.stencil.diag[c] = 1.0;
+                self.b[c] = 0.0;
+                continue;
+            }
+            let mut diag = vol * self.eps[c] * psi / dt;
+            // Mass imbalance: storage from the porosity change + net outflow.
+            let mut imb = vol * self.rho[c] * (self.eps[c] - self.eps_old[c]) / dt;
+            let faces = &g.cell_faces[c];
+            for d in 0..3 {
+                for s in 0..2 {
+                    let f = faces[2 * d + s] as usize;
+                    let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
+                    imb += sign * flux[d][f];
+                    let gcoef = gf[d][f];
+                    diag += gcoef;
+                    if let FaceKind::Interior { lo, hi } = g.kind[d][f] {
+                        self.stencil.nbr[c][2 * d + s] = if lo as usize == c { hi } else { lo };
+                        self.stencil.off[c][2 * d + s] = gcoef;
+                    }
+                }
+            }
+            self.stencil.diag[c] = diag;
+            self.b[c] = -imb;
+        }
+        self.face_flux = flux;
+        self.face_g = gf;
         let inflow = self.inflow_mass_rate();
         let t2 = std::time::Instant::now();
         let abs_tol = 1e-14 * (inflow + vol * self.rho.first().copied().unwrap_or(1.2) / dt * 1e-6);
@@ -367,22 +356,17 @@ impl GasSystem {
         .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?;
         let t3 = std::time::Instant::now();
         // Correct velocities with the old density (as in the flux), then p, rho.
-        {
-            use rayon::prelude::*;
-            let (dp, rho) = (&self.dp, &self.rho);
-            for d in 0..3 {
-                let diag = &self.diag[d];
-                self.vel[d].par_iter_mut().enumerate().with_min_len(2048).for_each(|(f, v)| {
-                    let (lo, hi, dist, dphi) = match g.kind[d][f] {
-                        FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, g.h[d], dp[hi as usize]),
-                        FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * g.h[d], 0.0),
-                        _ => return,
-                    };
-                    let rho_f = 0.5 * (rho[lo] + rho[hi]);
-                    *v -= (dphi - dp[lo]) / (dist * diag[f] * rho_f);
-                });
-                copy_aliases(g, d, &mut self.vel[d]);
+        for d in 0..3 {
+            for f in 0..g.nface(d) {
+                let (lo, hi, dist, dphi) = match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, g.h[d], self.dp[hi as usize]),
+                    FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * g.h[d], 0.0),
+                    _ => continue,
+                };
+                let rho_f = 0.5 * (self.rho[lo] + self.rho[hi]);
+                self.vel[d][f] -= (dphi - self.dp[lo]) / (dist * self.diag[d][f] * rho_f);
             }
+            copy_aliases(g, d, &mut self.vel[d]);
         }
         // Mass flows with the corrected velocities and the old density.
         let mass_out = self.outflow_mass_rate();
@@ -544,72 +528,65 @@ fn momentum_component(
     let g = m.g;
     let dt = m.dt;
     let nu_mu = m.mu;
+    let nf = g.nface(d);
     let hd = g.h[d];
-    // Assembly: every face from read-only inputs (vel is only read), so the
-    // faces run in parallel with the same result.
-    {
-        use rayon::prelude::*;
-        let vel_r: &[f64] = vel;
-        (diag.par_iter_mut(), inv_diag.par_iter_mut(), rhs.par_iter_mut(), coef.par_iter_mut(), cidx.par_iter_mut()).into_par_iter().enumerate().with_min_len(1024).for_each(
-            |(f, (diag_f, inv_diag_f, rhs_f_out, coef_f, cidx_f))| {
-                let (lo, hi, dist, p_hi) = match g.kind[d][f] {
-                    FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, hd, m.p[hi as usize]),
-                    FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * hd, 0.0),
-                    _ => {
-                        *diag_f = 1.0;
-                        *inv_diag_f = 1.0;
-                        *rhs_f_out = vel_r[f];
-                        *coef_f = [0.0; 3];
-                        *cidx_f = [f as u32; 3];
-                        return;
-                    }
-                };
-                let rho_f = 0.5 * (m.rho[lo] + m.rho[hi]);
-                let eps_f = 0.5 * (m.eps[lo] + m.eps[hi]);
-                let u0 = vel_r[f];
-                let nbr = &g.nb[d][f];
-                let mut a = 1.0 / dt;
-                let mut c3 = [0.0; 3];
-                let mut i3 = [f as u32; 3];
-                let mut visc = 0.0;
-                for e in 0..3 {
-                    let adv = 0.5 * (m.centre_vel[e][lo] + m.centre_vel[e][hi]);
-                    let he = g.h[e];
-                    let cc = adv.abs() / he;
-                    // Upwind side: -e when adv > 0.
-                    let side = if adv > 0.0 { 0 } else { 1 };
-                    let code = nbr[2 * e + side];
-                    a += cc;
-                    match code {
-                        GHOST_ANTI => a += cc,
-                        GHOST_SYM => a -= cc,
-                        k => {
-                            c3[e] = cc;
-                            i3[e] = k as u32;
-                        }
-                    }
-                    // Explicit viscous term, nu lap u.
-                    let val = |code: i32| -> f64 {
-                        match code {
-                            GHOST_ANTI => -u0,
-                            GHOST_SYM => u0,
-                            k => vel_r[k as usize],
-                        }
-                    };
-                    visc += (val(nbr[2 * e]) - 2.0 * u0 + val(nbr[2 * e + 1])) / (he * he);
+    for f in 0..nf {
+        let (lo, hi, dist, p_hi) = match g.kind[d][f] {
+            FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, hd, m.p[hi as usize]),
+            FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * hd, 0.0),
+            _ => {
+                diag[f] = 1.0;
+                inv_diag[f] = 1.0;
+                rhs[f] = vel[f];
+                coef[f] = [0.0; 3];
+                cidx[f] = [f as u32; 3];
+                continue;
+            }
+        };
+        let rho_f = 0.5 * (m.rho[lo] + m.rho[hi]);
+        let eps_f = 0.5 * (m.eps[lo] + m.eps[hi]);
+        let u0 = vel[f];
+        let nbr = &g.nb[d][f];
+        let mut a = 1.0 / dt;
+        let mut c3 = [0.0; 3];
+        let mut i3 = [f as u32; 3];
+        let mut visc = 0.0;
+        for e in 0..3 {
+            let adv = 0.5 * (m.centre_vel[e][lo] + m.centre_vel[e][hi]);
+            let he = g.h[e];
+            let cc = adv.abs() / he;
+            // Upwind side: -e when adv > 0.
+            let side = if adv > 0.0 { 0 } else { 1 };
+            let code = nbr[2 * e + side];
+            a += cc;
+            match code {
+                GHOST_ANTI => a += cc,
+                GHOST_SYM => a -= cc,
+                k => {
+                    c3[e] = cc;
+                    i3[e] = k as u32;
                 }
-                let eps_rho = eps_f * rho_f;
-                let bf = sink_b[f];
-                a += bf / eps_rho;
-                let gradp = (p_hi - m.p[lo]) / dist;
-                let rhs_f = u0 / dt - gradp / rho_f + m.gravity[d] + nu_mu / rho_f * visc + sink_bv[f] / eps_rho;
-                *diag_f = a;
-                *inv_diag_f = 1.0 / a;
-                *rhs_f_out = rhs_f;
-                *coef_f = c3;
-                *cidx_f = i3;
-            },
-        );
+            }
+            // Explicit viscous term, nu lap u.
+            let val = |code: i32| -> f64 {
+                match code {
+                    GHOST_ANTI => -u0,
+                    GHOST_SYM => u0,
+                    k => vel[k as usize],
+                }
+            };
+            visc += (val(nbr[2 * e]) - 2.0 * u0 + val(nbr[2 * e + 1])) / (he * he);
+        }
+        let eps_rho = eps_f * rho_f;
+        let bf = sink_b[f];
+        a += bf / eps_rho;
+        let gradp = (p_hi - m.p[lo]) / dist;
+        let rhs_f = u0 / dt - gradp / rho_f + m.gravity[d] + nu_mu / rho_f * visc + sink_bv[f] / eps_rho;
+        diag[f] = a;
+        inv_diag[f] = 1.0 / a;
+        rhs[f] = rhs_f;
+        coef[f] = c3;
+        cidx[f] = i3;
     }
     // Symmetric Gauss-Seidel sweeps (forward, backward), in place.
     let (diag, inv_diag, rhs, coef, cidx) = (&*diag, &*inv_diag, &*rhs, &*coef, &*cidx);
