@@ -281,8 +281,8 @@ fn multigrid_pcg_and_sparse_cholesky_agree_also_with_blocked_cells() {
     let open = column_case("");
     let solid = open.replace("walls = [", "solids = [{ min_m = [0.0, 0.0, 0.0], max_m = [0.01, 0.02, 0.05] }]\nwalls = [");
     assert_ne!(open, solid);
-    for text in [open, solid] {
-        let mut a = gas_only(&text.replace("[gas]\n", "[gas]\npressure_solver = \"mgpcg\"\n"));
+    for (text, solver) in [(&open, "mgpcg"), (&solid, "mgpcg"), (&open, "mgpcg_rb"), (&solid, "mgpcg_rb")] {
+        let mut a = gas_only(&text.replace("[gas]\n", &format!("[gas]\npressure_solver = \"{solver}\"\n")));
         let mut b = gas_only(&text.replace("[gas]\n", "[gas]\npressure_solver = \"cholesky\"\n"));
         for _ in 0..30 {
             a.step().unwrap();
@@ -291,9 +291,39 @@ fn multigrid_pcg_and_sparse_cholesky_agree_also_with_blocked_cells() {
         let scale = a.p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = a.p.iter().zip(&b.p).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
         // Same tolerance 1e-6 per step as above: same bound.
-        assert!(diff < 1e-4 * scale, "max |p_mgpcg - p_chol| = {diff} of {scale}");
+        assert!(diff < 1e-4 * scale, "{solver}: max |p - p_chol| = {diff} of {scale}");
         assert!(a.last.solve.iterations > 0 && a.last.solve.iterations < 100);
     }
+}
+
+#[test]
+fn red_black_multigrid_is_thread_independent_and_agrees_with_cholesky() {
+    // 16 x 2 x 128 = 4096 cells: the size from which the red-black colour
+    // sweeps run in parallel. Bits must not depend on the thread count (each
+    // cell of a colour reads only other colours), and the pressure must
+    // agree with the direct solve to the same bound as above (tolerance
+    // 1e-6 per step over 30 steps).
+    // (kernel_radii 2: the 5 r_p default cube would span too many of these
+    // small cells for the case validation; the one particle is irrelevant.)
+    let text = column_case("kernel_radii = 2.0").replace("cells = [6, 2, 40]", "cells = [16, 2, 128]");
+    let run = |threads: usize, solver: &str| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let t = text.replace("[gas]\n", &format!("[gas]\npressure_solver = \"{solver}\"\n"));
+        pool.install(|| {
+            let mut a = gas_only(&t);
+            for _ in 0..30 {
+                a.step().unwrap();
+            }
+            a.p.clone()
+        })
+    };
+    let p1 = run(1, "mgpcg_rb");
+    let p2 = run(2, "mgpcg_rb");
+    assert!(p1.iter().zip(&p2).all(|(a, b)| a.to_bits() == b.to_bits()));
+    let pc = run(1, "cholesky");
+    let scale = pc.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = p1.iter().zip(&pc).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(diff < 1e-4 * scale, "max |p_rb - p_chol| = {diff} of {scale}");
 }
 
 #[test]
