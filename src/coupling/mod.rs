@@ -92,6 +92,11 @@ pub fn process_cpu_s() -> f64 {
     }
 }
 
+/// The solver's name as written in the case file ("mgpcg_rb", ...).
+fn solver_name(s: crate::gas::config::PressureSolverChoice) -> String {
+    serde_json::to_value(s).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_else(|| format!("{s:?}").to_lowercase())
+}
+
 /// Wall time per stage, s.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimes {
@@ -154,7 +159,7 @@ impl CfdDem {
         s.dp_heights = dp_heights;
         s.dp_every = dp_every;
         s.write_fields = g.write_fields;
-        s.report.pressure_solver = format!("{:?}", g.pressure_solver).to_lowercase();
+        s.report.pressure_solver = solver_name(g.pressure_solver);
         s.map_porosity(dem);
         // Start from the mapped bed (no d(eps)/dt transient in the first step).
         let eps: Vec<f64> = s.gas.eps.clone();
@@ -173,7 +178,7 @@ impl CfdDem {
             substeps,
             pressure_tol: gas.par.tol,
             drag: format!("{law:?}"),
-            pressure_solver: format!("{:?}", gas.par.solver).to_lowercase(),
+            pressure_solver: solver_name(gas.par.solver),
             ..Default::default()
         };
         let top = gas.grid.lo[2] + gas.grid.n[2] as f64 * gas.grid.h[2];
