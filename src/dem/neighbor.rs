@@ -18,6 +18,10 @@ pub struct NeighborList {
     pub hist: Vec<History>,
     /// Force of the last evaluation on the lower-index particle.
     pub out: Vec<PairForce>,
+    /// Per pair: 1 when it was in contact in the last evaluation (its `out`
+    /// is the force), 0 when `out` is zero; lets the gather skip the zero
+    /// records without reading them.
+    pub active: Vec<u8>,
     /// Reverse index: pairs where particle j is the partner are
     /// rev_pair[rev_start[j]..rev_start[j+1]], ascending.
     pub rev_start: Vec<u32>,
@@ -213,6 +217,8 @@ impl NeighborList {
         }
         self.out.clear();
         self.out.resize(npairs, PairForce::default());
+        self.active.clear();
+        self.active.resize(npairs, 0);
         // Reverse index, in ascending pair order.
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);

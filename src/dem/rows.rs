@@ -64,6 +64,35 @@ where
     combine(w0, w1)
 }
 
+/// Same as [`par_rows2`] for three per-pair arrays.
+#[allow(clippy::too_many_arguments)]
+pub fn par_rows3<A: Send, B: Send, C: Send, R: Send + Sync + Copy, F, G>(start: &[u32], lo: usize, hi: usize, a: &mut [A], b: &mut [B], c: &mut [C], identity: R, f: &F, combine: &G) -> R
+where
+    F: Fn(usize, &mut [A], &mut [B], &mut [C]) -> R + Sync,
+    G: Fn(R, R) -> R + Sync,
+{
+    if hi - lo <= GRAIN {
+        let base = start[lo] as usize;
+        let mut acc = identity;
+        for i in lo..hi {
+            let s = start[i] as usize - base;
+            let e = start[i + 1] as usize - base;
+            acc = combine(acc, f(i, &mut a[s..e], &mut b[s..e], &mut c[s..e]));
+        }
+        return acc;
+    }
+    let mid = (lo + hi) / 2;
+    let split = (start[mid] - start[lo]) as usize;
+    let (a0, a1) = a.split_at_mut(split);
+    let (b0, b1) = b.split_at_mut(split);
+    let (c0, c1) = c.split_at_mut(split);
+    let (w0, w1) = rayon::join(
+        || par_rows3(start, lo, mid, a0, b0, c0, identity, f, combine),
+        || par_rows3(start, mid, hi, a1, b1, c1, identity, f, combine),
+    );
+    combine(w0, w1)
+}
+
 /// Same as [`par_rows2`] for one per-row array.
 pub fn par_rows1<A: Send, F>(start: &[u32], lo: usize, hi: usize, a: &mut [A], f: &F)
 where

@@ -10,7 +10,7 @@ use crate::config::case::Integrator;
 use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
-use crate::dem::rows::{par_blocks3, par_rows2, Worst};
+use crate::dem::rows::{par_blocks3, par_rows3, Worst};
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
@@ -242,13 +242,13 @@ impl DemSystem {
         let partner = &self.nl.partner;
         let start = &self.nl.start;
         // Pair forces, each pair once, owned by its lower index.
-        let row_fn = |i: usize, hist: &mut [History], out: &mut [PairForce]| -> (Worst, u64) {
+        let row_fn = |i: usize, hist: &mut [History], out: &mut [PairForce], act: &mut [u8]| -> (Worst, u64) {
             let row = &partner[start[i] as usize..start[i + 1] as usize];
             let a = &kin[i];
             let mut worst = Worst::NONE;
             let mut started = 0u64;
             let n_row = row.len();
-            let (hist, out) = (&mut hist[..n_row], &mut out[..n_row]);
+            let (hist, out, act) = (&mut hist[..n_row], &mut out[..n_row], &mut act[..n_row]);
             for k in 0..n_row {
                 let j = row[k];
                 let (h, o) = (&mut hist[k], &mut out[k]);
@@ -262,8 +262,10 @@ impl DemSystem {
                         *h = History::default();
                         *o = PairForce::default();
                     }
+                    act[k] = 0;
                     continue;
                 }
+                act[k] = 1;
                 let dist = dist2.sqrt();
                 let nrm = d / dist;
                 let delta = rs - dist;
@@ -279,7 +281,7 @@ impl DemSystem {
             }
             (worst, started)
         };
-        let (worst_pair, pp_started) = par_rows2(start, 0, n, &mut self.nl.hist, &mut self.nl.out, (Worst::NONE, 0u64), &row_fn, &|a: (Worst, u64), b: (Worst, u64)| {
+        let (worst_pair, pp_started) = par_rows3(start, 0, n, &mut self.nl.hist, &mut self.nl.out, &mut self.nl.active, (Worst::NONE, 0u64), &row_fn, &|a: (Worst, u64), b: (Worst, u64)| {
             (a.0.max(b.0), a.1 + b.1)
         });
         let (worst_wall, wall_contacts, pw_started, wall_force) = self.gather();
@@ -335,14 +337,23 @@ impl DemSystem {
                 let (f_prev, t_prev) = (f[i - lo], t[i - lo]);
                 let mut fs = g * p.mass[i];
                 let mut nct = V3::zeros();
-                for pf in &nl.out[nl.start[i] as usize..nl.start[i + 1] as usize] {
-                    fs += pf.force;
-                    nct += pf.n_cross_ft;
+                // Pairs not in contact hold a zero record: skipping them
+                // leaves the sums bit-identical (fs and nct start at +0.0 in
+                // every zero component and a round-to-nearest sum is never
+                // -0.0 unless both terms are, so adding +0.0 is exact).
+                let (s0, s1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
+                for (pf, &a) in nl.out[s0..s1].iter().zip(&nl.active[s0..s1]) {
+                    if a != 0 {
+                        fs += pf.force;
+                        nct += pf.n_cross_ft;
+                    }
                 }
                 for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
-                    let pf = &nl.out[k as usize];
-                    fs -= pf.force;
-                    nct += pf.n_cross_ft;
+                    if nl.active[k as usize] != 0 {
+                        let pf = &nl.out[k as usize];
+                        fs -= pf.force;
+                        nct += pf.n_cross_ft;
+                    }
                 }
                 let mut ts = nct * ri;
                 if !ext.is_empty() {
