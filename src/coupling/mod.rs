@@ -92,6 +92,11 @@ pub fn process_cpu_s() -> f64 {
     }
 }
 
+/// The solver's name as written in the case file ("mgpcg_rb", ...).
+fn solver_name(s: crate::gas::config::PressureSolverChoice) -> String {
+    serde_json::to_value(s).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_else(|| format!("{s:?}").to_lowercase())
+}
+
 /// Wall time per stage, s.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StageTimes {
@@ -130,6 +135,8 @@ pub struct CfdDem {
     kern: Vec<kernel::ParticleKernel>,
     /// Per-chunk scatter grids, kept between steps (no per-step allocation).
     chunk_buf: Vec<Vec<f64>>,
+    /// Per chunk the cell range `[lo, hi)` its particles' kernels touch.
+    chunk_range: [(usize, usize); CHUNKS],
     /// Porosity and pressure-gradient scratch grids.
     eps_buf: Vec<f64>,
     gradp_buf: [Vec<f64>; 3],
@@ -152,7 +159,7 @@ impl CfdDem {
         s.dp_heights = dp_heights;
         s.dp_every = dp_every;
         s.write_fields = g.write_fields;
-        s.report.pressure_solver = format!("{:?}", g.pressure_solver).to_lowercase();
+        s.report.pressure_solver = solver_name(g.pressure_solver);
         s.map_porosity(dem);
         // Start from the mapped bed (no d(eps)/dt transient in the first step).
         let eps: Vec<f64> = s.gas.eps.clone();
@@ -171,7 +178,7 @@ impl CfdDem {
             substeps,
             pressure_tol: gas.par.tol,
             drag: format!("{law:?}"),
-            pressure_solver: format!("{:?}", gas.par.solver).to_lowercase(),
+            pressure_solver: solver_name(gas.par.solver),
             ..Default::default()
         };
         let top = gas.grid.lo[2] + gas.grid.n[2] as f64 * gas.grid.h[2];
@@ -197,6 +204,7 @@ impl CfdDem {
             cell_bv: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
             kern: Vec::new(),
             chunk_buf: Vec::new(),
+            chunk_range: [(usize::MAX, 0); CHUNKS],
             eps_buf: Vec::new(),
             gradp_buf: [Vec::new(), Vec::new(), Vec::new()],
             gas,
@@ -213,22 +221,33 @@ impl CfdDem {
     /// Scatter `value(i) * W` of every particle into `outs` (one grid per
     /// field), deterministically: [`CHUNKS`] fixed particle chunks each
     /// scatter into their own grid (kept between steps), summed in chunk
-    /// order.
+    /// order. Each chunk zeroes and contributes only the cell range its
+    /// kernels touch (cells outside it would add +0.0, which leaves a sum
+    /// that started at +0.0 bit-identical), and the chunk sum runs in
+    /// parallel over cells (each cell adds its chunks in chunk order), so the
+    /// result does not depend on the thread count.
     fn scatter<const F: usize>(&mut self, dem: &DemSystem, value: impl Fn(usize) -> [f64; F] + Sync, outs: &mut [Vec<f64>; F]) {
         let mut bufs = std::mem::take(&mut self.chunk_buf);
         bufs.resize_with(CHUNKS, Vec::new);
+        let mut ranges = [(0usize, 0usize); CHUNKS];
         let g = &self.gas.grid;
         let n = dem.p.len();
         let nc = g.ncell();
         let kern = &self.kern;
+        let chunk_range = &self.chunk_range;
         let chunk = n.div_ceil(CHUNKS).max(1);
-        bufs.par_iter_mut().enumerate().for_each(|(ch, buf)| {
-            buf.clear();
+        bufs.par_iter_mut().zip(ranges.par_iter_mut()).enumerate().for_each(|(ch, (buf, range))| {
             let (lo, hi) = (ch * chunk, ((ch + 1) * chunk).min(n));
+            *range = (0, 0);
             if lo >= hi {
                 return;
             }
+            let (c_lo, c_hi) = chunk_range[ch];
+            if c_lo >= c_hi {
+                return;
+            }
             buf.resize(nc * F, 0.0);
+            buf[c_lo * F..c_hi * F].iter_mut().for_each(|x| *x = 0.0);
             for i in lo..hi {
                 let v = value(i);
                 kern[i].for_each(g, |c, w| {
@@ -238,20 +257,23 @@ impl CfdDem {
                     }
                 });
             }
+            *range = (c_lo, c_hi);
         });
-        for o in outs.iter_mut() {
-            o.iter_mut().for_each(|x| *x = 0.0);
-        }
-        for buf in &bufs {
-            if buf.is_empty() {
-                continue;
-            }
-            for c in 0..nc {
-                for k in 0..F {
-                    outs[k][c] += buf[c * F + k];
+        let (bufs_ref, ranges_ref) = (&bufs, &ranges);
+        // Per field, per cell: chunks added in chunk order.
+        outs.par_iter_mut().enumerate().for_each(|(k, o)| {
+            o.par_chunks_mut(1024).enumerate().for_each(|(blk, oc)| {
+                let c0 = blk * 1024;
+                let c1 = c0 + oc.len();
+                oc.iter_mut().for_each(|x| *x = 0.0);
+                for (buf, &(lo, hi)) in bufs_ref.iter().zip(ranges_ref.iter()) {
+                    let (a, b) = (lo.max(c0), hi.min(c1));
+                    for c in a..b {
+                        oc[c - c0] += buf[c * F + k];
+                    }
                 }
-            }
-        }
+            });
+        });
         self.chunk_buf = bufs;
     }
 
@@ -281,6 +303,14 @@ impl CfdDem {
         self.kern.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, k)| {
             let x = dem.p.pos[i];
             k.fill(g, kr, &[x.x, x.y, x.z], dem.p.radius[i]);
+        });
+        // Cell range of each scatter chunk (used by both scatters of the step).
+        let n = self.kern.len();
+        let chunk = n.div_ceil(CHUNKS).max(1);
+        let kern = &self.kern;
+        self.chunk_range.par_iter_mut().enumerate().for_each(|(ch, r)| {
+            let (lo, hi) = ((ch * chunk).min(n), ((ch + 1) * chunk).min(n));
+            *r = kern[lo..hi].iter().map(|k| k.cell_range(g)).fold((usize::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
         });
     }
 

@@ -114,6 +114,10 @@ pub struct GasSystem {
     chol: Option<CholeskyCache>,
     /// Per component: the faces the momentum sweeps solve (interior, outlet).
     solvable: [Vec<u32>; 3],
+    /// Per face scratch of the pressure assembly: mass flux after the
+    /// predictor (kg/s) and pressure coupling G_f.
+    face_flux: [Vec<f64>; 3],
+    face_g: [Vec<f64>; 3],
 }
 
 impl GasSystem {
@@ -153,6 +157,8 @@ impl GasSystem {
             cg: CgScratch::default(),
             mg: None,
             chol: None,
+            face_flux: [Vec::new(), Vec::new(), Vec::new()],
+            face_g: [Vec::new(), Vec::new(), Vec::new()],
             solvable: [0, 1, 2].map(|d| (0..grid.nface(d) as u32).filter(|&f| matches!(grid.kind[d][f as usize], FaceKind::Interior { .. } | FaceKind::Outlet { .. })).collect()),
             grid,
             par,
@@ -276,6 +282,28 @@ impl GasSystem {
         let vol = g.cell_volume();
         let psi = self.par.psi;
         let nc = g.ncell();
+        // Per face (once, not from both cells): the mass flux after the
+        // predictor and the pressure coupling G_f (0 where none); the same
+        // expressions as before, so the assembled system is bit-identical.
+        let mut flux = std::mem::take(&mut self.face_flux);
+        let mut gf = std::mem::take(&mut self.face_g);
+        for d in 0..3 {
+            let nf = g.nface(d);
+            flux[d].clear();
+            gf[d].clear();
+            let area = g.area(d);
+            for f in 0..nf {
+                flux[d].push(self.face_mass_flux(d, f));
+                gf[d].push(match g.kind[d][f] {
+                    FaceKind::Interior { lo, hi } => {
+                        let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
+                        area * eps_f / (self.diag[d][f] * g.h[d])
+                    }
+                    FaceKind::Outlet { lo } => area * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]),
+                    _ => 0.0,
+                });
+            }
+        }
         for c in 0..nc {
             self.stencil.nbr[c] = [c as u32; 6];
             self.stencil.off[c] = [0.0; 6];
@@ -289,24 +317,14 @@ impl GasSystem {
             let mut imb = vol * self.rho[c] * (self.eps[c] - self.eps_old[c]) / dt;
             let faces = &g.cell_faces[c];
             for d in 0..3 {
-                let area = g.area(d);
                 for s in 0..2 {
                     let f = faces[2 * d + s] as usize;
                     let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
-                    let flux = self.face_mass_flux(d, f);
-                    imb += sign * flux;
-                    let (gcoef, other) = match g.kind[d][f] {
-                        FaceKind::Interior { lo, hi } => {
-                            let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
-                            let other = if lo as usize == c { hi } else { lo };
-                            (area * eps_f / (self.diag[d][f] * g.h[d]), Some(other))
-                        }
-                        FaceKind::Outlet { lo } => (area * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]), None),
-                        _ => (0.0, None),
-                    };
+                    imb += sign * flux[d][f];
+                    let gcoef = gf[d][f];
                     diag += gcoef;
-                    if let Some(o) = other {
-                        self.stencil.nbr[c][2 * d + s] = o;
+                    if let FaceKind::Interior { lo, hi } = g.kind[d][f] {
+                        self.stencil.nbr[c][2 * d + s] = if lo as usize == c { hi } else { lo };
                         self.stencil.off[c][2 * d + s] = gcoef;
                     }
                 }
@@ -314,6 +332,8 @@ impl GasSystem {
             self.stencil.diag[c] = diag;
             self.b[c] = -imb;
         }
+        self.face_flux = flux;
+        self.face_g = gf;
         let inflow = self.inflow_mass_rate();
         let t2 = std::time::Instant::now();
         let abs_tol = 1e-14 * (inflow + vol * self.rho.first().copied().unwrap_or(1.2) / dt * 1e-6);
@@ -321,8 +341,9 @@ impl GasSystem {
         // steps are correlated); dp is zeroed only at the first step.
         let solve = match self.par.solver {
             PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, &mut self.cg),
-            PressureSolverChoice::Mgpcg => {
-                let mg = self.mg.get_or_insert_with(|| Multigrid::new(g.n, &g.blocked));
+            PressureSolverChoice::Mgpcg | PressureSolverChoice::MgpcgRb => {
+                let rb = self.par.solver == PressureSolverChoice::MgpcgRb;
+                let mg = self.mg.get_or_insert_with(|| Multigrid::new(g.n, &g.blocked).red_black(rb));
                 pressure::mgpcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, mg, &mut self.cg)
             }
             PressureSolverChoice::Cholesky => {
