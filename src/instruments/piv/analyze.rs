@@ -11,7 +11,8 @@
 
 use super::correlate::{direct_peak, find_peak, Correlator, Peak};
 use super::image::Img;
-use super::interp::{deform, GridField, Interp, Kernel};
+use super::deform::deform_pair;
+use super::interp::{prefilter_into, GridField, Interp};
 use super::validate::{median_test, replace_flagged};
 use rayon::prelude::*;
 
@@ -49,6 +50,13 @@ pub struct Settings {
     /// Deformed passes: direct spatial correlation around lag 0 with an
     /// FFT fallback (see `correlate::direct_peak`); false = FFT everywhere.
     pub direct: bool,
+    /// First pass on frames binned `first_bin` x `first_bin` (1 = off):
+    /// the same windows (px) at 1/first_bin the resolution, so its FFTs
+    /// are first_bin^2 smaller. The first pass only has to bring the
+    /// residual of the second within its direct-correlation search
+    /// (|lag| <= 2 px); the later passes are full resolution. Ignored when
+    /// the first window or step is not a multiple of it.
+    pub first_bin: usize,
 }
 
 impl Default for Settings {
@@ -67,6 +75,7 @@ impl Default for Settings {
             interp_intermediate: Some(Interp::Cubic),
             direct: true,
             offset_intermediate: false,
+            first_bin: 1,
         }
     }
 }
@@ -198,17 +207,46 @@ fn center_sumsq(v: &mut [f32], mean: f32) -> f32 {
     s
 }
 
+/// out[..n] = src[..n], returning their sum (8 lanes, fixed order; the
+/// copy fused with the sum, so no per-row library call).
+#[inline(always)]
+fn copy_sum(src: &[f32], out: &mut [f32], n: usize, acc: &mut [f32; 8]) -> f32 {
+    let ch = n / 8;
+    for c in 0..ch {
+        let x: &[f32; 8] = src[c * 8..c * 8 + 8].try_into().unwrap();
+        let o: &mut [f32; 8] = (&mut out[c * 8..c * 8 + 8]).try_into().unwrap();
+        for l in 0..8 {
+            o[l] = x[l];
+            acc[l] += x[l];
+        }
+    }
+    let mut t = 0f32;
+    for c in ch * 8..n {
+        out[c] = src[c];
+        t += src[c];
+    }
+    t
+}
+
+#[inline(always)]
+fn sum_lanes(acc: &[f32; 8]) -> f32 {
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
+}
+
 /// Copy a window out of `img` at top-left (x0, y0) (may lie partly outside:
 /// clamped to the border), subtract its mean; returns the variance.
 fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
     let (w, h) = (img.w as isize, img.h as isize);
     let inside = x0 >= 0 && y0 >= 0 && x0 + n as isize <= w && y0 + n as isize <= h;
     let out = &mut out[..n * n];
-    if inside {
+    let mean = if inside {
+        let mut acc = [0f32; 8];
+        let mut tail = 0f32;
         for r in 0..n {
             let base = (y0 as usize + r) * img.w + x0 as usize;
-            out[r * n..(r + 1) * n].copy_from_slice(&img.data[base..base + n]);
+            tail += copy_sum(&img.data[base..base + n], &mut out[r * n..(r + 1) * n], n, &mut acc);
         }
+        (sum_lanes(&acc) + tail) / (n * n) as f32
     } else {
         for r in 0..n {
             let yy = (y0 + r as isize).clamp(0, h - 1) as usize;
@@ -217,9 +255,57 @@ fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
                 out[r * n + c] = img.data[yy * img.w + xx];
             }
         }
-    }
-    let mean = lane_sum(out) / (n * n) as f32;
+        lane_sum(out) / (n * n) as f32
+    };
     center_sumsq(out, mean) as f64 / (n * n) as f64
+}
+
+/// The window of `img` at top-left (x0, y0) (inside the image), mean
+/// subtracted, periodically padded by m on every side into an
+/// (n + 2m)^2 array: out[r][c] = window((r - m) mod n, (c - m) mod n).
+/// Returns the window's variance. Same mean and centring arithmetic as
+/// [`extract`].
+fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &mut [f32]) -> f64 {
+    let bw = n + 2 * m;
+    let out = &mut out[..bw * bw];
+    let mut acc = [0f32; 8];
+    let mut tail = 0f32;
+    for r in 0..bw {
+        let sr = (r + n - m) % n;
+        let src = &img.data[(y0 + sr) * img.w + x0..(y0 + sr) * img.w + x0 + n];
+        let dst = &mut out[r * bw..(r + 1) * bw];
+        for i in 0..m {
+            dst[i] = src[n - m + i];
+            dst[m + n + i] = src[i];
+        }
+        if (m..m + n).contains(&r) {
+            tail += copy_sum(src, &mut dst[m..m + n], n, &mut acc);
+        } else {
+            let mut dummy = [0f32; 8];
+            copy_sum(src, &mut dst[m..m + n], n, &mut dummy);
+        }
+    }
+    let mean = (sum_lanes(&acc) + tail) / (n * n) as f32;
+    for v in out.iter_mut() {
+        *v -= mean;
+    }
+    // sum of squares over the window proper, 8 lanes in row order
+    let mut sq = [0f32; 8];
+    let mut st = 0f32;
+    for r in m..m + n {
+        let row = &out[r * bw + m..r * bw + m + n];
+        let ch = n / 8;
+        for c in 0..ch {
+            for l in 0..8 {
+                let x = row[c * 8 + l];
+                sq[l] += x * x;
+            }
+        }
+        for x in &row[ch * 8..] {
+            st += x * x;
+        }
+    }
+    (sum_lanes(&sq) + st) as f64 / (n * n) as f64
 }
 
 /// Lag radius of the direct correlation (passes with a predictor): the
@@ -246,20 +332,27 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
                 let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
                 let (ax, ay, bx, by) = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
                 let va = extract(a, x0 + ax, y0 + ay, n, wa);
-                let vb = extract(b, x0 + bx, y0 + by, n, wn);
-                if !(va > tiny && vb > tiny) {
-                    return Some(Peak::NONE);
-                }
+                let (xb, yb) = (x0 + bx, y0 + by);
+                let inside = xb >= 0 && yb >= 0 && xb as usize + n <= b.w && yb as usize + n <= b.h;
                 // periodic padding: lag l reads b((x + l) mod n), the
                 // circular correlation of the FFT path (symmetric in l for
                 // identical windows, so a perfect predictor gives exactly 0)
-                for r in 0..bw {
-                    let sr = (r + n - m) % n;
-                    let src = &wn[sr * n..sr * n + n];
-                    let dst = &mut wb[r * bw..(r + 1) * bw];
-                    dst[..m].copy_from_slice(&src[n - m..]);
-                    dst[m..m + n].copy_from_slice(src);
-                    dst[m + n..].copy_from_slice(&src[..m]);
+                let vb = if inside {
+                    extract_periodic(b, xb as usize, yb as usize, n, m, wb)
+                } else {
+                    let vb = extract(b, xb, yb, n, wn);
+                    for r in 0..bw {
+                        let sr = (r + n - m) % n;
+                        let src = &wn[sr * n..sr * n + n];
+                        let dst = &mut wb[r * bw..(r + 1) * bw];
+                        dst[..m].copy_from_slice(&src[n - m..]);
+                        dst[m..m + n].copy_from_slice(src);
+                        dst[m + n..].copy_from_slice(&src[..m]);
+                    }
+                    vb
+                };
+                if !(va > tiny && vb > tiny) {
+                    return Some(Peak::NONE);
                 }
                 direct_peak(wa, wb, n, m)
             },
@@ -329,6 +422,23 @@ fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isi
     out
 }
 
+/// Sum of q x q pixel blocks starting at pixel (ox, oy): binned pixel
+/// (X, Y) covers columns ox + qX .. ox + qX + q - 1 (the same rows).
+fn bin(img: &Img, q: usize, ox: usize, oy: usize) -> Img {
+    let (wb, hb) = ((img.w - ox) / q, (img.h - oy) / q);
+    let mut out = Img::new(wb, hb);
+    out.data.par_chunks_mut(wb).enumerate().for_each(|(yb, row)| {
+        for dy in 0..q {
+            let src = &img.data[(oy + yb * q + dy) * img.w + ox..];
+            for (xb, o) in row.iter_mut().enumerate() {
+                let s = &src[xb * q..xb * q + q];
+                *o += s.iter().sum::<f32>();
+            }
+        }
+    });
+    out
+}
+
 /// Separable [1 2 1]/4 smoothing of a grid field (edges replicated).
 fn smooth121(a: &[f64], nx: usize, ny: usize) -> Vec<f64> {
     let mut t = vec![0f64; a.len()];
@@ -372,15 +482,21 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
             }
         }
     }
-    let coefs: Vec<(Interp, Kernel, Img, Img)> = kinds
+    // B-spline coefficients per kind (None: sample the frames themselves)
+    let coefs: Vec<(Interp, Option<(Img, Img)>)> = kinds
         .iter()
         .map(|&it| {
-            let kernel = Kernel::new(it);
-            let (ca, cb) = rayon::join(|| kernel.prefilter(a), || kernel.prefilter(b));
-            (it, kernel, ca, cb)
+            let c = it.needs_prefilter().then(|| {
+                let (mut ca, mut cb) = (Img::new(1, 1), Img::new(1, 1));
+                rayon::join(|| prefilter_into(it, a, &mut ca), || prefilter_into(it, b, &mut cb));
+                (ca, cb)
+            });
+            (it, c)
         })
         .collect();
     let mut fft_fallback = 0usize;
+    // deformed frames, reused by every deformed pass
+    let (mut da, mut db) = (Img::new(1, 1), Img::new(1, 1));
     let mut pred: Option<GridField> = None;
     let mut passes = Vec::new();
     let mut last = None;
@@ -391,11 +507,24 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
         let mut u = vec![0f64; nwin];
         let mut v = vec![0f64; nwin];
         let peaks = match &pred {
+            None if set.first_bin > 1 && win % set.first_bin == 0 && grid.step % set.first_bin == 0 => {
+                let q = set.first_bin;
+                let (ox, oy) = (grid.x0 % q, grid.y0 % q);
+                let (ba, bb) = rayon::join(|| bin(a, q, ox, oy), || bin(b, q, ox, oy));
+                let g = Grid { win: win / q, step: grid.step / q, nx: grid.nx, ny: grid.ny, x0: grid.x0 / q, y0: grid.y0 / q };
+                let mut p = correlate_grid(&ba, &bb, &g, None);
+                for pk in p.iter_mut() {
+                    pk.dx *= q as f64;
+                    pk.dy *= q as f64;
+                }
+                p
+            }
             None => correlate_grid(a, b, &grid, None),
             Some(f) if set.deform && !(set.offset_intermediate && pass != last_pass) => {
                 let it = interp_of(pass);
-                let (_, kernel, ca, cb) = coefs.iter().find(|c| c.0 == it).ok_or("internal: no coefficients")?;
-                let (da, db) = rayon::join(|| deform(ca, kernel, f, -1.0), || deform(cb, kernel, f, 1.0));
+                let (_, c) = coefs.iter().find(|c| c.0 == it).ok_or("internal: no coefficients")?;
+                let (ca, cb) = c.as_ref().map(|(x, y)| (x, y)).unwrap_or((a, b));
+                deform_pair(ca, cb, it, f, &mut da, &mut db);
                 for j in 0..grid.ny {
                     for i in 0..grid.nx {
                         let (pu, pv) = if set.window_mean_predictor {

@@ -49,6 +49,11 @@ pub enum Command {
         /// direct correlation around the predictor, FFT as fallback).
         #[arg(long)]
         fft_only: bool,
+        /// First pass on frames binned N x N (window and step / N; the
+        /// predictor only needs ~0.2 px, the later passes are full
+        /// resolution); 1 = full resolution.
+        #[arg(long, default_value_t = 1)]
+        first_bin: usize,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
@@ -159,6 +164,7 @@ pub fn run(cmd: Command) -> Result<()> {
             interp_intermediate,
             no_deform,
             fft_only,
+            first_bin,
             median_threshold,
             truth,
             border,
@@ -181,6 +187,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 interp_intermediate: Some(if interp_intermediate == "offset" { Interp::Cubic } else { interp_intermediate.parse().map_err(|m: String| InputError::new(Path::new("spoutlab piv analyze"), "--interp-intermediate", m))? }),
                 offset_intermediate: interp_intermediate == "offset",
                 direct: !fft_only,
+                first_bin,
                 median_threshold,
                 ..Settings::default()
             };
@@ -222,7 +229,7 @@ pub fn run(cmd: Command) -> Result<()> {
             let mut rec = serde_json::json!({
                 "frame_a": frame_a, "window": window, "overlap": overlap, "passes": passes,
                 "interp": format!("{interp:?}"), "interp_intermediate": interp_intermediate, "direct": !fft_only,
-                "fft_fallback": vf.fft_fallback, "vectors": nvec, "replaced_fraction": (nvec - nvalid) as f64 / nvec as f64,
+                "first_bin": first_bin, "fft_fallback": vf.fft_fallback, "vectors": nvec, "replaced_fraction": (nvec - nvalid) as f64 / nvec as f64,
             });
             if !times.is_empty() {
                 let med = |v: &mut Vec<f64>| {
@@ -230,8 +237,10 @@ pub fn run(cmd: Command) -> Result<()> {
                     v[v.len() / 2]
                 };
                 let (tw, tc) = (med(&mut times.clone()), med(&mut cpus.clone()));
-                println!("  time per pair: wall median {:.1} ms (min {:.1}), CPU median {:.1} ms, {} runs; {:.0} vectors/CPU-s",
-                    tw * 1e3, times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3, tc * 1e3, times.len(), nvec as f64 / tc);
+                let cpu_mean = cpus.iter().sum::<f64>() / cpus.len() as f64;
+                println!("  time per pair: wall median {:.1} ms (min {:.1}), CPU median {:.1} ms, CPU mean {:.1} ms, {} runs; {:.0} vectors/CPU-s",
+                    tw * 1e3, times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3, tc * 1e3, cpu_mean * 1e3, times.len(), nvec as f64 / cpu_mean);
+                rec["cpu_mean_s"] = cpu_mean.into();
                 rec["wall_median_s"] = tw.into();
                 rec["cpu_median_s"] = tc.into();
                 rec["cpu_times_s"] = cpus.clone().into();

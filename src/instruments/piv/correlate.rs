@@ -200,16 +200,27 @@ fn lag_value(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) ->
 }
 
 fn direct_peak_impl(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    direct_peak_with(a, b, n, m, lag_value)
+    let bw = n + 2 * m;
+    let mut first = [0f32; 9];
+    for (q, f) in first.iter_mut().enumerate() {
+        *f = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
+    }
+    direct_peak_with(a, b, n, m, &first, lag_value)
 }
 
+/// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
+/// already evaluated), evaluating further lags with `lagv` as needed.
 #[inline(always)]
-fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, lagv: impl Fn(&[f32], &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
+fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], lagv: impl Fn(&[f32], &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
-    let mut cache = vec![f32::NAN; side * side];
+    let mut cache = [f32::NAN; 81];
+    debug_assert!(side * side <= cache.len());
+    for q in 0..9 {
+        cache[(m - 1 + q / 3) * side + m - 1 + q % 3] = first[q];
+    }
     // lag (lx, ly) in -m..=m stored at (ly + m) * side + lx + m
-    let get = |lx: isize, ly: isize, cache: &mut Vec<f32>| -> f32 {
+    let get = |lx: isize, ly: isize, cache: &mut [f32; 81]| -> f32 {
         let (ix, iy) = ((lx + m as isize) as usize, (ly + m as isize) as usize);
         let k = iy * side + ix;
         if cache[k].is_nan() {
@@ -278,10 +289,51 @@ unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, o
     sum8(&l) + tail
 }
 
+/// The nine lags (-1..=1)^2 around 0 in one sweep over the window (nine
+/// independent accumulators instead of one dependent chain), each summed in
+/// exactly the order of [`lag_value_avx2`]: `out[(ly + 1) * 3 + lx + 1]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
+    use std::arch::x86_64::*;
+    let bw = n + 2 * m;
+    let ch = n / 8;
+    let mut acc = [_mm256_setzero_ps(); 9];
+    let mut tail = [0f32; 9];
+    for y in 0..n {
+        let ar = &a[y * n..y * n + n];
+        for c in 0..ch {
+            // SAFETY: c * 8 + 8 <= n; b rows y + m - 1 + dy < n + 2m, columns
+            // m - 1 + dx + c * 8 + 8 <= n + 2m
+            let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
+            for q in 0..9 {
+                let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+                let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
+                acc[q] = _mm256_add_ps(acc[q], _mm256_mul_ps(aa, bb));
+            }
+        }
+        for q in 0..9 {
+            let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+            let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
+            for c in ch * 8..n {
+                tail[q] += ar[c] * br[c];
+            }
+        }
+    }
+    let mut out = [0f32; 9];
+    for q in 0..9 {
+        let mut l = [0f32; 8];
+        _mm256_storeu_ps(l.as_mut_ptr(), acc[q]);
+        out[q] = sum8(&l) + tail[q];
+    }
+    out
+}
+
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    direct_peak_with(a, b, n, m, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+    let first = lags3x3_avx2(a, b, n, m);
+    direct_peak_with(a, b, n, m, &first, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
 }
 
 /// Direct (spatial-domain) correlation for a pass whose windows are already
@@ -298,7 +350,7 @@ unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<P
 /// to the FFT correlation) or the peak is not positive. Lanes are summed in
 /// a fixed order, so the value does not depend on the SIMD path.
 pub fn direct_peak(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    debug_assert!(a.len() >= n * n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2);
+    debug_assert!(a.len() >= n * n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
     #[cfg(target_arch = "x86_64")]
     {
         if super::interp::use_avx2() {

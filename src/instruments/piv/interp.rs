@@ -1,6 +1,7 @@
 //! Image interpolation for window deformation: B-spline interpolation
 //! (Unser 1999; Thevenaz, Blu & Unser 2000) with a one-time recursive
-//! prefilter per image and tabulated separable weights.
+//! prefilter per image (here) and polynomial separable weights (the
+//! sampling itself is in `deform.rs`).
 //!
 //! Quintic B-splines (6 x 6 taps, approximation order 6) are the default:
 //! the particle images of granular and tracer PIV are 2-4 px wide, where
@@ -33,18 +34,9 @@ impl std::str::FromStr for Interp {
     }
 }
 
-const BINS: usize = 4096;
-
-/// Tabulated separable kernel: taps at floor(x) - offset + k, k < support.
-pub struct Kernel {
-    pub interp: Interp,
-    pub support: usize,
-    pub offset: isize,
-    pub(crate) lut: Vec<f32>,
-}
-
 /// Centred B-spline of degree n at x.
-fn bspline(n: usize, x: f64) -> f64 {
+#[cfg(test)]
+pub(crate) fn bspline(n: usize, x: f64) -> f64 {
     // beta_n(x) = 1/n! sum_k (-1)^k C(n+1,k) (x + (n+1)/2 - k)_+^n
     let h = (n + 1) as f64 / 2.0;
     let mut fact = 1.0;
@@ -64,125 +56,205 @@ fn bspline(n: usize, x: f64) -> f64 {
     s / fact
 }
 
-impl Kernel {
-    pub fn new(interp: Interp) -> Self {
-        let (support, offset, deg) = match interp {
-            Interp::Linear => (2usize, 0isize, 1usize),
-            Interp::Cubic => (4, 1, 3),
-            Interp::Quintic => (6, 2, 5),
-        };
-        let mut lut = vec![0f32; (BINS + 1) * support];
-        for b in 0..=BINS {
-            let t = b as f64 / BINS as f64;
-            for k in 0..support {
-                // tap at floor + k - offset sits at distance (k - offset) - t
-                let d = (k as isize - offset) as f64 - t;
-                lut[b * support + k] = bspline(deg, d) as f32;
-            }
+impl Interp {
+    /// Taps per axis and taps left of floor(x).
+    pub fn support(self) -> (usize, isize) {
+        match self {
+            Interp::Linear => (2, 0),
+            Interp::Cubic => (4, 1),
+            Interp::Quintic => (6, 2),
         }
-        Kernel { interp, support, offset, lut }
     }
 
-    #[inline(always)]
-    fn weights(&self, t: f32) -> &[f32] {
-        let b = ((t * BINS as f32) + 0.5) as usize;
-        let b = b.min(BINS);
-        &self.lut[b * self.support..(b + 1) * self.support]
-    }
-
-    /// Prefilter an image into B-spline coefficients (identity for Linear).
-    /// Columns are filtered with the recursion vectorised across columns;
-    /// rows by transposing, filtering columns and transposing back.
-    pub fn prefilter(&self, img: &Img) -> Img {
-        let poles: &[f32] = match self.interp {
+    /// Poles of the B-spline prefilter (none for Linear).
+    fn poles(self) -> &'static [f32] {
+        match self {
             Interp::Linear => &[],
             Interp::Cubic => &[-0.267_949_2],
             Interp::Quintic => &[-0.430_575_35, -0.043_096_288],
-        };
-        if poles.is_empty() {
-            return img.clone();
         }
-        let (w, h) = (img.w, img.h);
-        let gain: f32 = poles.iter().map(|z| (1.0 - z) * (1.0 - 1.0 / z)).product();
-        let mut d: Vec<f32> = img.data.iter().map(|v| v * gain).collect();
-        filter_columns(&mut d, w, h, poles);
-        let mut t = transpose(&d, w, h);
-        filter_columns(&mut t, h, w, poles);
-        Img { w, h, data: transpose(&t, h, w) }
+    }
+
+    /// Whether sampling needs B-spline coefficients instead of the image.
+    pub fn needs_prefilter(self) -> bool {
+        !self.poles().is_empty()
     }
 }
 
-fn transpose(src: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let mut dst = vec![0f32; w * h];
-    const B: usize = 16;
-    for rb in (0..h).step_by(B) {
-        for cb in (0..w).step_by(B) {
-            for r in rb..(rb + B).min(h) {
-                for c in cb..(cb + B).min(w) {
-                    dst[c * h + r] = src[r * w + c];
-                }
-            }
-        }
-    }
-    dst
-}
-
-/// The recursion of [`filter_1d`] applied down every column at once
-/// (row-major data, w columns, h rows), mirror boundaries.
-fn filter_columns(d: &mut [f32], w: usize, h: usize, poles: &[f32]) {
-    if h < 2 {
+/// Prefilter an image into B-spline coefficients for `interp` (a copy for
+/// Linear), into `out` (resized; its buffer is reused). Columns: the
+/// recursion runs down blocks of 64 columns at once (vectorised across
+/// columns); rows: strips of 16 rows are interleaved column-major so the
+/// recursion along x runs 16 rows at once. Element-wise operations only, in
+/// a fixed order: identical on any SIMD width and thread count. Mirror
+/// boundaries (Unser 1999, Box 2); causal initialisation truncated where
+/// |z|^k < 1e-7.
+pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
+    let poles = interp.poles();
+    let (w, h) = (img.w, img.h);
+    out.w = w;
+    out.h = h;
+    out.data.clear();
+    if poles.is_empty() {
+        out.data.extend_from_slice(&img.data);
         return;
     }
-    let blk = 256usize;
-    let nb = w.div_ceil(blk);
-    let mut cols: Vec<Vec<f32>> = (0..nb)
+    out.data.resize(w * h, 0.0);
+    let gain: f32 = poles.iter().map(|z| (1.0 - z) * (1.0 - 1.0 / z)).product();
+    // columns, in blocks of CB columns (a 64 x 608 block is 156 kB)
+    const CB: usize = 64;
+    let simd = use_avx2_fma();
+    let blocks: Vec<Vec<f32>> = (0..w.div_ceil(CB))
         .into_par_iter()
         .map(|b| {
-            let c0 = b * blk;
-            let nc = blk.min(w - c0);
+            let c0 = b * CB;
+            let nc = CB.min(w - c0);
             let mut buf = vec![0f32; nc * h];
             for r in 0..h {
-                buf[r * nc..(r + 1) * nc].copy_from_slice(&d[r * w + c0..r * w + c0 + nc]);
-            }
-            for &z in poles {
-                let horizon = (((1e-7f32).ln() / z.abs().ln()).ceil() as usize).min(h);
-                let mut init = vec![0f32; nc];
-                let mut zk = 1f32;
-                for r in 0..horizon {
-                    let row = &buf[r * nc..(r + 1) * nc];
-                    for (o, v) in init.iter_mut().zip(row) {
-                        *o += zk * v;
-                    }
-                    zk *= z;
-                }
-                buf[..nc].copy_from_slice(&init);
-                for r in 1..h {
-                    let (prev, cur) = buf.split_at_mut(r * nc);
-                    let prev = &prev[(r - 1) * nc..];
-                    for (c, p) in cur[..nc].iter_mut().zip(prev) {
-                        *c += z * p;
-                    }
-                }
-                let k = z / (z * z - 1.0);
-                for c in 0..nc {
-                    buf[(h - 1) * nc + c] = k * (z * buf[(h - 2) * nc + c] + buf[(h - 1) * nc + c]);
-                }
-                for r in (0..h - 1).rev() {
-                    let (cur, next) = buf.split_at_mut((r + 1) * nc);
-                    let cur = &mut cur[r * nc..];
-                    for (c, n) in cur.iter_mut().zip(&next[..nc]) {
-                        *c = z * (n - *c);
-                    }
+                for (o, v) in buf[r * nc..(r + 1) * nc].iter_mut().zip(&img.data[r * w + c0..r * w + c0 + nc]) {
+                    *o = v * gain;
                 }
             }
+            recurse_poles(&mut buf, nc, h, poles, simd);
             buf
         })
         .collect();
-    for (b, buf) in cols.drain(..).enumerate() {
-        let c0 = b * blk;
-        let nc = blk.min(w - c0);
+    for (b, buf) in blocks.iter().enumerate() {
+        let c0 = b * CB;
+        let nc = CB.min(w - c0);
         for r in 0..h {
-            d[r * w + c0..r * w + c0 + nc].copy_from_slice(&buf[r * nc..(r + 1) * nc]);
+            out.data[r * w + c0..r * w + c0 + nc].copy_from_slice(&buf[r * nc..(r + 1) * nc]);
+        }
+    }
+    // rows, in strips of ROWS (two AVX registers per step hide the latency)
+    out.data.par_chunks_mut(ROWS * w).for_each_init(
+        || vec![0f32; ROWS * w],
+        |buf, strip| {
+            #[cfg(target_arch = "x86_64")]
+            if simd && strip.len() == ROWS * w {
+                // SAFETY: AVX2 and FMA checked by use_avx2_fma()
+                unsafe { strip_avx2(strip, w, buf, poles) };
+                return;
+            }
+            let nr = strip.len() / w;
+            // buf[x * ROWS + q] = row q, column x (rows >= nr stay 0)
+            buf.iter_mut().for_each(|v| *v = 0.0);
+            for x in 0..w {
+                for q in 0..nr {
+                    buf[x * ROWS + q] = strip[q * w + x];
+                }
+            }
+            recurse_poles(buf, ROWS, w, poles, false);
+            for q in 0..nr {
+                for x in 0..w {
+                    strip[q * w + x] = buf[x * ROWS + q];
+                }
+            }
+        },
+    );
+}
+
+/// Rows filtered together by the prefilter.
+const ROWS: usize = 16;
+
+/// One full strip of ROWS rows: interleave by 8 x 8 AVX transposes, filter,
+/// de-interleave (data movement only: the same values as the portable path).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]) {
+    use super::deform::transpose8;
+    use std::arch::x86_64::*;
+    let full = w / 8 * 8;
+    let (sp, bp) = (strip.as_mut_ptr(), buf.as_mut_ptr());
+    // SAFETY (all pointer arithmetic): rows < ROWS, columns < w, strip has
+    // ROWS * w and buf w * ROWS elements
+    for x0 in (0..full).step_by(8) {
+        for half in 0..2 {
+            let m: [__m256; 8] = std::array::from_fn(|q| _mm256_loadu_ps(sp.add((half * 8 + q) * w + x0)));
+            let t = transpose8(m);
+            for (i, v) in t.iter().enumerate() {
+                _mm256_storeu_ps(bp.add((x0 + i) * ROWS + half * 8), *v);
+            }
+        }
+    }
+    for x in full..w {
+        for q in 0..ROWS {
+            buf[x * ROWS + q] = strip[q * w + x];
+        }
+    }
+    for &z in poles {
+        recurse_interleaved(buf, ROWS, w, z);
+    }
+    for x0 in (0..full).step_by(8) {
+        for half in 0..2 {
+            let m: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(bp.add((x0 + i) * ROWS + half * 8)));
+            let t = transpose8(m);
+            for (q, v) in t.iter().enumerate() {
+                _mm256_storeu_ps(sp.add((half * 8 + q) * w + x0), *v);
+            }
+        }
+    }
+    for x in full..w {
+        for q in 0..ROWS {
+            strip[q * w + x] = buf[x * ROWS + q];
+        }
+    }
+}
+
+/// All poles in turn, compiled for AVX2 when `simd` (element-wise: the
+/// same values either way).
+fn recurse_poles(d: &mut [f32], lanes: usize, n: usize, poles: &[f32], simd: bool) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn go(d: &mut [f32], lanes: usize, n: usize, poles: &[f32]) {
+            for &z in poles {
+                recurse_interleaved(d, lanes, n, z);
+            }
+        }
+        // SAFETY: AVX2 and FMA checked by the caller (use_avx2_fma)
+        unsafe { go(d, lanes, n, poles) };
+        return;
+    }
+    let _ = simd;
+    for &z in poles {
+        recurse_interleaved(d, lanes, n, z);
+    }
+}
+
+/// Causal + anticausal recursion of one pole along n samples of `lanes`
+/// interleaved signals (`d[k * lanes + q]` = sample k of signal q), mirror
+/// boundaries; the gain is applied by the caller. Plain multiplications
+/// and additions (never fused), so vector width does not change a value.
+#[inline(always)]
+fn recurse_interleaved(d: &mut [f32], lanes: usize, n: usize, z: f32) {
+    if n < 2 {
+        return;
+    }
+    let horizon = (((1e-7f32).ln() / z.abs().ln()).ceil() as usize).min(n);
+    let mut init = vec![0f32; lanes];
+    let mut zk = 1f32;
+    for k in 0..horizon {
+        for (o, v) in init.iter_mut().zip(&d[k * lanes..(k + 1) * lanes]) {
+            *o += zk * v;
+        }
+        zk *= z;
+    }
+    d[..lanes].copy_from_slice(&init);
+    for k in 1..n {
+        let (prev, cur) = d.split_at_mut(k * lanes);
+        for (c, p) in cur[..lanes].iter_mut().zip(&prev[(k - 1) * lanes..]) {
+            *c += z * p;
+        }
+    }
+    let kk = z / (z * z - 1.0);
+    for q in 0..lanes {
+        d[(n - 1) * lanes + q] = kk * (z * d[(n - 2) * lanes + q] + d[(n - 1) * lanes + q]);
+    }
+    for k in (0..n - 1).rev() {
+        let (cur, next) = d.split_at_mut((k + 1) * lanes);
+        for (c, nx) in cur[k * lanes..].iter_mut().zip(&next[..lanes]) {
+            *c = z * (nx - *c);
         }
     }
 }
@@ -226,7 +298,7 @@ pub struct GridField {
 }
 
 #[inline]
-fn locate(xs: &[f64], x: f64) -> (usize, f64) {
+pub(crate) fn locate(xs: &[f64], x: f64) -> (usize, f64) {
     let n = xs.len();
     if n == 1 || x <= xs[0] {
         return (0, 0.0);
@@ -260,37 +332,20 @@ impl GridField {
     }
 }
 
-/// Sample `coef` (prefiltered by `k`) at (x + sign d_x(x)/2, y + sign d_y(x)/2)
-/// for every pixel x: the symmetric window deformation of one frame
-/// (sign = -1 for frame A, +1 for frame B).
-pub fn deform(coef: &Img, k: &Kernel, field: &GridField, sign: f64) -> Img {
-    let (w, h) = (coef.w, coef.h);
-    let half = 0.5 * sign;
-    let colloc: Vec<(usize, f64)> = (0..w).map(|c| locate(&field.xs, c as f64)).collect();
-    let nx = field.xs.len();
-    let lanes = if k.support <= 4 { 4 } else { 8 };
-    let lut = padded_lut(k, lanes);
-    let mut out = vec![0f32; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(r, row)| {
-        let (j, fy) = locate(&field.ys, r as f64);
-        let j1 = (j + 1).min(field.ys.len() - 1);
-        let ur: Vec<f64> = (0..nx).map(|i| (1.0 - fy) * field.u[j * nx + i] + fy * field.u[j1 * nx + i]).collect();
-        let vr: Vec<f64> = (0..nx).map(|i| (1.0 - fy) * field.v[j * nx + i] + fy * field.v[j1 * nx + i]).collect();
-        let mut xs = vec![0f64; w];
-        let mut ys = vec![0f64; w];
-        for c in 0..w {
-            let (i, fx) = colloc[c];
-            let i1 = (i + 1).min(nx - 1);
-            xs[c] = c as f64 + half * ((1.0 - fx) * ur[i] + fx * ur[i1]);
-            ys[c] = r as f64 + half * ((1.0 - fx) * vr[i] + fx * vr[i1]);
+/// AVX2 + FMA kernels in use (the deformation): as [`use_avx2`] and the
+/// CPU has FMA.
+pub(crate) fn use_avx2_fma() -> bool {
+    static U: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *U.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use_avx2() && std::arch::is_x86_feature_detected!("fma")
         }
-        match k.support {
-            2 => sample_row::<2, 4>(coef, k, &lut, &xs, &ys, row),
-            4 => sample_row::<4, 4>(coef, k, &lut, &xs, &ys, row),
-            _ => sample_row::<6, 8>(coef, k, &lut, &xs, &ys, row),
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
         }
-    });
-    Img { w, h, data: out }
+    })
 }
 
 /// AVX2 kernels in use: the CPU has AVX2 and the environment variable
@@ -310,168 +365,3 @@ pub(crate) fn use_avx2() -> bool {
     })
 }
 
-/// Weights padded to L lanes per bin (zeros beyond the support), so a tap
-/// row is one L-wide load: lanes >= support multiply by exactly 0.
-pub(crate) fn padded_lut(k: &Kernel, lanes: usize) -> Vec<f32> {
-    let mut out = vec![0f32; (BINS + 1) * lanes];
-    for b in 0..=BINS {
-        out[b * lanes..b * lanes + k.support].copy_from_slice(&k.lut[b * k.support..(b + 1) * k.support]);
-    }
-    out
-}
-
-#[inline(always)]
-fn ffloor(x: f64) -> f64 {
-    let t = x as i64 as f64;
-    if t > x {
-        t - 1.0
-    } else {
-        t
-    }
-}
-
-/// Fixed-order sum of L lanes (the same order whatever the SIMD width).
-#[inline(always)]
-fn lanesum<const L: usize>(s: &[f32; L]) -> f32 {
-    if L == 8 {
-        ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))
-    } else if L == 4 {
-        (s[0] + s[2]) + (s[1] + s[3])
-    } else {
-        s.iter().sum()
-    }
-}
-
-/// Separable tensor-product sampling of one output row: for each pixel,
-/// acc = sum_j wy_j * coef[row y0+j, x0 .. x0+L] (L-wide, lanes beyond the
-/// K taps weighted 0 by wx), value = sum_l wx_l acc_l. Element-wise array
-/// arithmetic only (no FMA contraction in Rust), so the result is
-/// bit-identical on SSE2 and AVX2 code paths.
-#[inline(always)]
-fn sample_row_impl<const K: usize, const L: usize>(coef: &Img, k: &Kernel, lut: &[f32], xs: &[f64], ys: &[f64], out: &mut [f32]) {
-    let (w, h) = (coef.w as isize, coef.h as isize);
-    for c in 0..out.len() {
-        let (x, y) = (xs[c], ys[c]);
-        let fx = ffloor(x);
-        let fy = ffloor(y);
-        let x0 = fx as isize - k.offset;
-        let y0 = fy as isize - k.offset;
-        if x0 >= 0 && y0 >= 0 && x0 + L as isize <= w && y0 + K as isize <= h {
-            let bx = ((((x - fx) as f32 * BINS as f32) + 0.5) as usize).min(BINS);
-            let by = ((((y - fy) as f32 * BINS as f32) + 0.5) as usize).min(BINS);
-            let wx: &[f32; L] = lut[bx * L..bx * L + L].try_into().unwrap();
-            let wy: &[f32; L] = lut[by * L..by * L + L].try_into().unwrap();
-            let base = (y0 * w + x0) as usize;
-            let mut acc = [0f32; L];
-            for j in 0..K {
-                let o = base + j * coef.w;
-                let rowv: &[f32; L] = coef.data[o..o + L].try_into().unwrap();
-                let wj = wy[j];
-                for l in 0..L {
-                    acc[l] += wj * rowv[l];
-                }
-            }
-            let mut s = [0f32; L];
-            for l in 0..L {
-                s[l] = acc[l] * wx[l];
-            }
-            out[c] = lanesum::<L>(&s);
-        } else {
-            out[c] = sample::<K>(coef, k, x, y);
-        }
-    }
-}
-
-/// AVX2 version of [`sample_row_impl`] with explicit 4/8-lane vectors: the
-/// same per-lane multiply-then-add and the same final summation order, so
-/// the values are bit-identical to the portable path.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn sample_row_avx2<const K: usize, const L: usize>(coef: &Img, k: &Kernel, lut: &[f32], xs: &[f64], ys: &[f64], out: &mut [f32]) {
-    use std::arch::x86_64::*;
-    let (w, h) = (coef.w as isize, coef.h as isize);
-    let d = coef.data.as_ptr();
-    let lp = lut.as_ptr();
-    for c in 0..out.len() {
-        let (x, y) = (xs[c], ys[c]);
-        let fx = ffloor(x);
-        let fy = ffloor(y);
-        let x0 = fx as isize - k.offset;
-        let y0 = fy as isize - k.offset;
-        if x0 >= 0 && y0 >= 0 && x0 + L as isize <= w && y0 + K as isize <= h {
-            let bx = ((((x - fx) as f32 * BINS as f32) + 0.5) as usize).min(BINS);
-            let by = ((((y - fy) as f32 * BINS as f32) + 0.5) as usize).min(BINS);
-            let wy = &lut[by * L..by * L + L];
-            let base = (y0 * w + x0) as usize;
-            // SAFETY: base + j * w + L <= w * h for j < K (checked above);
-            // lut has (BINS + 1) * L entries and bx <= BINS.
-            if L == 8 {
-                let mut acc = _mm256_setzero_ps();
-                for j in 0..K {
-                    let r = _mm256_loadu_ps(d.add(base + j * coef.w));
-                    acc = _mm256_add_ps(acc, _mm256_mul_ps(_mm256_set1_ps(wy[j]), r));
-                }
-                let s = _mm256_mul_ps(acc, _mm256_loadu_ps(lp.add(bx * L)));
-                let t = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
-                let t2 = _mm_add_ps(t, _mm_movehl_ps(t, t));
-                out[c] = _mm_cvtss_f32(_mm_add_ss(t2, _mm_shuffle_ps(t2, t2, 1)));
-            } else {
-                let mut acc = _mm_setzero_ps();
-                for j in 0..K {
-                    let r = _mm_loadu_ps(d.add(base + j * coef.w));
-                    acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(wy[j]), r));
-                }
-                let s = _mm_mul_ps(acc, _mm_loadu_ps(lp.add(bx * L)));
-                let t2 = _mm_add_ps(s, _mm_movehl_ps(s, s));
-                out[c] = _mm_cvtss_f32(_mm_add_ss(t2, _mm_shuffle_ps(t2, t2, 1)));
-            }
-        } else {
-            out[c] = sample::<K>(coef, k, x, y);
-        }
-    }
-}
-
-fn sample_row<const K: usize, const L: usize>(coef: &Img, k: &Kernel, lut: &[f32], xs: &[f64], ys: &[f64], out: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if super::interp::use_avx2() {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            unsafe { sample_row_avx2::<K, L>(coef, k, lut, xs, ys, out) };
-            return;
-        }
-    }
-    sample_row_impl::<K, L>(coef, k, lut, xs, ys, out)
-}
-
-/// Interpolated value at (x, y) (mirror boundaries).
-pub fn sample<const K: usize>(coef: &Img, k: &Kernel, x: f64, y: f64) -> f32 {
-    let (w, h) = (coef.w as isize, coef.h as isize);
-    let fx = x.floor();
-    let fy = y.floor();
-    let wx = k.weights((x - fx) as f32);
-    let wy = k.weights((y - fy) as f32);
-    let x0 = fx as isize - k.offset;
-    let y0 = fy as isize - k.offset;
-    let mirror = |i: isize, n: isize| -> usize {
-        if n == 1 {
-            return 0;
-        }
-        let p = 2 * (n - 1);
-        let mut m = i.rem_euclid(p);
-        if m >= n {
-            m = p - m;
-        }
-        m as usize
-    };
-    let mut acc = 0f32;
-    for j in 0..K {
-        let yy = mirror(y0 + j as isize, h);
-        let mut s = 0f32;
-        for i in 0..K {
-            let xx = mirror(x0 + i as isize, w);
-            s += wx[i] * coef.data[yy * coef.w + xx];
-        }
-        acc += wy[j] * s;
-    }
-    acc
-}

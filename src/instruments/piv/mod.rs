@@ -8,6 +8,7 @@ pub mod emulator;
 pub mod plots;
 pub mod cli;
 pub mod correlate;
+pub mod deform;
 pub mod image;
 pub mod interp;
 pub mod metrics;
