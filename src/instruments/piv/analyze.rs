@@ -75,7 +75,7 @@ impl Default for Settings {
             interp_intermediate: Some(Interp::Cubic),
             direct: true,
             offset_intermediate: false,
-            first_bin: 1,
+            first_bin: 2,
         }
     }
 }
@@ -168,85 +168,106 @@ impl VectorField {
     }
 }
 
-/// Fixed-order 8-lane sum of a slice (vectorisable; f32 reductions are
-/// not reordered by the compiler otherwise).
-#[inline(always)]
-fn lane_sum(v: &[f32]) -> f32 {
-    let mut acc = [0f32; 8];
-    let ch = v.len() / 8;
-    for c in 0..ch {
-        let x: &[f32; 8] = v[c * 8..c * 8 + 8].try_into().unwrap();
-        for l in 0..8 {
-            acc[l] += x[l];
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-    for x in &v[ch * 8..] {
-        s += *x;
-    }
-    s
+/// Four 8-lane accumulators (independent dependency chains): chunk c of
+/// a row goes to accumulator c mod 4 (static indices, so they stay in
+/// registers); combined in a fixed order.
+#[derive(Default)]
+struct Acc {
+    a: [[f32; 8]; 4],
+    tail: f32,
 }
 
-/// Subtract `mean` in place and return the sum of squares (8 lanes).
-#[inline(always)]
-fn center_sumsq(v: &mut [f32], mean: f32) -> f32 {
-    let mut acc = [0f32; 8];
-    let ch = v.len() / 8;
-    for c in 0..ch {
-        let x: &mut [f32; 8] = (&mut v[c * 8..c * 8 + 8]).try_into().unwrap();
-        for l in 0..8 {
-            x[l] -= mean;
-            acc[l] += x[l] * x[l];
+impl Acc {
+    /// Add the 8-element chunks of `row` (and its tail) with `f` applied
+    /// to each element.
+    #[inline(always)]
+    fn add_row(&mut self, row: &[f32], f: impl Fn(f32) -> f32) {
+        let ch = row.len() / 8;
+        for c4 in (0..ch).step_by(4) {
+            for u in 0..4 {
+                if c4 + u < ch {
+                    let x: &[f32; 8] = row[(c4 + u) * 8..(c4 + u) * 8 + 8].try_into().unwrap();
+                    for l in 0..8 {
+                        self.a[u][l] += f(x[l]);
+                    }
+                }
+            }
+        }
+        for x in &row[ch * 8..] {
+            self.tail += f(*x);
         }
     }
-    let mut s = ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-    for x in &mut v[ch * 8..] {
+    /// [`Acc::add_row`] of `src` (identity) while copying it into `dst`
+    /// (the copy fused with the sum: no library call per short row).
+    #[inline(always)]
+    fn add_row_copy(&mut self, src: &[f32], dst: &mut [f32]) {
+        let ch = src.len() / 8;
+        for c4 in (0..ch).step_by(4) {
+            for u in 0..4 {
+                if c4 + u < ch {
+                    let k = (c4 + u) * 8;
+                    let x: &[f32; 8] = src[k..k + 8].try_into().unwrap();
+                    let o: &mut [f32; 8] = (&mut dst[k..k + 8]).try_into().unwrap();
+                    for l in 0..8 {
+                        o[l] = x[l];
+                        self.a[u][l] += x[l];
+                    }
+                }
+            }
+        }
+        for (o, x) in dst[ch * 8..src.len()].iter_mut().zip(&src[ch * 8..]) {
+            *o = *x;
+            self.tail += *x;
+        }
+    }
+    #[inline(always)]
+    fn sum(&self) -> f32 {
+        let mut s = [0f32; 8];
+        for l in 0..8 {
+            s[l] = (self.a[0][l] + self.a[1][l]) + (self.a[2][l] + self.a[3][l]);
+        }
+        (((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))) + self.tail
+    }
+}
+
+/// Sum of the rows of an n x n window.
+#[inline(always)]
+fn window_sum(v: &[f32], n: usize) -> f32 {
+    let mut acc = Acc::default();
+    for r in 0..n {
+        acc.add_row(&v[r * n..(r + 1) * n], |x| x);
+    }
+    acc.sum()
+}
+
+/// Subtract `mean` from an n x n window in place and return its sum of
+/// squares (rows as in [`window_sum`]).
+#[inline(always)]
+fn center_sumsq(v: &mut [f32], n: usize, mean: f32) -> f32 {
+    for x in v[..n * n].iter_mut() {
         *x -= mean;
-        s += *x * *x;
     }
-    s
-}
-
-/// out[..n] = src[..n], returning their sum (8 lanes, fixed order; the
-/// copy fused with the sum, so no per-row library call).
-#[inline(always)]
-fn copy_sum(src: &[f32], out: &mut [f32], n: usize, acc: &mut [f32; 8]) -> f32 {
-    let ch = n / 8;
-    for c in 0..ch {
-        let x: &[f32; 8] = src[c * 8..c * 8 + 8].try_into().unwrap();
-        let o: &mut [f32; 8] = (&mut out[c * 8..c * 8 + 8]).try_into().unwrap();
-        for l in 0..8 {
-            o[l] = x[l];
-            acc[l] += x[l];
-        }
+    let mut acc = Acc::default();
+    for r in 0..n {
+        acc.add_row(&v[r * n..(r + 1) * n], |x| x * x);
     }
-    let mut t = 0f32;
-    for c in ch * 8..n {
-        out[c] = src[c];
-        t += src[c];
-    }
-    t
-}
-
-#[inline(always)]
-fn sum_lanes(acc: &[f32; 8]) -> f32 {
-    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
+    acc.sum()
 }
 
 /// Copy a window out of `img` at top-left (x0, y0) (may lie partly outside:
 /// clamped to the border), subtract its mean; returns the variance.
+#[inline(always)]
 fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
     let (w, h) = (img.w as isize, img.h as isize);
     let inside = x0 >= 0 && y0 >= 0 && x0 + n as isize <= w && y0 + n as isize <= h;
     let out = &mut out[..n * n];
     let mean = if inside {
-        let mut acc = [0f32; 8];
-        let mut tail = 0f32;
+        let mut acc = Acc::default();
         for r in 0..n {
             let base = (y0 as usize + r) * img.w + x0 as usize;
-            tail += copy_sum(&img.data[base..base + n], &mut out[r * n..(r + 1) * n], n, &mut acc);
+            acc.add_row_copy(&img.data[base..base + n], &mut out[r * n..(r + 1) * n]);
         }
-        (sum_lanes(&acc) + tail) / (n * n) as f32
+        acc.sum() / (n * n) as f32
     } else {
         for r in 0..n {
             let yy = (y0 + r as isize).clamp(0, h - 1) as usize;
@@ -255,21 +276,21 @@ fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
                 out[r * n + c] = img.data[yy * img.w + xx];
             }
         }
-        lane_sum(out) / (n * n) as f32
+        window_sum(out, n) / (n * n) as f32
     };
-    center_sumsq(out, mean) as f64 / (n * n) as f64
+    center_sumsq(out, n, mean) as f64 / (n * n) as f64
 }
 
 /// The window of `img` at top-left (x0, y0) (inside the image), mean
 /// subtracted, periodically padded by m on every side into an
 /// (n + 2m)^2 array: out[r][c] = window((r - m) mod n, (c - m) mod n).
 /// Returns the window's variance. Same mean and centring arithmetic as
-/// [`extract`].
+/// [`extract`] (for n a multiple of 8).
+#[inline(always)]
 fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &mut [f32]) -> f64 {
     let bw = n + 2 * m;
     let out = &mut out[..bw * bw];
-    let mut acc = [0f32; 8];
-    let mut tail = 0f32;
+    let mut acc = Acc::default();
     for r in 0..bw {
         let sr = (r + n - m) % n;
         let src = &img.data[(y0 + sr) * img.w + x0..(y0 + sr) * img.w + x0 + n];
@@ -278,34 +299,22 @@ fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &m
             dst[i] = src[n - m + i];
             dst[m + n + i] = src[i];
         }
+        // the window proper once (rows m..m+n) into the mean
         if (m..m + n).contains(&r) {
-            tail += copy_sum(src, &mut dst[m..m + n], n, &mut acc);
+            acc.add_row_copy(src, &mut dst[m..m + n]);
         } else {
-            let mut dummy = [0f32; 8];
-            copy_sum(src, &mut dst[m..m + n], n, &mut dummy);
+            dst[m..m + n].copy_from_slice(src);
         }
     }
-    let mean = (sum_lanes(&acc) + tail) / (n * n) as f32;
+    let mean = acc.sum() / (n * n) as f32;
     for v in out.iter_mut() {
         *v -= mean;
     }
-    // sum of squares over the window proper, 8 lanes in row order
-    let mut sq = [0f32; 8];
-    let mut st = 0f32;
+    let mut sq = Acc::default();
     for r in m..m + n {
-        let row = &out[r * bw + m..r * bw + m + n];
-        let ch = n / 8;
-        for c in 0..ch {
-            for l in 0..8 {
-                let x = row[c * 8 + l];
-                sq[l] += x * x;
-            }
-        }
-        for x in &row[ch * 8..] {
-            st += x * x;
-        }
+        sq.add_row(&out[r * bw + m..r * bw + m + n], |x| x * x);
     }
-    (sum_lanes(&sq) + st) as f64 / (n * n) as f64
+    sq.sum() as f64 / (n * n) as f64
 }
 
 /// Lag radius of the direct correlation (passes with a predictor): the
@@ -322,42 +331,52 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
     let m = DIRECT_MARGIN;
     let bw = n + 2 * m;
     let nwin = grid.nx * grid.ny;
-    let tiny = 1e-8f64;
     (0..nwin)
         .into_par_iter()
         .map_init(
             || (vec![0f32; n * n], vec![0f32; n * n], vec![0f32; bw * bw]),
-            |(wa, wn, wb), k| {
-                let (i, j) = (k % grid.nx, k / grid.nx);
-                let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
-                let (ax, ay, bx, by) = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
-                let va = extract(a, x0 + ax, y0 + ay, n, wa);
-                let (xb, yb) = (x0 + bx, y0 + by);
-                let inside = xb >= 0 && yb >= 0 && xb as usize + n <= b.w && yb as usize + n <= b.h;
-                // periodic padding: lag l reads b((x + l) mod n), the
-                // circular correlation of the FFT path (symmetric in l for
-                // identical windows, so a perfect predictor gives exactly 0)
-                let vb = if inside {
-                    extract_periodic(b, xb as usize, yb as usize, n, m, wb)
-                } else {
-                    let vb = extract(b, xb, yb, n, wn);
-                    for r in 0..bw {
-                        let sr = (r + n - m) % n;
-                        let src = &wn[sr * n..sr * n + n];
-                        let dst = &mut wb[r * bw..(r + 1) * bw];
-                        dst[..m].copy_from_slice(&src[n - m..]);
-                        dst[m..m + n].copy_from_slice(src);
-                        dst[m + n..].copy_from_slice(&src[..m]);
-                    }
-                    vb
-                };
-                if !(va > tiny && vb > tiny) {
-                    return Some(Peak::NONE);
-                }
-                direct_peak(wa, wb, n, m)
+            |bufs, k| {
+                let o = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
+                direct_window(a, b, grid, k, &o, bufs)
             },
         )
         .collect()
+}
+
+/// One window of [`direct_grid`].
+fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
+    let (wa, wn, wb) = (&mut bufs.0[..], &mut bufs.1[..], &mut bufs.2[..]);
+    let n = grid.win;
+    let m = DIRECT_MARGIN;
+    let bw = n + 2 * m;
+    let tiny = 1e-8f64;
+    let (i, j) = (k % grid.nx, k / grid.nx);
+    let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
+    let (ax, ay, bx, by) = *o;
+    let va = extract(a, x0 + ax, y0 + ay, n, wa);
+    let (xb, yb) = (x0 + bx, y0 + by);
+    let inside = xb >= 0 && yb >= 0 && xb as usize + n <= b.w && yb as usize + n <= b.h;
+    // periodic padding: lag l reads b((x + l) mod n), the circular
+    // correlation of the FFT path (symmetric in l for identical windows, so
+    // a perfect predictor gives exactly 0)
+    let vb = if inside {
+        extract_periodic(b, xb as usize, yb as usize, n, m, wb)
+    } else {
+        let vb = extract(b, xb, yb, n, wn);
+        for r in 0..bw {
+            let sr = (r + n - m) % n;
+            let src = &wn[sr * n..sr * n + n];
+            let dst = &mut wb[r * bw..(r + 1) * bw];
+            dst[..m].copy_from_slice(&src[n - m..]);
+            dst[m..m + n].copy_from_slice(src);
+            dst[m + n..].copy_from_slice(&src[..m]);
+        }
+        vb
+    };
+    if !(va > tiny && vb > tiny) {
+        return Some(Peak::NONE);
+    }
+    direct_peak(wa, wb, n, m)
 }
 
 /// Correlate every window of `grid` between `a` and `b`, with integer
@@ -460,8 +479,23 @@ fn smooth121(a: &[f64], nx: usize, ny: usize) -> Vec<f64> {
     o
 }
 
+/// Image buffers of an analysis (B-spline coefficients per kind, deformed
+/// frames), kept between pairs so a sequence of pairs allocates (and
+/// page-faults) them once: pass the same workspace to [`analyze_with`].
+#[derive(Default)]
+pub struct Workspace {
+    coefs: Vec<(Interp, Img, Img)>,
+    da: Img,
+    db: Img,
+}
+
 /// Run the multi-pass analysis on a frame pair.
 pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> {
+    analyze_with(&mut Workspace::default(), a, b, set)
+}
+
+/// [`analyze`] with reusable buffers (identical results).
+pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> {
     if a.w != b.w || a.h != b.h {
         return Err(format!("frames differ in size: {} x {} vs {} x {}", a.w, a.h, b.w, b.h));
     }
@@ -482,21 +516,20 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
             }
         }
     }
-    // B-spline coefficients per kind (None: sample the frames themselves)
-    let coefs: Vec<(Interp, Option<(Img, Img)>)> = kinds
-        .iter()
-        .map(|&it| {
-            let c = it.needs_prefilter().then(|| {
-                let (mut ca, mut cb) = (Img::new(1, 1), Img::new(1, 1));
-                rayon::join(|| prefilter_into(it, a, &mut ca), || prefilter_into(it, b, &mut cb));
-                (ca, cb)
-            });
-            (it, c)
-        })
-        .collect();
+    // B-spline coefficients per kind that needs them (the others sample
+    // the frames themselves), in the workspace's buffers
+    let Workspace { coefs, da, db } = ws;
+    let need: Vec<Interp> = kinds.iter().copied().filter(|k| k.needs_prefilter()).collect();
+    coefs.retain(|c| need.contains(&c.0));
+    for &it in &need {
+        if !coefs.iter().any(|c| c.0 == it) {
+            coefs.push((it, Img::default(), Img::default()));
+        }
+    }
+    for (it, ca, cb) in coefs.iter_mut() {
+        rayon::join(|| prefilter_into(*it, a, ca), || prefilter_into(*it, b, cb));
+    }
     let mut fft_fallback = 0usize;
-    // deformed frames, reused by every deformed pass
-    let (mut da, mut db) = (Img::new(1, 1), Img::new(1, 1));
     let mut pred: Option<GridField> = None;
     let mut passes = Vec::new();
     let mut last = None;
@@ -522,9 +555,12 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
             None => correlate_grid(a, b, &grid, None),
             Some(f) if set.deform && !(set.offset_intermediate && pass != last_pass) => {
                 let it = interp_of(pass);
-                let (_, c) = coefs.iter().find(|c| c.0 == it).ok_or("internal: no coefficients")?;
-                let (ca, cb) = c.as_ref().map(|(x, y)| (x, y)).unwrap_or((a, b));
-                deform_pair(ca, cb, it, f, &mut da, &mut db);
+                let (ca, cb) = match coefs.iter().find(|c| c.0 == it) {
+                    Some((_, ca, cb)) => (ca, cb),
+                    None if !it.needs_prefilter() => (a, b),
+                    None => return Err("internal: no coefficients".into()),
+                };
+                deform_pair(ca, cb, it, f, da, db);
                 for j in 0..grid.ny {
                     for i in 0..grid.nx {
                         let (pu, pv) = if set.window_mean_predictor {
@@ -549,9 +585,9 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
                     }
                 }
                 if set.direct {
-                    let d = direct_grid(&da, &db, &grid, None);
+                    let d = direct_grid(da, db, &grid, None);
                     let need: Vec<usize> = (0..nwin).filter(|&k| d[k].is_none()).collect();
-                    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(&da, &db, &grid, None, &need) };
+                    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(da, db, &grid, None, &need) };
                     let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
                     for (q, &k) in need.iter().enumerate() {
                         out[k] = fb[q];
@@ -559,7 +595,7 @@ pub fn analyze(a: &Img, b: &Img, set: &Settings) -> Result<VectorField, String> 
                     fft_fallback += need.len();
                     out
                 } else {
-                    correlate_grid(&da, &db, &grid, None)
+                    correlate_grid(da, db, &grid, None)
                 }
             }
             Some(f) => {

@@ -1,6 +1,6 @@
 //! `spoutlab piv ...` commands.
 
-use super::analyze::{analyze, Settings};
+use super::analyze::{analyze_with, Settings, Workspace};
 use super::image::{read_grey, read_npy_field, write_npy_field, write_u16};
 use super::interp::Interp;
 use super::metrics::score_against_field;
@@ -52,7 +52,7 @@ pub enum Command {
         /// First pass on frames binned N x N (window and step / N; the
         /// predictor only needs ~0.2 px, the later passes are full
         /// resolution); 1 = full resolution.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 2)]
         first_bin: usize,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
@@ -203,7 +203,9 @@ pub fn run(cmd: Command) -> Result<()> {
                 }
                 None => None,
             };
-            let run_once = || pool.install(|| analyze(&a, &b, &set)).map_err(|m| anyhow::anyhow!("PIV analysis failed: {m}"));
+            // one workspace for all repeats, as for a sequence of pairs
+            let mut ws = Workspace::default();
+            let mut run_once = || pool.install(|| analyze_with(&mut ws, &a, &b, &set)).map_err(|m| anyhow::anyhow!("PIV analysis failed: {m}"));
             let (mut times, mut cpus) = (Vec::new(), Vec::new());
             let mut vf = run_once()?;
             for _ in 0..repeat {

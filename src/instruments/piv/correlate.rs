@@ -176,7 +176,9 @@ fn sum8(s: &[f32; 8]) -> f32 {
 }
 
 /// R(l) = sum_x a(x) b(x + l) for one lag, a: n x n, b: bw x bw with the
-/// window's (0, 0) at b[(m) * bw + m]; (ox, oy) = m + l.
+/// window's (0, 0) at b[(m) * bw + m]; (ox, oy) = m + l. Eight lanes of
+/// fused multiply-adds (correctly rounded, so the AVX2 + FMA path gives the
+/// same value), summed in a fixed order.
 #[inline(always)]
 fn lag_value(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     let mut acc = [0f32; 8];
@@ -189,11 +191,11 @@ fn lag_value(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) ->
             let aa: &[f32; 8] = ar[c * 8..c * 8 + 8].try_into().unwrap();
             let bb: &[f32; 8] = br[c * 8..c * 8 + 8].try_into().unwrap();
             for l in 0..8 {
-                acc[l] += aa[l] * bb[l];
+                acc[l] = aa[l].mul_add(bb[l], acc[l]);
             }
         }
         for c in ch * 8..n {
-            tail += ar[c] * br[c];
+            tail = ar[c].mul_add(br[c], tail);
         }
     }
     sum8(&acc) + tail
@@ -263,9 +265,9 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
     }
 }
 
-/// AVX2 [`lag_value`]: same lanes, same order (bit-identical).
+/// AVX2 + FMA [`lag_value`]: same lanes, same order (bit-identical).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     use std::arch::x86_64::*;
     let ch = n / 8;
@@ -278,10 +280,10 @@ unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, o
             // SAFETY: c * 8 + 8 <= n = ar.len() = br.len()
             let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
             let bb = _mm256_loadu_ps(br.as_ptr().add(c * 8));
-            acc = _mm256_add_ps(acc, _mm256_mul_ps(aa, bb));
+            acc = _mm256_fmadd_ps(aa, bb, acc);
         }
         for c in ch * 8..n {
-            tail += ar[c] * br[c];
+            tail = ar[c].mul_add(br[c], tail);
         }
     }
     let mut l = [0f32; 8];
@@ -293,7 +295,7 @@ unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, o
 /// independent accumulators instead of one dependent chain), each summed in
 /// exactly the order of [`lag_value_avx2`]: `out[(ly + 1) * 3 + lx + 1]`.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
     use std::arch::x86_64::*;
     let bw = n + 2 * m;
@@ -309,14 +311,14 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
             for q in 0..9 {
                 let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
                 let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
-                acc[q] = _mm256_add_ps(acc[q], _mm256_mul_ps(aa, bb));
+                acc[q] = _mm256_fmadd_ps(aa, bb, acc[q]);
             }
         }
         for q in 0..9 {
             let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
             let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
             for c in ch * 8..n {
-                tail[q] += ar[c] * br[c];
+                tail[q] = ar[c].mul_add(br[c], tail[q]);
             }
         }
     }
@@ -330,7 +332,7 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
     let first = lags3x3_avx2(a, b, n, m);
     direct_peak_with(a, b, n, m, &first, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
@@ -353,8 +355,8 @@ pub fn direct_peak(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
     debug_assert!(a.len() >= n * n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
     #[cfg(target_arch = "x86_64")]
     {
-        if super::interp::use_avx2() {
-            // SAFETY: AVX2 support checked just above.
+        if super::interp::use_avx2_fma() {
+            // SAFETY: AVX2 and FMA support checked just above.
             return unsafe { direct_peak_avx2(a, b, n, m) };
         }
     }

@@ -215,17 +215,22 @@ unsafe fn row_avx2<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[
             _mm256_add_epi32(_mm256_set1_epi32(base[0]), lane_ix),
         )) == -1;
         let v = if uniform {
-            // pixels as lanes: tap (j, l) of pixel p = coef[base0 + j w + l + p]
+            // pixels as lanes: tap (j, l) of pixel p = coef[base0 + j w + l + p];
+            // j outer keeps K independent accumulators (a_l summed over j in
+            // ascending order, as in `pixel`)
             let b0 = base[0] as usize;
-            let mut v = _mm256_setzero_ps();
-            for l in 0..K {
-                let mut a = _mm256_setzero_ps();
-                for j in 0..K {
+            let mut a = [_mm256_setzero_ps(); K];
+            for j in 0..K {
+                let row = d.add(b0 + j * w);
+                for l in 0..K {
                     // SAFETY: reads columns x0_7 + l <= (w - lanes) + (K - 1) < w
                     // (K <= lanes) of rows y0 + j <= h - 1
-                    a = _mm256_fmadd_ps(wy[j], _mm256_loadu_ps(d.add(b0 + j * w + l)), a);
+                    a[l] = _mm256_fmadd_ps(wy[j], _mm256_loadu_ps(row.add(l)), a[l]);
                 }
-                v = if l == 0 { _mm256_mul_ps(a, wx[0]) } else { _mm256_fmadd_ps(a, wx[l], v) };
+            }
+            let mut v = _mm256_mul_ps(a[0], wx[0]);
+            for l in 1..K {
+                v = _mm256_fmadd_ps(a[l], wx[l], v);
             }
             v
         } else {

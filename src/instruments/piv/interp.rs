@@ -84,9 +84,11 @@ impl Interp {
 /// Prefilter an image into B-spline coefficients for `interp` (a copy for
 /// Linear), into `out` (resized; its buffer is reused). Columns: the
 /// recursion runs down blocks of 64 columns at once (vectorised across
-/// columns); rows: strips of 16 rows are interleaved column-major so the
-/// recursion along x runs 16 rows at once. Element-wise operations only, in
-/// a fixed order: identical on any SIMD width and thread count. Mirror
+/// columns, one block buffer reused; sequential: callers filter the two
+/// frames of a pair in parallel); rows: strips of 32 rows are interleaved
+/// column-major (8 x 8 AVX transposes) so the recursion along x runs 32
+/// rows at once (parallel over strips). Element-wise operations only, in a
+/// fixed order: identical on any SIMD width and thread count. Mirror
 /// boundaries (Unser 1999, Box 2); causal initialisation truncated where
 /// |z|^k < 1e-7.
 pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
@@ -94,39 +96,34 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
     let (w, h) = (img.w, img.h);
     out.w = w;
     out.h = h;
-    out.data.clear();
     if poles.is_empty() {
+        out.data.clear();
         out.data.extend_from_slice(&img.data);
         return;
     }
-    out.data.resize(w * h, 0.0);
+    if out.data.len() != w * h {
+        out.data.clear();
+        out.data.resize(w * h, 0.0);
+    }
     let gain: f32 = poles.iter().map(|z| (1.0 - z) * (1.0 - 1.0 / z)).product();
-    // columns, in blocks of CB columns (a 64 x 608 block is 156 kB)
-    const CB: usize = 64;
     let simd = use_avx2_fma();
-    let blocks: Vec<Vec<f32>> = (0..w.div_ceil(CB))
-        .into_par_iter()
-        .map(|b| {
-            let c0 = b * CB;
-            let nc = CB.min(w - c0);
-            let mut buf = vec![0f32; nc * h];
-            for r in 0..h {
-                for (o, v) in buf[r * nc..(r + 1) * nc].iter_mut().zip(&img.data[r * w + c0..r * w + c0 + nc]) {
-                    *o = v * gain;
-                }
-            }
-            recurse_poles(&mut buf, nc, h, poles, simd);
-            buf
-        })
-        .collect();
-    for (b, buf) in blocks.iter().enumerate() {
-        let c0 = b * CB;
+    // columns, in blocks of CB columns (a 64 x 608 block is 156 kB: L2)
+    const CB: usize = 64;
+    let mut buf = vec![0f32; CB.min(w) * h];
+    for c0 in (0..w).step_by(CB) {
         let nc = CB.min(w - c0);
+        let buf = &mut buf[..nc * h];
+        for r in 0..h {
+            for (o, v) in buf[r * nc..(r + 1) * nc].iter_mut().zip(&img.data[r * w + c0..r * w + c0 + nc]) {
+                *o = v * gain;
+            }
+        }
+        recurse_poles(buf, nc, h, poles, simd);
         for r in 0..h {
             out.data[r * w + c0..r * w + c0 + nc].copy_from_slice(&buf[r * nc..(r + 1) * nc]);
         }
     }
-    // rows, in strips of ROWS (two AVX registers per step hide the latency)
+    // rows, in strips of ROWS (four AVX registers per step hide the latency)
     out.data.par_chunks_mut(ROWS * w).for_each_init(
         || vec![0f32; ROWS * w],
         |buf, strip| {
@@ -154,8 +151,8 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
     );
 }
 
-/// Rows filtered together by the prefilter.
-const ROWS: usize = 16;
+/// Rows filtered together by the prefilter (a multiple of 8).
+const ROWS: usize = 32;
 
 /// One full strip of ROWS rows: interleave by 8 x 8 AVX transposes, filter,
 /// de-interleave (data movement only: the same values as the portable path).
@@ -169,11 +166,11 @@ unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]
     // SAFETY (all pointer arithmetic): rows < ROWS, columns < w, strip has
     // ROWS * w and buf w * ROWS elements
     for x0 in (0..full).step_by(8) {
-        for half in 0..2 {
-            let m: [__m256; 8] = std::array::from_fn(|q| _mm256_loadu_ps(sp.add((half * 8 + q) * w + x0)));
+        for g in 0..ROWS / 8 {
+            let m: [__m256; 8] = std::array::from_fn(|q| _mm256_loadu_ps(sp.add((g * 8 + q) * w + x0)));
             let t = transpose8(m);
             for (i, v) in t.iter().enumerate() {
-                _mm256_storeu_ps(bp.add((x0 + i) * ROWS + half * 8), *v);
+                _mm256_storeu_ps(bp.add((x0 + i) * ROWS + g * 8), *v);
             }
         }
     }
@@ -186,11 +183,11 @@ unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]
         recurse_interleaved(buf, ROWS, w, z);
     }
     for x0 in (0..full).step_by(8) {
-        for half in 0..2 {
-            let m: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(bp.add((x0 + i) * ROWS + half * 8)));
+        for g in 0..ROWS / 8 {
+            let m: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(bp.add((x0 + i) * ROWS + g * 8)));
             let t = transpose8(m);
             for (q, v) in t.iter().enumerate() {
-                _mm256_storeu_ps(sp.add((half * 8 + q) * w + x0), *v);
+                _mm256_storeu_ps(sp.add((g * 8 + q) * w + x0), *v);
             }
         }
     }

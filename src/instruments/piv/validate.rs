@@ -21,16 +21,16 @@ fn median(v: &mut [f64]) -> f64 {
 /// vectors are excluded as neighbours and returned flagged.
 pub fn median_test(u: &[f64], v: &[f64], nx: usize, ny: usize, known_bad: &[bool], eps: f64, threshold: f64) -> Vec<bool> {
     let mut flags = known_bad.to_vec();
-    let mut nu = Vec::with_capacity(8);
-    let mut nv = Vec::with_capacity(8);
+    // neighbours on the stack (at most 8), no allocation per vector
+    let (mut nu, mut nv) = ([0f64; 8], [0f64; 8]);
+    let (mut ru, mut rv) = ([0f64; 8], [0f64; 8]);
     for j in 0..ny {
         for i in 0..nx {
             let k = j * nx + i;
             if known_bad[k] {
                 continue;
             }
-            nu.clear();
-            nv.clear();
+            let mut cnt = 0usize;
             for dj in -1i64..=1 {
                 for di in -1i64..=1 {
                     if di == 0 && dj == 0 {
@@ -42,20 +42,23 @@ pub fn median_test(u: &[f64], v: &[f64], nx: usize, ny: usize, known_bad: &[bool
                     }
                     let kk = jj as usize * nx + ii as usize;
                     if !known_bad[kk] {
-                        nu.push(u[kk]);
-                        nv.push(v[kk]);
+                        nu[cnt] = u[kk];
+                        nv[cnt] = v[kk];
+                        cnt += 1;
                     }
                 }
             }
-            if nu.len() < 2 {
+            if cnt < 2 {
                 continue;
             }
-            let mu = median(&mut nu);
-            let mv = median(&mut nv);
-            let mut ru: Vec<f64> = nu.iter().map(|x| (x - mu).abs()).collect();
-            let mut rv: Vec<f64> = nv.iter().map(|x| (x - mv).abs()).collect();
-            let rmu = median(&mut ru);
-            let rmv = median(&mut rv);
+            let mu = median(&mut nu[..cnt]);
+            let mv = median(&mut nv[..cnt]);
+            for q in 0..cnt {
+                ru[q] = (nu[q] - mu).abs();
+                rv[q] = (nv[q] - mv).abs();
+            }
+            let rmu = median(&mut ru[..cnt]);
+            let rmv = median(&mut rv[..cnt]);
             let r0u = (u[k] - mu).abs() / (rmu + eps);
             let r0v = (v[k] - mv).abs() / (rmv + eps);
             if (r0u * r0u + r0v * r0v).sqrt() > threshold {
