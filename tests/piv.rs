@@ -255,3 +255,23 @@ fn direct_correlation_matches_the_fft_path() {
     }
     assert!(worst < 1e-3, "largest direct-vs-FFT difference {worst} px");
 }
+
+#[test]
+fn binned_first_pass_meets_the_same_bounds() {
+    // `first_bin = 2` runs the first (64 px) pass on 2 x 2-binned frames;
+    // the two full-resolution deformed passes after it must meet the same
+    // a-priori bounds as the default (sub-pixel shifts 0.02 px, the vortex
+    // 0.05 px; see the two tests above for their justification).
+    let set = Settings { first_bin: 2, ..Settings::default() };
+    for (k, s) in [0.3, 0.5, 1.0, 1.5].iter().enumerate() {
+        let field = Field::Uniform { dx: *s, dy: -0.6 * s };
+        let (a, b) = pair(384, 256, 0.05, field, 200 + k as u64);
+        let (bu, bv, rms, n) = errors(&a, &b, &set, field, 32.0);
+        assert!(n > 50);
+        assert!(bu.abs() < 0.02 && bv.abs() < 0.02 && rms < 0.02, "s = {s}: bias ({bu}, {bv}) rms {rms}");
+    }
+    let field = Field::Lamb { rc: 80.0, vmax: 4.0, dx: 0.0, dy: 0.0 };
+    let (a, b) = pair(448, 384, 0.05, field, 11);
+    let (bu, bv, rms, _) = errors(&a, &b, &set, field, 32.0);
+    assert!(rms < 0.05 && bu.abs() < 0.01 && bv.abs() < 0.01, "vortex: bias ({bu}, {bv}) rms {rms}");
+}

@@ -55,7 +55,9 @@ pub struct Settings {
     /// are first_bin^2 smaller. The first pass only has to bring the
     /// residual of the second within its direct-correlation search
     /// (|lag| <= 2 px); the later passes are full resolution. Ignored when
-    /// the first window or step is not a multiple of it.
+    /// the first window or step is not a multiple of it. Default 1: the
+    /// coarser predictor leaves ~0.001 px more error after the last pass
+    /// at integer shifts (docs/piv.md, session 3).
     pub first_bin: usize,
 }
 
@@ -75,7 +77,7 @@ impl Default for Settings {
             interp_intermediate: Some(Interp::Cubic),
             direct: true,
             offset_intermediate: false,
-            first_bin: 2,
+            first_bin: 1,
         }
     }
 }

@@ -51,8 +51,9 @@ pub enum Command {
         fft_only: bool,
         /// First pass on frames binned N x N (window and step / N; the
         /// predictor only needs ~0.2 px, the later passes are full
-        /// resolution); 1 = full resolution.
-        #[arg(long, default_value_t = 2)]
+        /// resolution); 1 = full resolution. 2 is ~25% faster and leaves
+        /// ~0.001 px more error at integer shifts.
+        #[arg(long, default_value_t = 1)]
         first_bin: usize,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
