@@ -147,7 +147,7 @@ pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
 pub fn bench_gas_solvers(path: &Path, set: &[String], steps: u64) -> Result<()> {
     use crate::gas::grid::Grid;
     use crate::gas::solver::{GasParams, GasSystem};
-    for solver in ["pcg", "mgpcg", "cholesky"] {
+    for solver in ["pcg", "mgpcg", "mgpcg_rb", "cholesky"] {
         let mut ov = set.to_vec();
         ov.push(format!("gas.pressure_solver=\"{solver}\""));
         let case = load_case(path, &ov)?;
