@@ -668,7 +668,7 @@ fn check_prints_the_gas_quantities() {
 /// The bed of the fluidization checks: a pseudo-2D slice of 1800 3 mm glass
 /// beads, 0.06 m (20 d, 10 cells) wide and 0.012 m (4 d, 2 cells) deep,
 /// settled 62 mm = 10.4 cells tall (random placement, 0.25 s at 0.3 m/s),
-/// then fluidized at `u` (u_mf = 1.89 m/s from the packed-bed curve),
+/// then fluidized at `u` (u_mf = 1.77 m/s from this slice's packed-bed curve, `spoutlab sweep fluidization`),
 /// reached by a linear ramp over `ramp_s`, with `warm_s` excluded before
 /// the `avg_s` window. Frictionless particle-wall contacts (mu_pw = 0),
 /// free-slip gas walls, so the side walls carry no weight by construction
@@ -712,19 +712,19 @@ fn assert_balance(b: &Balance) {
 }
 
 /// The statement: above u_mf the time-averaged pressure drop equals
-/// the bed weight over the bed area within 3%, here at U = 6 m/s = 3.2 u_mf
+/// the bed weight over the bed area within 3%, here at U = 6 m/s = 3.4 u_mf
 /// in a 0.7 m column (the slugs throw beads up to ~0.5 m), 4 s window after
 /// a 0.4 s ramp and 1 s of warm-up. The window's momentum term
 /// |P_end - P_start|/T is bounded by M 2 v_bed / T ~ M 0.5 m/s / 4 s
 /// = 1.3% of W' for a bed heaving at <z> RMS ~30 mm and 1 Hz.
 /// Measured (this machine, session 3): dp A = 0.987 W' (plate 0.014 W',
 /// inflow momentum flux 0.011 W', dP/dt 0.007 W', top wall -0.001 W'). Nearer u_mf the slice slugs and lands on
-/// the plate: 0.963 W' at 1.3 u_mf and 1.6 u_mf over 6 s (plate 0.029 /
+/// the plate: 0.963 W' at 1.5 and 1.8 u_mf over 6 s (plate 0.029 /
 /// 0.033 W'), see `slugging_bed_near_u_mf_balance` and docs/gas.md.
 #[test]
 fn fluidized_pressure_drop_equals_bed_weight() {
     let b = slice_bed_balance(6.0, 0.7, 0.4, 1.0, 4.0);
-    b.print("slice bed at 3.2 u_mf, 4 s window");
+    b.print("slice bed at 3.4 u_mf, 4 s window");
     assert_balance(&b);
     assert!((b.dp_a / b.w - 1.0).abs() < 0.03, "dp A = {} W' (plate {} W', dP/dt {} W')", b.dp_a / b.w, b.f_plate / b.w, b.dpdt / b.w);
     // The weight, decomposed: dp A + plate + momentum flux = W' within 3%.
@@ -732,7 +732,7 @@ fn fluidized_pressure_drop_equals_bed_weight() {
     assert!((carried - 1.0).abs() < 0.03, "dp A + walls + flux = {carried} W'");
 }
 
-/// The same slice at 1.3 u_mf, 1.5 s window (3-4 bubble cycles): the
+/// The same slice at 1.5 u_mf, 1.5 s window (3-4 bubble cycles): the
 /// balance identities hold and show where the pure statement goes short
 /// near u_mf: the plate carries ~3% of the weight as the slugging slice
 /// lands on it (about v_land f / g for <z> RMS 4 mm at 2.4 Hz), the inflow
@@ -741,7 +741,7 @@ fn fluidized_pressure_drop_equals_bed_weight() {
 #[test]
 fn fluidized_bed_weight_is_carried_by_gas_and_plate() {
     let b = slice_bed_balance(2.6, 0.3, 0.0, 0.5, 1.5);
-    b.print("slice bed at 1.3 u_mf, 1.5 s window");
+    b.print("slice bed at 1.5 u_mf, 1.5 s window");
     assert_balance(&b);
     let carried = (b.dp_a + b.f_plate + b.f_flux + b.f_side + b.f_roof) / b.w;
     // (the window's momentum change is < 1% of W' over 1.5 s for a bed
@@ -750,7 +750,7 @@ fn fluidized_bed_weight_is_carried_by_gas_and_plate() {
 }
 
 /// Near u_mf over a long window (6 s, documented validation): prints the
-/// balance of the slugging slice at 1.3 u_mf (`BED_U` overrides the
+/// balance of the slugging slice at 1.5 u_mf (`BED_U` overrides the
 /// velocity) and asserts its identities.
 /// Run: `cargo test --release --test coupling -- --ignored --nocapture slugging_bed_near_u_mf`
 /// (250 CPU-s on 1 thread).
