@@ -60,6 +60,14 @@ impl Correlator {
     }
 
     fn transpose(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if n % 4 == 0 && super::interp::use_avx2_fma() {
+                // SAFETY: AVX present (checked); src, dst hold n * n elements
+                unsafe { transpose_avx(n, &src[..n * n], &mut dst[..n * n]) };
+                return;
+            }
+        }
         const B: usize = 8;
         for rb in (0..n).step_by(B) {
             for cb in (0..n).step_by(B) {
@@ -80,30 +88,55 @@ impl Correlator {
     }
 
     /// Cross-spectrum conj(A) B of the windows packed in s.t, accumulated
-    /// into s.s times `mul` (1 or i).
+    /// into s.s times `mul` (1 or i). The windows are real, so
+    /// C(-k) = conj(C(k)) exactly (the split below is sign-symmetric in
+    /// IEEE arithmetic): each conjugate pair (k, -k) is evaluated once.
     fn cross(&self, s: &mut Scratch, imag: bool) {
         let n = self.n;
         let t = &s.t[..n * n];
         let out = &mut s.s[..n * n];
-        for kx in 0..n {
+        #[inline(always)]
+        fn c_of(zk: Complex32, zm: Complex32) -> (f32, f32) {
+            // a = (zk + zm)/2, b = -i (zk - zm)/2, c = conj(a) b
+            let zm = zm.conj();
+            let (ar, ai) = (0.5 * (zk.re + zm.re), 0.5 * (zk.im + zm.im));
+            let (br, bi) = (0.5 * (zk.im - zm.im), -0.5 * (zk.re - zm.re));
+            (ar * br + ai * bi, ar * bi - ai * br)
+        }
+        #[inline(always)]
+        fn put(o: &mut Complex32, cr: f32, ci: f32, imag: bool) {
+            if imag {
+                o.re -= ci;
+                o.im += cr;
+            } else {
+                *o = Complex32::new(cr, ci);
+            }
+        }
+        for kx in 0..=n / 2 {
             let mx = if kx == 0 { 0 } else { n - kx };
-            let row = &t[kx * n..kx * n + n];
-            let mrow = &t[mx * n..mx * n + n];
-            let orow = &mut out[kx * n..kx * n + n];
-            for ky in 0..n {
-                let my = if ky == 0 { 0 } else { n - ky };
-                let zk = row[ky];
-                let zm = mrow[my].conj();
-                // a = (zk + zm)/2, b = -i (zk - zm)/2, c = conj(a) b
-                let (ar, ai) = (0.5 * (zk.re + zm.re), 0.5 * (zk.im + zm.im));
-                let (br, bi) = (0.5 * (zk.im - zm.im), -0.5 * (zk.re - zm.re));
-                let cr = ar * br + ai * bi;
-                let ci = ar * bi - ai * br;
-                if imag {
-                    orow[ky].re -= ci;
-                    orow[ky].im += cr;
-                } else {
-                    orow[ky] = Complex32::new(cr, ci);
+            if mx == kx {
+                // self-mirrored row: pairs (ky, n - ky) within the row
+                let row = &t[kx * n..kx * n + n];
+                let orow = &mut out[kx * n..kx * n + n];
+                for ky in 0..=n / 2 {
+                    let my = if ky == 0 { 0 } else { n - ky };
+                    let (cr, ci) = c_of(row[ky], row[my]);
+                    put(&mut orow[ky], cr, ci, imag);
+                    if my != ky {
+                        put(&mut orow[my], cr, -ci, imag);
+                    }
+                }
+            } else {
+                let row = &t[kx * n..kx * n + n];
+                let mrow = &t[mx * n..mx * n + n];
+                let (lo, hi) = out.split_at_mut(mx * n);
+                let orow = &mut lo[kx * n..kx * n + n];
+                let omrow = &mut hi[..n];
+                for ky in 0..n {
+                    let my = if ky == 0 { 0 } else { n - ky };
+                    let (cr, ci) = c_of(row[ky], mrow[my]);
+                    put(&mut orow[ky], cr, ci, imag);
+                    put(&mut omrow[my], cr, -ci, imag);
                 }
             }
         }
@@ -133,6 +166,34 @@ impl Correlator {
         for i in 0..n * n {
             s.plane1[i] = s.z[i].re;
             s.plane2[i] = s.z[i].im;
+        }
+    }
+}
+
+/// n x n complex transpose in 4 x 4 blocks (a Complex32 moved as one f64
+/// lane: a pure data movement, values unchanged).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn transpose_avx(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
+    use std::arch::x86_64::*;
+    assert!(n % 4 == 0 && src.len() >= n * n && dst.len() >= n * n);
+    let sp = src.as_ptr() as *const f64;
+    let dp = dst.as_mut_ptr() as *mut f64;
+    for r in (0..n).step_by(4) {
+        for c in (0..n).step_by(4) {
+            // SAFETY: r + 3 < n, c + 3 < n (n % 4 == 0), asserted lengths
+            let r0 = _mm256_loadu_pd(sp.add(r * n + c));
+            let r1 = _mm256_loadu_pd(sp.add((r + 1) * n + c));
+            let r2 = _mm256_loadu_pd(sp.add((r + 2) * n + c));
+            let r3 = _mm256_loadu_pd(sp.add((r + 3) * n + c));
+            let t0 = _mm256_unpacklo_pd(r0, r1); // a0 b0 a2 b2
+            let t1 = _mm256_unpackhi_pd(r0, r1); // a1 b1 a3 b3
+            let t2 = _mm256_unpacklo_pd(r2, r3); // c0 d0 c2 d2
+            let t3 = _mm256_unpackhi_pd(r2, r3); // c1 d1 c3 d3
+            _mm256_storeu_pd(dp.add(c * n + r), _mm256_permute2f128_pd::<0x20>(t0, t2));
+            _mm256_storeu_pd(dp.add((c + 1) * n + r), _mm256_permute2f128_pd::<0x20>(t1, t3));
+            _mm256_storeu_pd(dp.add((c + 2) * n + r), _mm256_permute2f128_pd::<0x31>(t0, t2));
+            _mm256_storeu_pd(dp.add((c + 3) * n + r), _mm256_permute2f128_pd::<0x31>(t1, t3));
         }
     }
 }
