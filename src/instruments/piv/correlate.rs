@@ -203,38 +203,17 @@ unsafe fn transpose_avx(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
 /// (parabolic where a neighbour is not positive). Lags beyond `max_lag`
 /// are not searched.
 pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
-    // the first strict maximum in row-major order over the allowed lags
-    // (NaN never wins): the maximum by 8 lanes first, then its first index
+    let (mut best, mut bi) = (f32::NEG_INFINITY, usize::MAX);
     let ok = |i: usize| i <= max_lag || i >= n - max_lag;
-    let mut lanes = [f32::NEG_INFINITY; 8];
-    let mut tail = f32::NEG_INFINITY;
-    for y in (0..n).filter(|&y| ok(y)) {
-        let row = &plane[y * n..y * n + n];
-        let (lo_end, hi_start) = (max_lag + 1, n - max_lag);
-        let ranges = if lo_end >= hi_start { [(0, n), (n, n)] } else { [(0, lo_end), (hi_start, n)] };
-        for (r0, r1) in ranges {
-            let mut c = r0;
-            while c + 8 <= r1 {
-                let x: &[f32; 8] = row[c..c + 8].try_into().unwrap();
-                for l in 0..8 {
-                    lanes[l] = if x[l] > lanes[l] { x[l] } else { lanes[l] };
-                }
-                c += 8;
-            }
-            for &v in &row[c..r1] {
-                tail = if v > tail { v } else { tail };
-            }
+    for y in 0..n {
+        if !ok(y) {
+            continue;
         }
-    }
-    let best = lanes.iter().fold(tail, |m, &v| if v > m { v } else { m });
-    let mut bi = usize::MAX;
-    if best > f32::NEG_INFINITY {
-        'outer: for y in (0..n).filter(|&y| ok(y)) {
-            for x in (0..n).filter(|&x| ok(x)) {
-                if plane[y * n + x] == best {
-                    bi = y * n + x;
-                    break 'outer;
-                }
+        let row = &plane[y * n..y * n + n];
+        for (x, &v) in row.iter().enumerate() {
+            if v > best && ok(x) {
+                best = v;
+                bi = y * n + x;
             }
         }
     }
