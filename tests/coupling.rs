@@ -449,14 +449,6 @@ fn crossing_frequency(x: &[f64], dt: f64, min_gap: usize) -> f64 {
     n as f64 / 2.0 / (x.len() as f64 * dt)
 }
 
-fn set_inflow(cfd: &mut spoutlab::coupling::CfdDem, u: f64) {
-    for v in cfd.gas.grid.inflow[2].iter_mut() {
-        if *v != 0.0 {
-            *v = u;
-        }
-    }
-}
-
 /// Run `steps` flow steps and time-average the balance (B).
 fn balance_window(sim: &mut spoutlab::dem::DemSystem, cfd: &mut spoutlab::coupling::CfdDem, steps: usize, rho_p: f64) -> Balance {
     use spoutlab::dem::walls::Wall;
@@ -616,10 +608,10 @@ background_velocity_m_s = 0.3
     eprintln!("settled: <z> = {:.2} mm, max z {:.2} mm, bed height 2<z> = {:.1} mm = {:.1} cells", 1e3 * zmean, 1e3 * zmax, 2e3 * zmean, 2.0 * zmean / h);
     for k in 0..steps(warm_s) {
         let t = k as f64 * 1e-4;
-        set_inflow(&mut cfd, if t < ramp_s { 0.3 + (u - 0.3) * t / ramp_s } else { u });
+        cfd.set_bottom_inflow(if t < ramp_s { 0.3 + (u - 0.3) * t / ramp_s } else { u });
         cfd.flow_step(&mut sim).unwrap();
     }
-    set_inflow(&mut cfd, u);
+    cfd.set_bottom_inflow(u);
     balance_window(&mut sim, &mut cfd, steps(avg_s), 2505.0)
 }
 

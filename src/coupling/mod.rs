@@ -419,6 +419,16 @@ impl CfdDem {
             .collect();
     }
 
+    /// Set every open bottom face (non-zero inflow) to the superficial
+    /// velocity `u`, m/s: a uniform distributor's flow changed during a run.
+    pub fn set_bottom_inflow(&mut self, u: f64) {
+        for v in self.gas.grid.inflow[2].iter_mut() {
+            if *v != 0.0 {
+                *v = u;
+            }
+        }
+    }
+
     /// One flow step: map, gas, interpolate, sub-cycle the particles.
     pub fn flow_step(&mut self, dem: &mut DemSystem) -> Result<StepStats, NumericalError> {
         let c0 = process_cpu_s();

@@ -92,15 +92,6 @@ pub fn bed_pressure_drop(cfd: &CfdDem) -> f64 {
     cfd.gas.plate_pressure() - rho * (-cfd.gas.par.gravity[2]) * g.n[2] as f64 * g.h[2]
 }
 
-/// Set every open bottom face to the superficial velocity `u`, m/s.
-fn set_inflow(cfd: &mut CfdDem, u: f64) {
-    for v in cfd.gas.grid.inflow[2].iter_mut() {
-        if *v != 0.0 {
-            *v = u;
-        }
-    }
-}
-
 pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let n = 1800;
@@ -139,7 +130,7 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
             c2.gas.eps_old.copy_from_slice(&e);
             for k in 0..steps(0.1) {
                 let t = k as f64 * 1e-4;
-                set_inflow(&mut c2, if t < 0.05 { 0.3 + (u - 0.3) * t / 0.05 } else { u });
+                c2.set_bottom_inflow(if t < 0.05 { 0.3 + (u - 0.3) * t / 0.05 } else { u });
                 c2.flow_step(&mut s2)?;
             }
             let mut packed = 0.0;
@@ -156,10 +147,10 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
             c3.gas.eps_old.copy_from_slice(&e);
             for k in 0..steps(t_ramp + t_warm) {
                 let t = k as f64 * 1e-4;
-                set_inflow(&mut c3, if t < t_ramp { 0.3 + (u - 0.3) * t / t_ramp } else { u });
+                c3.set_bottom_inflow(if t < t_ramp { 0.3 + (u - 0.3) * t / t_ramp } else { u });
                 c3.flow_step(&mut s3)?;
             }
-            set_inflow(&mut c3, u);
+            c3.set_bottom_inflow(u);
             let mut vals = Vec::with_capacity(steps(t_avg));
             for _ in 0..steps(t_avg) {
                 c3.flow_step(&mut s3)?;

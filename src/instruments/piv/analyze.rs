@@ -384,6 +384,24 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
 /// Correlate every window of `grid` between `a` and `b`, with integer
 /// offsets (oa for frame A, ob for frame B) per window. Parallel over
 /// window pairs, bit-identical for any thread count.
+/// One pass's correlation peaks: the direct correlation at the needed lags
+/// where `direct` (FFT for the windows it cannot settle, counted in
+/// `fft_fallback`), else FFT for every window.
+fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fft_fallback: &mut usize) -> Vec<Peak> {
+    if !direct {
+        return correlate_grid(a, b, grid, offsets);
+    }
+    let d = direct_grid(a, b, grid, offsets);
+    let need: Vec<usize> = (0..d.len()).filter(|&k| d[k].is_none()).collect();
+    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need) };
+    let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
+    for (q, &k) in need.iter().enumerate() {
+        out[k] = fb[q];
+    }
+    *fft_fallback += need.len();
+    out
+}
+
 fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Peak> {
     let all: Vec<usize> = (0..grid.nx * grid.ny).collect();
     correlate_subset(a, b, grid, offsets, &all)
@@ -586,19 +604,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = pv;
                     }
                 }
-                if set.direct {
-                    let d = direct_grid(da, db, &grid, None);
-                    let need: Vec<usize> = (0..nwin).filter(|&k| d[k].is_none()).collect();
-                    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(da, db, &grid, None, &need) };
-                    let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
-                    for (q, &k) in need.iter().enumerate() {
-                        out[k] = fb[q];
-                    }
-                    fft_fallback += need.len();
-                    out
-                } else {
-                    correlate_grid(da, db, &grid, None)
-                }
+                correlate_pass(da, db, &grid, None, set.direct, &mut fft_fallback)
             }
             Some(f) => {
                 let mut offs = Vec::with_capacity(nwin);
@@ -612,19 +618,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = ov as f64;
                     }
                 }
-                if set.direct {
-                    let d = direct_grid(a, b, &grid, Some(&offs));
-                    let need: Vec<usize> = (0..nwin).filter(|&k| d[k].is_none()).collect();
-                    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, &grid, Some(&offs), &need) };
-                    let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
-                    for (q, &k) in need.iter().enumerate() {
-                        out[k] = fb[q];
-                    }
-                    fft_fallback += need.len();
-                    out
-                } else {
-                    correlate_grid(a, b, &grid, Some(&offs))
-                }
+                correlate_pass(a, b, &grid, Some(&offs), set.direct, &mut fft_fallback)
             }
         };
         let bad: Vec<bool> = peaks.iter().map(|p| !p.ok).collect();
