@@ -59,6 +59,10 @@ pub struct Settings {
     /// coarser predictor leaves ~0.001 px more error after the last pass
     /// at integer shifts (docs/piv.md, session 3).
     pub first_bin: usize,
+    /// Windows whose grey-level standard deviation in either frame is
+    /// below this (grey levels) hold no particle image and are flagged
+    /// like empty ones (signal.rs); 0 = off (default).
+    pub min_window_std: f64,
 }
 
 impl Default for Settings {
@@ -78,6 +82,7 @@ impl Default for Settings {
             direct: true,
             offset_intermediate: false,
             first_bin: 1,
+            min_window_std: 0.0,
         }
     }
 }
@@ -621,7 +626,8 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                 correlate_pass(a, b, &grid, Some(&offs), set.direct, &mut fft_fallback)
             }
         };
-        let bad: Vec<bool> = peaks.iter().map(|p| !p.ok).collect();
+        let low = super::signal::low_signal(a, b, &grid, set.min_window_std);
+        let bad: Vec<bool> = peaks.iter().zip(&low).map(|(p, l)| !p.ok || *l).collect();
         for (k, p) in peaks.iter().enumerate() {
             if p.ok {
                 u[k] += p.dx;

@@ -102,6 +102,14 @@ impl CameraDef {
         1.0 / self.frame_rate_hz
     }
 
+    /// Noise standard deviation of a particle-free pixel (background level
+    /// only), grey levels: read noise and shot noise (`expose`).
+    pub fn background_noise_dn(&self) -> f64 {
+        let bg = self.background * self.full_scale();
+        let shot = if self.gain_e_per_dn > 0.0 { bg / self.gain_e_per_dn } else { 0.0 };
+        (self.read_noise_dn * self.read_noise_dn + shot).sqrt()
+    }
+
     /// (x, z) in m -> image (x, y) in px.
     pub fn project(&self, x: f64, z: f64) -> (f64, f64) {
         let m = self.magnification_px_per_m;

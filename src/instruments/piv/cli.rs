@@ -58,6 +58,11 @@ pub enum Command {
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
+        /// Flag windows whose grey-level standard deviation in either frame
+        /// is below this (grey levels: ~5 x the camera noise; 0 = off):
+        /// particle-free windows (signal.rs).
+        #[arg(long, default_value_t = 0.0)]
+        min_std: f64,
         /// Ground truth (.npy, float (H, W, 2), px at pixel centres): print bias and RMS.
         #[arg(long)]
         truth: Option<PathBuf>,
@@ -138,6 +143,50 @@ pub enum Command {
         bench_write: Option<PathBuf>,
     },
     /// Error-versus-run-time sweep over final window and passes on synthetic pairs.
+    /// Known-motion phantom of a real bed: frame A = the snapshot of a
+    /// finished run's truth.h5 nearest --time, frame B = the same beads
+    /// moved by --motion (shift, rotate, jet, ballistic); both go through
+    /// the case's [instruments.piv] emulator. Writes OUT/piv (frames,
+    /// ia_truth.csv, phantom_truth.csv with the exact truth), OUT/plots,
+    /// OUT/report.json.
+    Phantom {
+        /// The case whose [instruments.piv] table (camera, window, ...) is used.
+        #[arg(long)]
+        case: PathBuf,
+        /// truth.h5 of a finished run of that case.
+        #[arg(long)]
+        truth: PathBuf,
+        /// Snapshot time, s (the nearest stored snapshot is used).
+        #[arg(long, default_value_t = 0.3)]
+        time: f64,
+        /// shift | rotate | jet | ballistic.
+        #[arg(long, default_value = "shift")]
+        motion: String,
+        /// shift: displacement, px per pair (image axes, y down).
+        #[arg(long, default_value_t = 2.3)]
+        dx: f64,
+        #[arg(long, default_value_t = -1.6)]
+        dy: f64,
+        /// rotate: angle per pair, degrees, about (cx, cy) px (default image centre).
+        #[arg(long, default_value_t = 0.5)]
+        angle_deg: f64,
+        #[arg(long)]
+        cx: Option<f64>,
+        #[arg(long)]
+        cy: Option<f64>,
+        /// jet: peak upward displacement (px), centre column (px), e-fold half-width (px).
+        #[arg(long, default_value_t = 10.0)]
+        amp: f64,
+        #[arg(long, default_value_t = 262.0)]
+        xc: f64,
+        #[arg(long, default_value_t = 30.0)]
+        width: f64,
+        /// Case overrides, as for `spoutlab run` (e.g. 'instruments.piv.window=64').
+        #[arg(long = "set")]
+        set: Vec<String>,
+        #[arg(long)]
+        out: PathBuf,
+    },
     Sweep {
         #[arg(long, default_value = "runs/piv_sweep")]
         out: PathBuf,
@@ -167,6 +216,7 @@ pub fn run(cmd: Command) -> Result<()> {
             fft_only,
             first_bin,
             median_threshold,
+            min_std,
             truth,
             border,
             repeat,
@@ -190,6 +240,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 direct: !fft_only,
                 first_bin,
                 median_threshold,
+                min_window_std: min_std,
                 ..Settings::default()
             };
             set.check(a.w, a.h).map_err(|m| InputError::new(&frame_a, "--window/--overlap/--passes", m))?;
@@ -373,6 +424,23 @@ pub fn run(cmd: Command) -> Result<()> {
             });
             crate::io::atomic::write_atomic(&name("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
             println!("wrote {}_a.{ext}, _b.{ext}, _truth.npy, _meta.json ({} particles incl. margin, generated in {:.1} ms)", base.display(), pair.particles, tgen * 1e3);
+            Ok(())
+        }
+        Command::Phantom { case, truth, time, motion, dx, dy, angle_deg, cx, cy, amp, xc, width, set, out } => {
+            use super::phantom::{run_phantom, Motion};
+            let m = match motion.as_str() {
+                "shift" => Motion::Shift { dx, dy },
+                // default centre: the centre of a 608 x 1280 px frame
+                "rotate" => Motion::Rotate { angle_deg, cx: cx.unwrap_or(303.5), cy: cy.unwrap_or(639.5) },
+                "jet" => Motion::Jet { amp, xc, width },
+                "ballistic" => Motion::Ballistic,
+                o => return Err(InputError::new("--motion", "", format!("`{o}`: expected shift, rotate, jet or ballistic")).into()),
+            };
+            let rep = run_phantom(&case, &set, &truth, time, m, &out)?;
+            for k in ["piv_rms_px", "piv_bias_u_px", "piv_bias_v_px", "piv_frac_within_0p1px", "piv_frac_within_0p5px", "piv_valid_fraction"] {
+                println!("{k} {:.4}", rep.metrics.get(k).copied().unwrap_or(f64::NAN));
+            }
+            println!("wrote {}/piv, {}/report.json", out.display(), out.display());
             Ok(())
         }
         Command::Sweep { out, quick } => super::sweep::sweep(&out, quick),

@@ -11,6 +11,7 @@ use super::camera::{calibration_frames, expose, render, Bead, CameraDef, RenderM
 use super::image::{write_u16, Img};
 use super::interp::Interp;
 use super::metrics::score_vectors;
+use super::truth::{ia_mean_f32, ia_truth, Frame};
 use crate::config::case::Domain;
 use crate::config::Case;
 use crate::error::InputError;
@@ -19,7 +20,6 @@ use crate::instruments::{Instrument, SampleContext};
 use crate::io::report::InstrumentReport;
 use anyhow::{Context, Result};
 use serde::Deserialize;
-use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -50,6 +50,15 @@ pub struct PivTable {
     /// Positions averaged over the exposure (1 = no motion blur).
     #[serde(default = "d_blur")]
     pub blur_samples: usize,
+    /// Normalised median test threshold (Westerweel & Scarano 2005).
+    #[serde(default = "d_median")]
+    pub median_threshold: f64,
+    /// Low-signal window test (signal.rs): windows whose grey-level std in
+    /// either frame is below this many grey levels are flagged; default
+    /// 5 x the camera's noise std at the background level
+    /// (`CameraDef::background_noise_dn`); 0 = off.
+    #[serde(default)]
+    pub min_window_std: Option<f64>,
     /// DIA calibration file (A, B); without it A, B are fitted on this run.
     #[serde(default)]
     pub dia_calibration: Option<String>,
@@ -71,6 +80,9 @@ fn d_overlap() -> f64 {
 }
 fn d_passes() -> usize {
     3
+}
+fn d_median() -> f64 {
+    2.0
 }
 fn d_mode() -> String {
     "occlusion".into()
@@ -126,6 +138,12 @@ fn camera_path(case_path: &Path, s: &str) -> PathBuf {
 }
 
 pub fn from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<Box<dyn Instrument>, InputError> {
+    Ok(Box::new(build(path, case, table, field)?))
+}
+
+/// The emulator of a case's `[instruments.piv]` table (also used by the
+/// phantom command, which feeds it frame pairs directly).
+pub(super) fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<PivEmulator, InputError> {
     let cfg: PivTable = crate::instruments::parse_table(path, table, field)?;
     let cam = CameraDef::load(&camera_path(path, &cfg.camera)).map_err(|e| InputError::new(path, format!("{field}.camera"), e.to_string()))?;
     let depth_m = match &case.domain {
@@ -146,6 +164,12 @@ pub fn from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> 
     if cfg.blur_samples == 0 || cfg.blur_samples > 64 {
         return Err(InputError::new(path, format!("{field}.blur_samples"), "must be 1..64"));
     }
+    if !(cfg.median_threshold > 0.0) {
+        return Err(InputError::new(path, format!("{field}.median_threshold"), "must be > 0"));
+    }
+    if cfg.min_window_std.is_some_and(|m| !(m >= 0.0)) {
+        return Err(InputError::new(path, format!("{field}.min_window_std"), "must be >= 0 (grey levels)"));
+    }
     let set = Settings { window: cfg.window, overlap: cfg.overlap, passes: cfg.passes, ..Settings::default() };
     set.check(cam.width_px, cam.height_px).map_err(|m| InputError::new(path, format!("{field}.window"), m))?;
     let cal = match &cfg.dia_calibration {
@@ -162,7 +186,7 @@ pub fn from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> 
         None => None,
     };
     let rho_p = case.species.first().map(|s| s.density_kg_m3).unwrap_or(2500.0);
-    Ok(Box::new(PivEmulator {
+    Ok(PivEmulator {
         next_a: cfg.start_s,
         cfg,
         cam,
@@ -173,7 +197,45 @@ pub fn from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> 
         cal,
         pending: None,
         pairs: Vec::new(),
-    }))
+    })
+}
+
+/// A bead of a phantom frame: position (m), radius (m), mass (kg), id.
+pub(super) struct PhantomBead {
+    pub pos: [f64; 3],
+    pub r: f64,
+    pub mass: f64,
+    pub id: u32,
+}
+
+impl PivEmulator {
+    pub(super) fn camera(&self) -> &CameraDef {
+        &self.cam
+    }
+    pub(super) fn settings(&self) -> Settings {
+        Settings {
+            window: self.cfg.window,
+            overlap: self.cfg.overlap,
+            passes: self.cfg.passes,
+            interp: Interp::Quintic,
+            median_threshold: self.cfg.median_threshold,
+            min_window_std: self.cfg.min_window_std.unwrap_or(5.0 * self.cam.background_noise_dn()),
+            ..Settings::default()
+        }
+    }
+    /// Add a frame pair given directly (phantoms), frames at t_a and t_b.
+    pub(super) fn push_pair(&mut self, t_a: f64, a: &[PhantomBead], t_b: f64, b: &[PhantomBead]) {
+        let snap = |t: f64, v: &[PhantomBead]| Snapshot {
+            t,
+            beads: v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect(),
+            ids: v.iter().map(|p| p.id).collect(),
+            mass: v.iter().map(|p| p.mass).collect(),
+        };
+        self.pairs.push((snap(t_a, a), snap(t_b, b)));
+    }
+    pub(super) fn finish_pairs(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
+        finish(self, dir, plots, report)
+    }
 }
 
 fn snapshot(t: f64, p: &crate::dem::particles::Particles) -> Snapshot {
@@ -227,19 +289,18 @@ struct PairResult {
     vis: Vec<[f64; 2]>,
     bulk: Vec<[f64; 2]>,
     eps_true: Vec<f64>,
+    /// pixel-weighted spread of the visible beads' displacements, px
+    vis_spread: Vec<f64>,
+    /// visible bead pixels / IA pixels (both frames)
+    coverage: Vec<f64>,
+    /// intensity- and gradient-energy-weighted visible truth, px
+    vis_iw: Vec<[f64; 2]>,
+    vis_gw: Vec<[f64; 2]>,
     eps2d: Vec<f64>,
     dt: f64,
     m_real: f64,
     v_cov: f64,
     piv_s: f64,
-}
-
-fn ia_means(vals: &[f32], w: usize, x0: usize, y0: usize, n: usize) -> f64 {
-    let mut s = 0f64;
-    for r in y0..y0 + n {
-        s += vals[r * w + x0..r * w + x0 + n].iter().map(|v| *v as f64).sum::<f64>();
-    }
-    s / (n * n) as f64
 }
 
 fn process_pair(em: &PivEmulator, k: usize, a: &Snapshot, b: &Snapshot, flat: &Img, dark: &Img, dir: &Path) -> Result<PairResult> {
@@ -254,90 +315,24 @@ fn process_pair(em: &PivEmulator, k: usize, a: &Snapshot, b: &Snapshot, flat: &I
         write_u16(&dir.join("frames").join(format!("pair_{k:03}_a.tif")), &fa)?;
         write_u16(&dir.join("frames").join(format!("pair_{k:03}_b.tif")), &fb)?;
     }
-    let set = Settings { window: em.cfg.window, overlap: em.cfg.overlap, passes: em.cfg.passes, interp: Interp::Quintic, ..Settings::default() };
+    let set = em.settings();
     let t0 = std::time::Instant::now();
     let vf = analyze(&fa, &fb, &set).map_err(|e| anyhow::anyhow!("PIV analysis of pair {k}: {e}"))?;
     let piv_s = t0.elapsed().as_secs_f64();
     crate::io::atomic::write_atomic(&dir.join("vectors").join(format!("pair_{k:03}.csv")), vf.to_csv().as_bytes())?;
-    // displacement of each bead of A to B, px (image axes)
-    let bidx: HashMap<u32, usize> = b.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
-    let disp_a: Vec<Option<[f64; 2]>> = a
-        .beads
-        .iter()
-        .enumerate()
-        .map(|(i, ba)| {
-            bidx.get(&a.ids[i]).map(|&j| {
-                let bb = &b.beads[j];
-                [(bb.x - ba.x) * m, -(bb.z - ba.z) * m]
-            })
-        })
-        .collect();
-    let aidx: HashMap<u32, usize> = a.ids.iter().enumerate().map(|(i, id)| (*id, i)).collect();
     let g = &vf.grid;
     let n = g.win;
-    let mut vis = Vec::new();
-    let mut bulk = Vec::new();
-    let mut eps_true = Vec::new();
-    let mut eps2d = Vec::new();
+    let fra = Frame { beads: &a.beads, ids: &a.ids, rendered: &ra };
+    let frb = Frame { beads: &b.beads, ids: &b.ids, rendered: &rb };
+    let t = ia_truth(cam, g, &fra, &frb, em.depth_m);
     // normalised frames for DIA
     let norm = |f: &Img| -> Vec<f32> { (0..w * h).map(|i| dia::normalise(f.data[i], flat.data[i], dark.data[i])).collect() };
     let (na, nb) = (norm(&fa), norm(&fb));
-    // bulk: beads by mid-point projected position
-    let mut cells: HashMap<(usize, usize), Vec<[f64; 2]>> = HashMap::new();
-    for (i, ba) in a.beads.iter().enumerate() {
-        if let Some(d) = disp_a[i] {
-            let (px, py) = cam.project(ba.x, ba.z);
-            let (mx, my) = (px + 0.5 * d[0], py + 0.5 * d[1]);
-            // every IA whose pixel range contains the centre
-            for j in 0..g.ny {
-                let y0 = (g.y0 + j * g.step) as f64 - 0.5;
-                if my < y0 || my >= y0 + n as f64 {
-                    continue;
-                }
-                for ii in 0..g.nx {
-                    let x0 = (g.x0 + ii * g.step) as f64 - 0.5;
-                    if mx >= x0 && mx < x0 + n as f64 {
-                        cells.entry((ii, j)).or_default().push(d);
-                    }
-                }
-            }
-        }
-    }
+    let mut eps2d = Vec::with_capacity(g.nx * g.ny);
     for j in 0..g.ny {
         for ii in 0..g.nx {
             let (x0, y0) = (g.x0 + ii * g.step, g.y0 + j * g.step);
-            let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
-            for r in y0..y0 + n {
-                for c in x0..x0 + n {
-                    let o = r * w + c;
-                    if ra.visible[o] != u32::MAX {
-                        if let Some(d) = disp_a[ra.visible[o] as usize] {
-                            su += d[0];
-                            sv += d[1];
-                            sw += 1.0;
-                        }
-                    }
-                    if rb.visible[o] != u32::MAX {
-                        let bi = rb.visible[o] as usize;
-                        if let Some(&ai) = aidx.get(&b.ids[bi]) {
-                            if let Some(d) = disp_a[ai] {
-                                su += d[0];
-                                sv += d[1];
-                                sw += 1.0;
-                            }
-                        }
-                    }
-                }
-            }
-            vis.push(if sw > 0.0 { [su / sw, sv / sw] } else { [f64::NAN, f64::NAN] });
-            let bl = cells.get(&(ii, j)).map(|v| {
-                let s = v.iter().fold([0.0, 0.0], |acc, d| [acc[0] + d[0], acc[1] + d[1]]);
-                [s[0] / v.len() as f64, s[1] / v.len() as f64]
-            });
-            bulk.push(bl.unwrap_or([f64::NAN, f64::NAN]));
-            let et = 0.5 * (ia_means(&ra.chord_m, w, x0, y0, n) + ia_means(&rb.chord_m, w, x0, y0, n)) / em.depth_m;
-            eps_true.push(et);
-            eps2d.push(0.5 * (ia_means(&na, w, x0, y0, n) + ia_means(&nb, w, x0, y0, n)));
+            eps2d.push(0.5 * (ia_mean_f32(&na, w, x0, y0, n) + ia_mean_f32(&nb, w, x0, y0, n)));
         }
     }
     // real mass in the region the IAs cover (bead centres, frame A)
@@ -351,7 +346,7 @@ fn process_pair(em: &PivEmulator, k: usize, a: &Snapshot, b: &Snapshot, flat: &I
         }
     }
     let v_cov = (cx1 - cx0) / m * (cy1 - cy0) / m * em.depth_m;
-    Ok(PairResult { vf, vis, bulk, eps_true, eps2d, dt: b.t - a.t, m_real, v_cov, piv_s })
+    Ok(PairResult { vf, vis: t.vis, bulk: t.bulk, eps_true: t.eps_true, vis_spread: t.vis_spread, coverage: t.coverage, vis_iw: t.vis_iw, vis_gw: t.vis_gw, eps2d, dt: b.t - a.t, m_real, v_cov, piv_s })
 }
 
 fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
@@ -377,6 +372,7 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
     // --- PIV vs visible truth, wall bias
     let (mut mu, mut mv, mut tu, mut tv, mut va) = (vec![], vec![], vec![], vec![], vec![]);
     let (mut wb_u, mut wb_v, mut wb_tu, mut wb_tv) = (vec![], vec![], vec![], vec![]);
+    let (mut gw_mu, mut gw_mv, mut gw_tu, mut gw_tv, mut gw_vu, mut gw_vv) = (vec![], vec![], vec![], vec![], vec![], vec![]);
     let mut piv_s = 0.0;
     let mut nvec = 0usize;
     for r in &res {
@@ -389,6 +385,14 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
                 tu.push(r.vis[k][0]);
                 tv.push(r.vis[k][1]);
                 va.push(r.vf.valid[k]);
+                if r.vis_gw[k][0].is_finite() {
+                    gw_mu.push(r.vf.u[k]);
+                    gw_mv.push(r.vf.v[k]);
+                    gw_tu.push(r.vis_gw[k][0]);
+                    gw_tv.push(r.vis_gw[k][1]);
+                    gw_vu.push(r.vis[k][0]);
+                    gw_vv.push(r.vis[k][1]);
+                }
                 if r.bulk[k][0].is_finite() {
                     wb_u.push(r.vis[k][0]);
                     wb_v.push(r.vis[k][1]);
@@ -399,6 +403,13 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
         }
     }
     let s = score_vectors(&mu, &mv, &tu, &tv, &va);
+    // diagnostic: against the gradient-energy-weighted visible truth, and
+    // the gap between the two truths (truth.rs)
+    let all = vec![true; gw_mu.len()];
+    let sg = score_vectors(&gw_mu, &gw_mv, &gw_tu, &gw_tv, &all);
+    let gap = score_vectors(&gw_vu, &gw_vv, &gw_tu, &gw_tv, &all);
+    met.insert("piv_rms_vs_gradient_weighted_truth_px".into(), sg.rms_total);
+    met.insert("truth_gap_pixel_vs_gradient_weighted_rms_px".into(), gap.rms_total);
     let dt = res.iter().map(|r| r.dt).sum::<f64>() / res.len() as f64;
     let px_to_ms = 1.0 / (m * dt); // [3.1] v = s / (M dt)
     met.insert("frame_separation_s".into(), dt);
@@ -476,12 +487,12 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
     met.insert("flux_correlation".into(), crate::score::correlation(&phi_m, &phi_t));
     // --- files
     let g = &res[0].vf.grid;
-    let mut csv = String::from("pair,t_s,x_px,y_px,dx_px,dy_px,valid,vis_dx_px,vis_dy_px,bulk_dx_px,bulk_dy_px,eps2d,eps3d_true,eps3d_dia\n");
+    let mut csv = String::from("pair,t_s,x_px,y_px,dx_px,dy_px,valid,vis_dx_px,vis_dy_px,bulk_dx_px,bulk_dy_px,eps2d,eps3d_true,eps3d_dia,vis_spread_px,vis_coverage,vis_iw_dx_px,vis_iw_dy_px,vis_gw_dx_px,vis_gw_dy_px\n");
     for (k, r) in res.iter().enumerate() {
         for i in 0..r.vf.x.len() {
             let _ = writeln!(
                 csv,
-                "{k},{:.6},{:.2},{:.2},{:.5},{:.5},{},{},{},{},{},{:.6},{:.6},{:.6}",
+                "{k},{:.6},{:.2},{:.2},{:.5},{:.5},{},{},{},{},{},{:.6},{:.6},{:.6},{},{:.4},{},{},{},{}",
                 pairs[k].0.t,
                 r.vf.x[i],
                 r.vf.y[i],
@@ -494,7 +505,13 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
                 nan0(r.bulk[i][1]),
                 r.eps2d[i],
                 r.eps_true[i],
-                dia::eps3d(r.eps2d[i], a_cal, b_adj)
+                dia::eps3d(r.eps2d[i], a_cal, b_adj),
+                nan0(r.vis_spread[i]),
+                r.coverage[i],
+                nan0(r.vis_iw[i][0]),
+                nan0(r.vis_iw[i][1]),
+                nan0(r.vis_gw[i][0]),
+                nan0(r.vis_gw[i][1])
             );
         }
     }

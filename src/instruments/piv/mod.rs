@@ -12,8 +12,11 @@ pub mod deform;
 pub mod image;
 pub mod interp;
 pub mod metrics;
+pub mod phantom;
+pub mod signal;
 pub mod sweep;
 pub mod synth;
+pub mod truth;
 pub mod validate;
 
 use super::Instrument;
