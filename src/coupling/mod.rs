@@ -18,6 +18,7 @@
 pub mod drag;
 pub mod kernel;
 pub mod output;
+pub mod scatter;
 pub mod sweep;
 
 use crate::config::case::Case;
@@ -31,11 +32,6 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
-
-/// Particles are split into this many fixed chunks for the parallel
-/// scatter; partial grids are summed in chunk order, so the result does not
-/// depend on the thread count.
-const CHUNKS: usize = 8;
 
 /// Running statistics of the gas stage (report.json "gas").
 #[derive(Debug, Clone, Default, Serialize)]
@@ -134,12 +130,18 @@ pub struct CfdDem {
     /// Kernel of each particle at its position of this flow step.
     kern: Vec<kernel::ParticleKernel>,
     /// Per-chunk scatter grids, kept between steps (no per-step allocation).
-    chunk_buf: Vec<Vec<f64>>,
-    /// Per chunk the cell range `[lo, hi)` its particles' kernels touch.
-    chunk_range: [(usize, usize); CHUNKS],
+    chunks: scatter::ChunkScatter,
     /// Porosity and pressure-gradient scratch grids.
     eps_buf: Vec<f64>,
     gradp_buf: [Vec<f64>; 3],
+    /// Cell fields interleaved per cell for the interpolation to particles:
+    /// [eps_f, u_x, u_y, u_z, rho] before and [u_x, u_y, u_z, dp/dx, dp/dy,
+    /// dp/dz] after the gas step (one cache line per visited cell instead
+    /// of one per field).
+    cells_before: Vec<[f64; 5]>,
+    cells_after: Vec<[f64; 6]>,
+    /// Per particle (drag_coef, eps_f) of the drag pass.
+    drag_out: Vec<[f64; 2]>,
 }
 
 impl CfdDem {
@@ -203,10 +205,12 @@ impl CfdDem {
             cell_b: vec![0.0; nc],
             cell_bv: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
             kern: Vec::new(),
-            chunk_buf: Vec::new(),
-            chunk_range: [(usize::MAX, 0); CHUNKS],
+            chunks: scatter::ChunkScatter::default(),
             eps_buf: Vec::new(),
             gradp_buf: [Vec::new(), Vec::new(), Vec::new()],
+            cells_before: Vec::new(),
+            cells_after: Vec::new(),
+            drag_out: Vec::new(),
             gas,
         }
     }
@@ -218,74 +222,34 @@ impl CfdDem {
         (0..g.ncell()).filter(|&c| !g.blocked[c]).map(|c| v * self.gas.eps[c] * self.gas.rho[c]).sum()
     }
 
-    /// Scatter `value(i) * W` of every particle into `outs` (one grid per
-    /// field), deterministically: [`CHUNKS`] fixed particle chunks each
-    /// scatter into their own grid (kept between steps), summed in chunk
-    /// order. Each chunk zeroes and contributes only the cell range its
-    /// kernels touch (cells outside it would add +0.0, which leaves a sum
-    /// that started at +0.0 bit-identical), and the chunk sum runs in
-    /// parallel over cells (each cell adds its chunks in chunk order), so the
-    /// result does not depend on the thread count.
-    fn scatter<const F: usize>(&mut self, dem: &DemSystem, value: impl Fn(usize) -> [f64; F] + Sync, outs: &mut [Vec<f64>; F]) {
-        let mut bufs = std::mem::take(&mut self.chunk_buf);
-        bufs.resize_with(CHUNKS, Vec::new);
-        let mut ranges = [(0usize, 0usize); CHUNKS];
-        let g = &self.gas.grid;
-        let n = dem.p.len();
-        let nc = g.ncell();
-        let kern = &self.kern;
-        let chunk_range = &self.chunk_range;
-        let chunk = n.div_ceil(CHUNKS).max(1);
-        bufs.par_iter_mut().zip(ranges.par_iter_mut()).enumerate().for_each(|(ch, (buf, range))| {
-            let (lo, hi) = (ch * chunk, ((ch + 1) * chunk).min(n));
-            *range = (0, 0);
-            if lo >= hi {
-                return;
-            }
-            let (c_lo, c_hi) = chunk_range[ch];
-            if c_lo >= c_hi {
-                return;
-            }
-            buf.resize(nc * F, 0.0);
-            buf[c_lo * F..c_hi * F].iter_mut().for_each(|x| *x = 0.0);
-            for i in lo..hi {
-                let v = value(i);
-                kern[i].for_each(g, |c, w| {
-                    let b = &mut buf[c * F..c * F + F];
-                    for k in 0..F {
-                        b[k] += v[k] * w;
-                    }
-                });
-            }
-            *range = (c_lo, c_hi);
-        });
-        let (bufs_ref, ranges_ref) = (&bufs, &ranges);
-        // Per field, per cell: chunks added in chunk order.
-        outs.par_iter_mut().enumerate().for_each(|(k, o)| {
-            o.par_chunks_mut(1024).enumerate().for_each(|(blk, oc)| {
-                let c0 = blk * 1024;
-                let c1 = c0 + oc.len();
-                oc.iter_mut().for_each(|x| *x = 0.0);
-                for (buf, &(lo, hi)) in bufs_ref.iter().zip(ranges_ref.iter()) {
-                    let (a, b) = (lo.max(c0), hi.min(c1));
-                    for c in a..b {
-                        oc[c - c0] += buf[c * F + k];
-                    }
-                }
-            });
-        });
-        self.chunk_buf = bufs;
-    }
-
-    /// Step 1: mapped solids volume and porosity.
+    /// Step 1: kernels of all particles at their current positions,
+    /// mapped solids volume and porosity (one pass over the particles: each
+    /// chunk builds its particles' kernels and scatters their volume).
     pub fn map_porosity(&mut self, dem: &DemSystem) {
-        self.compute_kernels(dem);
-        let nc = self.gas.grid.ncell();
-        let vcell = self.gas.grid.cell_volume();
-        let mut out = [std::mem::take(&mut self.solid_vol)];
-        out[0].resize(nc, 0.0);
+        let g = &self.gas.grid;
+        let nc = g.ncell();
+        let vcell = g.cell_volume();
+        let kr = self.kernel_radii;
         let p = &dem.p;
-        self.scatter(dem, |i| [4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3)], &mut out);
+        self.kern.resize(p.len(), kernel::ParticleKernel::EMPTY);
+        let mut out = [std::mem::take(&mut self.solid_vol)];
+        self.chunks.run(
+            nc,
+            &mut self.kern,
+            |first, ks, buf| {
+                let mut range = (usize::MAX, 0);
+                for (j, k) in ks.iter_mut().enumerate() {
+                    let i = first + j;
+                    let x = p.pos[i];
+                    k.fill(g, kr, &[x.x, x.y, x.z], p.radius[i]);
+                    let v = 4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3);
+                    k.for_each(g, |c, w| buf[c] += v * w);
+                    range = span(range, k.cell_range(g));
+                }
+                range
+            },
+            &mut out,
+        );
         let [sv] = out;
         let mut eps = std::mem::take(&mut self.eps_buf);
         eps.clear();
@@ -295,77 +259,64 @@ impl CfdDem {
         self.eps_buf = eps;
     }
 
-    /// Kernels of all particles at their current positions.
-    fn compute_kernels(&mut self, dem: &DemSystem) {
-        let g = &self.gas.grid;
-        let kr = self.kernel_radii;
-        self.kern.resize(dem.p.len(), kernel::ParticleKernel::EMPTY);
-        self.kern.par_iter_mut().enumerate().with_min_len(256).for_each(|(i, k)| {
-            let x = dem.p.pos[i];
-            k.fill(g, kr, &[x.x, x.y, x.z], dem.p.radius[i]);
-        });
-        // Cell range of each scatter chunk (used by both scatters of the step).
-        let n = self.kern.len();
-        let chunk = n.div_ceil(CHUNKS).max(1);
-        let kern = &self.kern;
-        self.chunk_range.par_iter_mut().enumerate().for_each(|(ch, r)| {
-            let (lo, hi) = ((ch * chunk).min(n), ((ch + 1) * chunk).min(n));
-            *r = kern[lo..hi].iter().map(|k| k.cell_range(g)).fold((usize::MAX, 0), |(a, b), (c, d)| (a.min(c), b.max(d)));
-        });
-    }
-
-    /// Interpolate cell fields at every particle: returns per particle the
-    /// weighted values.
-    fn interpolate<const F: usize>(&self, dem: &DemSystem, fields: [&[f64]; F]) -> Vec<[f64; F]> {
-        let g = &self.gas.grid;
-        let kern = &self.kern;
-        (0..dem.p.len())
-            .into_par_iter()
-            .with_min_len(256)
-            .map(|i| {
-                let mut acc = [0.0; F];
-                kern[i].for_each(g, |c, w| {
-                    for k in 0..F {
-                        acc[k] += w * fields[k][c];
-                    }
-                });
-                acc
-            })
-            .collect()
-    }
-
-    /// Step 2: drag coefficients at the particles and the sink on the faces.
+    /// Step 2: drag coefficients at the particles and the sink on the faces
+    /// (one pass over the particles: each chunk interpolates eps_f, u_f and
+    /// rho at its particles, evaluates the drag law and scatters B and B v_s).
     fn map_drag(&mut self, dem: &mut DemSystem) {
         let n = dem.p.len();
         self.gas.centre_velocities();
+        let g = &self.gas.grid;
+        let nc = g.ncell();
         let uc = self.gas.centre_vel();
         let mu = self.gas.par.mu;
         let law = self.law;
-        let at = self.interpolate(dem, [&self.gas.eps, &uc[0], &uc[1], &uc[2], &self.gas.rho]);
+        let vcell = g.cell_volume();
+        let (eps, rho) = (&self.gas.eps, &self.gas.rho);
+        self.cells_before.clear();
+        self.cells_before.extend((0..nc).map(|c| [eps[c], uc[0][c], uc[1][c], uc[2][c], rho[c]]));
+        let cells = &self.cells_before;
+        let kern = &self.kern;
         let p = &dem.p;
-        let coef: Vec<f64> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let [eps, ux, uy, uz, rho] = at[i];
-                let slip = (V3::new(ux, uy, uz) - p.vel[i]).norm();
-                let d = 2.0 * p.radius[i];
-                let vp = std::f64::consts::PI / 6.0 * d * d * d;
-                vp * drag::beta_over_eps_s(law, eps, slip, d, rho, mu)
-            })
-            .collect();
-        self.eps_at_particle = at.iter().map(|a| a[0]).collect();
-        let vcell = self.gas.grid.cell_volume();
+        self.drag_out.resize(n, [0.0; 2]);
         let mut out = [std::mem::take(&mut self.cell_b), std::mem::take(&mut self.cell_bv[0]), std::mem::take(&mut self.cell_bv[1]), std::mem::take(&mut self.cell_bv[2])];
-        let coef_ref = &coef;
-        self.scatter(
-            dem,
-            |i| {
-                let c = coef_ref[i] / vcell;
-                let v = p.vel[i];
-                [c, c * v.x, c * v.y, c * v.z]
+        self.chunks.run(
+            nc,
+            &mut self.drag_out,
+            |first, outs, buf| {
+                let mut range = (usize::MAX, 0);
+                for (j, o) in outs.iter_mut().enumerate() {
+                    let i = first + j;
+                    let k = &kern[i];
+                    let mut at = [0.0; 5];
+                    k.for_each(g, |c, w| {
+                        let f = &cells[c];
+                        for q in 0..5 {
+                            at[q] += w * f[q];
+                        }
+                    });
+                    let [eps, ux, uy, uz, rho] = at;
+                    let v = p.vel[i];
+                    let slip = (V3::new(ux, uy, uz) - v).norm();
+                    let d = 2.0 * p.radius[i];
+                    let vp = std::f64::consts::PI / 6.0 * d * d * d;
+                    let coef = vp * drag::beta_over_eps_s(law, eps, slip, d, rho, mu);
+                    *o = [coef, eps];
+                    let cv = coef / vcell;
+                    let val = [cv, cv * v.x, cv * v.y, cv * v.z];
+                    k.for_each(g, |c, w| {
+                        let b = &mut buf[c * 4..c * 4 + 4];
+                        for q in 0..4 {
+                            b[q] += val[q] * w;
+                        }
+                    });
+                    range = span(range, k.cell_range(g));
+                }
+                range
             },
             &mut out,
         );
+        self.eps_at_particle.clear();
+        self.eps_at_particle.extend(self.drag_out.iter().map(|o| o[1]));
         let [b, bx, by, bz] = out;
         self.cell_b = b;
         self.cell_bv = [bx, by, bz];
@@ -399,24 +350,37 @@ impl CfdDem {
                 }
             }
         }
-        dem.drag_coef = coef;
+        dem.drag_coef.clear();
+        dem.drag_coef.extend(self.drag_out.iter().map(|o| o[0]));
     }
 
-    /// Step 4: gas velocity and pressure-gradient force at the particles.
+    /// Step 4: gas velocity and pressure-gradient force at the particles
+    /// (interleaved cell fields, written straight into the DEM's arrays).
     fn interpolate_back(&mut self, dem: &mut DemSystem) {
         self.gas.centre_velocities();
         let mut gp = std::mem::take(&mut self.gradp_buf);
         self.gas.pressure_gradient_into(&mut gp);
         let uc = self.gas.centre_vel();
-        let at = self.interpolate(dem, [&uc[0], &uc[1], &uc[2], &gp[0], &gp[1], &gp[2]]);
+        let g = &self.gas.grid;
+        self.cells_after.clear();
+        self.cells_after.extend((0..g.ncell()).map(|c| [uc[0][c], uc[1][c], uc[2][c], gp[0][c], gp[1][c], gp[2][c]]));
         self.gradp_buf = gp;
+        let (cells, kern) = (&self.cells_after, &self.kern);
+        let n = dem.p.len();
         let p = &dem.p;
-        dem.drag_gas_vel = at.iter().map(|a| V3::new(a[0], a[1], a[2])).collect();
-        dem.ext_force = at
-            .iter()
-            .enumerate()
-            .map(|(i, a)| -V3::new(a[3], a[4], a[5]) * (4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3)))
-            .collect();
+        dem.drag_gas_vel.resize(n, V3::zeros());
+        dem.ext_force.resize(n, V3::zeros());
+        dem.drag_gas_vel.par_iter_mut().zip(dem.ext_force.par_iter_mut()).enumerate().with_min_len(256).for_each(|(i, (u, f))| {
+            let mut a = [0.0; 6];
+            kern[i].for_each(g, |c, w| {
+                let v = &cells[c];
+                for q in 0..6 {
+                    a[q] += w * v[q];
+                }
+            });
+            *u = V3::new(a[0], a[1], a[2]);
+            *f = -V3::new(a[3], a[4], a[5]) * (4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3));
+        });
     }
 
     /// Set every open bottom face (non-zero inflow) to the superficial
@@ -536,4 +500,10 @@ impl CfdDem {
         }
         (self.gas.eps.clone(), u, self.gas.p.clone())
     }
+}
+
+/// Union of two half-open cell ranges (`lo >= hi`: empty).
+#[inline]
+fn span(a: (usize, usize), b: (usize, usize)) -> (usize, usize) {
+    (a.0.min(b.0), a.1.max(b.1))
 }

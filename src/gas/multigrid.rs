@@ -460,15 +460,35 @@ fn residual(a: &Stencil, b: &[f64], x: &[f64], r: &mut [f64]) {
     }
 }
 
+/// One Gauss-Seidel update x_c = (b_c + sum_k off_k x_nb(k)) / diag_c with
+/// the coupling `last` (the neighbour updated just before, -x in a forward
+/// and +x in a backward sweep) added last: the sweep is a chain of
+/// dependent updates through that neighbour, and adding it last keeps only
+/// one multiply, one add and the scaling on the chain (session 4: the other
+/// five products and b_c are summed while the previous cell is computed).
+/// Same equations as [`row_sum`]; only the rounding order differs.
+#[inline(always)]
+fn gs_update(a: &Stencil, inv_d: &[f64], b: &[f64], x: &[f64], c: usize, last: usize) -> f64 {
+    let nb = &a.nbr[c];
+    let g = &a.off[c];
+    let mut s = b[c];
+    for k in 0..6 {
+        if k != last {
+            s += g[k] * x[nb[k] as usize];
+        }
+    }
+    (s + g[last] * x[nb[last] as usize]) * inv_d[c]
+}
+
 fn gs_forward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {
     for c in 0..a.len() {
-        x[c] = (b[c] + row_sum(a, x, c)) * inv_d[c];
+        x[c] = gs_update(a, inv_d, b, x, c, 0);
     }
 }
 
 fn gs_backward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {
     for c in (0..a.len()).rev() {
-        x[c] = (b[c] + row_sum(a, x, c)) * inv_d[c];
+        x[c] = gs_update(a, inv_d, b, x, c, 1);
     }
 }
 

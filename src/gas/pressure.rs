@@ -56,6 +56,33 @@ impl Stencil {
             y[c] = s;
         }
     }
+
+    /// y = A x and the dot product x.y, with the four partial sums of
+    /// [`dot`] in its order (so bit-identical to `apply` then `dot`), in one
+    /// pass over the vectors.
+    #[inline]
+    pub fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        let n = self.diag.len();
+        let n4 = n / 4 * 4;
+        let mut p = [0.0f64; 4];
+        for c in 0..n {
+            let nb = &self.nbr[c];
+            let g = &self.off[c];
+            let mut s = self.diag[c] * x[c];
+            for k in 0..6 {
+                s -= g[k] * x[nb[k] as usize];
+            }
+            y[c] = s;
+            if c < n4 {
+                p[c & 3] += x[c] * s;
+            }
+        }
+        let mut t = (p[0] + p[1]) + (p[2] + p[3]);
+        for c in n4..n {
+            t += x[c] * y[c];
+        }
+        t
+    }
 }
 
 /// Statistics of one pressure solve.
@@ -161,7 +188,15 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: u
     s.p.resize(n, 0.0);
     s.q.resize(n, 0.0);
     a.apply(x, &mut s.q);
+    // Start from the best multiple of the given guess (session 4): alpha
+    // minimises ||b - alpha A x||_2, so the initial residual is never above
+    // that of the guess itself (alpha = 1) or of a zero start (alpha = 0).
+    let qq = dot(&s.q, &s.q);
+    let alpha = if qq > 0.0 { dot(b, &s.q) / qq } else { 0.0 };
+    let alpha = if alpha.is_finite() { alpha } else { 0.0 };
     for c in 0..n {
+        x[c] *= alpha;
+        s.q[c] *= alpha;
         s.r[c] = b[c] - s.q[c];
     }
     let bnorm = dot(b, b).sqrt();
@@ -179,8 +214,7 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: u
     s.p.copy_from_slice(&s.z);
     let mut rz = dot(&s.r, &s.z);
     for it in 1..=max_iter {
-        a.apply(&s.p, &mut s.q);
-        let pq = dot(&s.p, &s.q);
+        let pq = a.apply_dot(&s.p, &mut s.q);
         if !(pq > 0.0) || !(rz > 0.0) {
             return Err(NumericalError {
                 diagnosis: format!("pressure solve: the matrix is not positive definite (p.Ap = {pq:e}, r.z = {rz:e} at iteration {it}); check eps_f and the time step"),

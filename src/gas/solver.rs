@@ -96,15 +96,16 @@ pub struct GasSystem {
     pub steps: u64,
     pub last: StepStats,
     // Scratch.
+    /// Diagonal a_f of the momentum equations, 1/s (1 on faces not solved).
     diag: [Vec<f64>; 3],
-    rhs: [Vec<f64>; 3],
-    /// Per component, per face: the upwind neighbour face along x, y, z
-    /// (the face itself where the upwind side is a ghost) and its
-    /// coefficient (0 there).
-    coef: [Vec<[f64; 3]>; 3],
-    cidx: [Vec<[u32; 3]>; 3],
-    /// 1 / diagonal of the momentum equations.
-    inv_diag: [Vec<f64>; 3],
+    /// Per component, the solved faces' equations in sweep order.
+    rows: [Vec<SweepRow>; 3],
+    /// Per component, per face: the predictor increment u* - u^n of the
+    /// last step (0 on faces not solved), the initial guess of the next
+    /// step's sweeps.
+    pred_inc: [Vec<f64>; 3],
+    /// Per component the fixed (inlet or wall) faces and the cell inside.
+    fixed: [Vec<(u32, u32)>; 3],
     centre_vel: [Vec<f64>; 3],
     stencil: Stencil,
     b: Vec<f64>,
@@ -112,8 +113,6 @@ pub struct GasSystem {
     cg: CgScratch,
     mg: Option<Multigrid>,
     chol: Option<CholeskyCache>,
-    /// Per component: the faces the momentum sweeps solve (interior, outlet).
-    solvable: [Vec<u32>; 3],
     /// Per face scratch of the pressure assembly: mass flux after the
     /// predictor (kg/s) and pressure coupling G_f.
     face_flux: [Vec<f64>; 3],
@@ -146,10 +145,20 @@ impl GasSystem {
             steps: 0,
             last: StepStats::default(),
             diag: [zeros(0), zeros(1), zeros(2)],
-            rhs: [zeros(0), zeros(1), zeros(2)],
-            coef: [0, 1, 2].map(|d| vec![[0.0; 3]; grid.nface(d)]),
-            cidx: [0, 1, 2].map(|d| (0..grid.nface(d) as u32).map(|f| [f; 3]).collect()),
-            inv_diag: [zeros(0), zeros(1), zeros(2)],
+            rows: [Vec::new(), Vec::new(), Vec::new()],
+            pred_inc: [zeros(0), zeros(1), zeros(2)],
+            fixed: [0, 1, 2].map(|d| {
+                (0..grid.nface(d))
+                    .filter(|&f| grid.kind[d][f] == FaceKind::Fixed)
+                    .map(|f| {
+                        let mut ijk = grid.face_ijk(d, f);
+                        if ijk[d] == grid.n[d] {
+                            ijk[d] -= 1;
+                        }
+                        (f as u32, grid.cell(ijk[0], ijk[1], ijk[2]) as u32)
+                    })
+                    .collect()
+            }),
             centre_vel: [vec![0.0; nc], vec![0.0; nc], vec![0.0; nc]],
             stencil: Stencil::new(nc),
             b: vec![0.0; nc],
@@ -159,7 +168,6 @@ impl GasSystem {
             chol: None,
             face_flux: [Vec::new(), Vec::new(), Vec::new()],
             face_g: [Vec::new(), Vec::new(), Vec::new()],
-            solvable: [0, 1, 2].map(|d| (0..grid.nface(d) as u32).filter(|&f| matches!(grid.kind[d][f as usize], FaceKind::Interior { .. } | FaceKind::Outlet { .. })).collect()),
             grid,
             par,
         }
@@ -251,16 +259,9 @@ impl GasSystem {
         let nu_mu = self.par.mu;
         // Inlet faces: interstitial velocity from the superficial one.
         for d in 0..3 {
-            for f in 0..self.grid.nface(d) {
-                if self.grid.kind[d][f] == FaceKind::Fixed {
-                    let us = self.grid.inflow[d][f];
-                    self.vel[d][f] = if us != 0.0 {
-                        let c = self.fixed_face_cell(d, f);
-                        us / self.eps[c]
-                    } else {
-                        0.0
-                    };
-                }
+            for &(f, c) in &self.fixed[d] {
+                let us = self.grid.inflow[d][f as usize];
+                self.vel[d][f as usize] = if us != 0.0 { us / self.eps[c as usize] } else { 0.0 };
             }
         }
         let t0 = std::time::Instant::now();
@@ -270,10 +271,10 @@ impl GasSystem {
         let sweeps_max = {
             use rayon::prelude::*;
             let m = MomentumInputs { g, p: &self.p, rho: &self.rho, eps: &self.eps, centre_vel: &self.centre_vel, gravity: self.par.gravity, dt, mu: nu_mu };
-            let (sb, sbv, solv) = (&self.sink_b, &self.sink_bv, &self.solvable);
-            let sweeps: Vec<usize> = ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.inv_diag.par_iter_mut(), self.rhs.par_iter_mut(), self.coef.par_iter_mut(), self.cidx.par_iter_mut())
+            let (sb, sbv) = (&self.sink_b, &self.sink_bv);
+            let sweeps: Vec<usize> = ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
                 .into_par_iter()
-                .map(|(&d, vel, diag, inv_diag, rhs, coef, cidx)| momentum_component(&m, d, &sb[d], &sbv[d], &solv[d], vel, diag, inv_diag, rhs, coef, cidx))
+                .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
                 .collect();
             sweeps.into_iter().max().unwrap_or(0)
         };
@@ -535,40 +536,49 @@ struct MomentumInputs<'a> {
     mu: f64,
 }
 
+/// One solved face of a momentum component, divided by its diagonal a_f:
+/// `u_f = r + sum_e c_e u_(i_e)` with r = rhs/a_f and c_e = (upwind
+/// coefficient along axis e)/a_f; i_e is the upwind neighbour face along e
+/// (the face itself with c_e = 0 where the upwind side is a ghost).
+#[derive(Debug, Clone, Copy)]
+struct SweepRow {
+    r: f64,
+    c: [f64; 3],
+    i: [u32; 3],
+    f: u32,
+}
+
 /// Momentum predictor of component d: assemble the implicit-upwind
 /// equations of its faces and solve them by symmetric Gauss-Seidel sweeps
 /// in place; returns the number of sweeps. Touches only component d's
 /// arrays, so the three components can run concurrently with results
 /// independent of the thread count.
+///
+/// Session 4: the solved faces' equations are stored once per step as
+/// contiguous rows in sweep order, pre-divided by the diagonal, and the
+/// x-neighbour (the face updated just before in either sweep direction,
+/// faces being numbered x fastest) is added last, so the chain of
+/// dependent updates carries one multiply-add per face instead of three
+/// adds and a multiply. Same equations and convergence test as before;
+/// only the rounding order differs. The sweeps start from u^n plus the
+/// previous step's predictor increment u* - u^n (`inc`, updated here)
+/// instead of u^n: successive steps' increments are close, so the start is
+/// nearer the solution; the converged u* satisfies the same test.
 #[allow(clippy::too_many_arguments)]
-fn momentum_component(
-    m: &MomentumInputs,
-    d: usize,
-    sink_b: &[f64],
-    sink_bv: &[f64],
-    solvable: &[u32],
-    vel: &mut Vec<f64>,
-    diag: &mut [f64],
-    inv_diag: &mut [f64],
-    rhs: &mut [f64],
-    coef: &mut [[f64; 3]],
-    cidx: &mut [[u32; 3]],
-) -> usize {
+fn momentum_component(m: &MomentumInputs, d: usize, sink_b: &[f64], sink_bv: &[f64], vel: &mut Vec<f64>, diag: &mut [f64], rows: &mut Vec<SweepRow>, inc: &mut [f64]) -> usize {
     let g = m.g;
     let dt = m.dt;
     let nu_mu = m.mu;
     let nf = g.nface(d);
     let hd = g.h[d];
+    rows.clear();
+    let mut scale = 0.0f64;
     for f in 0..nf {
         let (lo, hi, dist, p_hi) = match g.kind[d][f] {
             FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, hd, m.p[hi as usize]),
             FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * hd, 0.0),
             _ => {
                 diag[f] = 1.0;
-                inv_diag[f] = 1.0;
-                rhs[f] = vel[f];
-                coef[f] = [0.0; 3];
-                cidx[f] = [f as u32; 3];
                 continue;
             }
         };
@@ -612,30 +622,38 @@ fn momentum_component(
         let gradp = (p_hi - m.p[lo]) / dist;
         let rhs_f = u0 / dt - gradp / rho_f + m.gravity[d] + nu_mu / rho_f * visc + sink_bv[f] / eps_rho;
         diag[f] = a;
-        inv_diag[f] = 1.0 / a;
-        rhs[f] = rhs_f;
-        coef[f] = c3;
-        cidx[f] = i3;
+        scale = scale.max(rhs_f.abs() / a);
+        let inv = 1.0 / a;
+        rows.push(SweepRow { r: rhs_f * inv, c: [c3[0] * inv, c3[1] * inv, c3[2] * inv], i: i3, f: f as u32 });
+    }
+    // Initial guess u^n + inc (inc keeps u^n until the sweeps are done).
+    for row in rows.iter() {
+        let f = row.f as usize;
+        let u0 = vel[f];
+        vel[f] = u0 + inc[f];
+        inc[f] = u0;
     }
     // Symmetric Gauss-Seidel sweeps (forward, backward), in place.
-    let (diag, inv_diag, rhs, coef, cidx) = (&*diag, &*inv_diag, &*rhs, &*coef, &*cidx);
-    let scale = solvable.iter().map(|&f| rhs[f as usize].abs() / diag[f as usize]).fold(0.0, f64::max) + 1e-12;
+    let scale = scale + 1e-12;
     let mut sweeps = 0;
     for _ in 0..50 {
         let mut change = 0.0f64;
-        let mut upd = |f: usize, vel: &mut Vec<f64>| {
-            let c3 = &coef[f];
-            let i3 = &cidx[f];
-            let s = rhs[f] + c3[0] * vel[i3[0] as usize] + c3[1] * vel[i3[1] as usize] + c3[2] * vel[i3[2] as usize];
-            let v = s * inv_diag[f];
-            change = change.max((v - vel[f]).abs());
+        let mut upd = |row: &SweepRow, vel: &mut [f64]| {
+            let i = &row.i;
+            let v = row.r + row.c[1] * vel[i[1] as usize] + row.c[2] * vel[i[2] as usize] + row.c[0] * vel[i[0] as usize];
+            let f = row.f as usize;
+            // Largest change (a NaN change is ignored, as f64::max does).
+            let dv = (v - vel[f]).abs();
+            if dv > change {
+                change = dv;
+            }
             vel[f] = v;
         };
-        for &f in solvable.iter() {
-            upd(f as usize, vel);
+        for row in rows.iter() {
+            upd(row, vel);
         }
-        for &f in solvable.iter().rev() {
-            upd(f as usize, vel);
+        for row in rows.iter().rev() {
+            upd(row, vel);
         }
         sweeps += 1;
         // Converged to 1e-9 of the velocity scale (far below the
@@ -643,6 +661,10 @@ fn momentum_component(
         if change <= 1e-9 * scale.max(1.0) {
             break;
         }
+    }
+    for row in rows.iter() {
+        let f = row.f as usize;
+        inc[f] = vel[f] - inc[f];
     }
     copy_aliases(g, d, vel);
     sweeps
