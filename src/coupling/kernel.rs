@@ -38,11 +38,17 @@ pub fn axis_weights(x: f64, half: f64, lo: f64, h: f64, n: usize, periodic: bool
 
 /// [`axis_weights`] into an existing slot.
 #[inline]
+///
+/// The weight of cell k is (n - |x_k - x|)/n^2 normalised over the axis;
+/// the n^2 cancels in the normalisation, so (session 4) the raw weights
+/// n - |x_k - x| are normalised with one reciprocal per axis instead of two
+/// divisions per cell (the same weights up to rounding).
 pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, periodic: bool) {
     a.len = 0;
     let s = (x - lo) / h - 0.5; // position in cell-centre units
-    let k0 = (s - half / h).ceil() as i64;
-    let k1 = (s + half / h).floor() as i64;
+    let hr = half / h;
+    let k0 = (s - hr).ceil() as i64;
+    let k1 = (s + hr).floor() as i64;
     let mut sum = 0.0;
     let ni = n as i64;
     for k in k0..=k1 {
@@ -51,7 +57,7 @@ pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, per
         if dist >= half || a.len == MAX_1D {
             continue;
         }
-        let w = (half - dist) / (half * half);
+        let w = half - dist;
         let kk = if periodic {
             k.rem_euclid(ni)
         } else {
@@ -80,8 +86,9 @@ pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, per
         sum += w;
     }
     if sum > 0.0 {
+        let inv = 1.0 / sum;
         for w in a.w[..a.len].iter_mut() {
-            *w /= sum;
+            *w *= inv;
         }
     } else {
         // Kernel narrower than half a cell and between centres: nearest cell.

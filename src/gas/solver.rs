@@ -571,6 +571,11 @@ fn momentum_component(m: &MomentumInputs, d: usize, sink_b: &[f64], sink_bv: &[f
     let nu_mu = m.mu;
     let nf = g.nface(d);
     let hd = g.h[d];
+    // Reciprocals once (session 4: multiplications instead of about ten
+    // divisions per face; the same expressions up to rounding).
+    let inv_dt = 1.0 / dt;
+    let inv_h = g.h.map(|h| 1.0 / h);
+    let inv_h2 = g.h.map(|h| 1.0 / (h * h));
     rows.clear();
     let mut scale = 0.0f64;
     for f in 0..nf {
@@ -586,14 +591,13 @@ fn momentum_component(m: &MomentumInputs, d: usize, sink_b: &[f64], sink_bv: &[f
         let eps_f = 0.5 * (m.eps[lo] + m.eps[hi]);
         let u0 = vel[f];
         let nbr = &g.nb[d][f];
-        let mut a = 1.0 / dt;
+        let mut a = inv_dt;
         let mut c3 = [0.0; 3];
         let mut i3 = [f as u32; 3];
         let mut visc = 0.0;
         for e in 0..3 {
             let adv = 0.5 * (m.centre_vel[e][lo] + m.centre_vel[e][hi]);
-            let he = g.h[e];
-            let cc = adv.abs() / he;
+            let cc = adv.abs() * inv_h[e];
             // Upwind side: -e when adv > 0.
             let side = if adv > 0.0 { 0 } else { 1 };
             let code = nbr[2 * e + side];
@@ -614,16 +618,16 @@ fn momentum_component(m: &MomentumInputs, d: usize, sink_b: &[f64], sink_bv: &[f
                     k => vel[k as usize],
                 }
             };
-            visc += (val(nbr[2 * e]) - 2.0 * u0 + val(nbr[2 * e + 1])) / (he * he);
+            visc += (val(nbr[2 * e]) - 2.0 * u0 + val(nbr[2 * e + 1])) * inv_h2[e];
         }
-        let eps_rho = eps_f * rho_f;
-        let bf = sink_b[f];
-        a += bf / eps_rho;
+        let inv_rho = 1.0 / rho_f;
+        let inv_er = 1.0 / (eps_f * rho_f);
+        a += sink_b[f] * inv_er;
         let gradp = (p_hi - m.p[lo]) / dist;
-        let rhs_f = u0 / dt - gradp / rho_f + m.gravity[d] + nu_mu / rho_f * visc + sink_bv[f] / eps_rho;
+        let rhs_f = u0 * inv_dt - gradp * inv_rho + m.gravity[d] + nu_mu * inv_rho * visc + sink_bv[f] * inv_er;
         diag[f] = a;
-        scale = scale.max(rhs_f.abs() / a);
         let inv = 1.0 / a;
+        scale = scale.max(rhs_f.abs() * inv);
         rows.push(SweepRow { r: rhs_f * inv, c: [c3[0] * inv, c3[1] * inv, c3[2] * inv], i: i3, f: f as u32 });
     }
     // Initial guess u^n + inc (inc keeps u^n until the sweeps are done).
