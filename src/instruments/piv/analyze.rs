@@ -9,12 +9,14 @@
 //! predicted displacement (so the estimate belongs to the window centre at
 //! mid-time), measures the residual and adds it to the predictor.
 
-use super::correlate::{direct_peak, find_peak, Correlator, Peak};
+use super::correlate::{direct_peak, find_peak, Correlator, Peak, Win};
 use super::image::Img;
 use super::deform::deform_pair;
 use super::interp::{prefilter_into, GridField, Interp};
 use super::validate::{median_test, replace_flagged};
 use rayon::prelude::*;
+
+mod extract;
 
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -59,6 +61,10 @@ pub struct Settings {
     /// coarser predictor leaves ~0.001 px more error after the last pass
     /// at integer shifts (docs/piv.md, session 3).
     pub first_bin: usize,
+    /// With `first_bin` > 1: refine the binned first pass at full
+    /// resolution (window offset by its rounded field, direct correlation;
+    /// see `refine_first`). false = the binned estimate is the first pass.
+    pub first_refine: bool,
 }
 
 impl Default for Settings {
@@ -77,7 +83,8 @@ impl Default for Settings {
             interp_intermediate: Some(Interp::Cubic),
             direct: true,
             offset_intermediate: false,
-            first_bin: 1,
+            first_bin: 2,
+            first_refine: true,
         }
     }
 }
@@ -262,6 +269,13 @@ fn center_sumsq(v: &mut [f32], n: usize, mean: f32) -> f32 {
 fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
     let (w, h) = (img.w as isize, img.h as isize);
     let inside = x0 >= 0 && y0 >= 0 && x0 + n as isize <= w && y0 + n as isize <= h;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if inside && n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            return unsafe { extract::extract_inside(&img.data, img.w, x0 as usize, y0 as usize, n, out) };
+        }
+    }
     let out = &mut out[..n * n];
     let mean = if inside {
         let mut acc = Acc::default();
@@ -290,6 +304,13 @@ fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
 /// [`extract`] (for n a multiple of 8).
 #[inline(always)]
 fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &mut [f32]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            return unsafe { extract::extract_periodic(&img.data, img.w, x0, y0, n, m, out) };
+        }
+    }
     let bw = n + 2 * m;
     let out = &mut out[..bw * bw];
     let mut acc = Acc::default();
@@ -328,7 +349,7 @@ const DIRECT_MARGIN: usize = 4;
 /// [`direct_peak`]), circular like the FFT path (b periodically padded),
 /// evaluated only at the lags the peak search needs; None for the windows
 /// that need the FFT.
-fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Option<Peak>> {
+fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, plus: bool) -> Vec<Option<Peak>> {
     let n = grid.win;
     let m = DIRECT_MARGIN;
     let bw = n + 2 * m;
@@ -339,14 +360,14 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
             || (vec![0f32; n * n], vec![0f32; n * n], vec![0f32; bw * bw]),
             |bufs, k| {
                 let o = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
-                direct_window(a, b, grid, k, &o, bufs)
+                direct_window(a, b, grid, k, &o, plus, bufs)
             },
         )
         .collect()
 }
 
 /// One window of [`direct_grid`].
-fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
+fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), plus: bool, bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
     let (wa, wn, wb) = (&mut bufs.0[..], &mut bufs.1[..], &mut bufs.2[..]);
     let n = grid.win;
     let m = DIRECT_MARGIN;
@@ -355,7 +376,27 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
     let (i, j) = (k % grid.nx, k / grid.nx);
     let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
     let (ax, ay, bx, by) = *o;
-    let va = extract(a, x0 + ax, y0 + ay, n, wa);
+    // frame A's window is read in place where it lies inside the image
+    // (AVX2: its mean and variance without a copy, the lags centre it on
+    // the fly: the same values as the centred copy)
+    let (xa, ya) = (x0 + ax, y0 + ay);
+    let a_in = xa >= 0 && ya >= 0 && xa as usize + n <= a.w && ya as usize + n <= a.h;
+    #[allow(unused_mut)]
+    let mut stats = None;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if a_in && n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            stats = Some(unsafe { extract::stats_inside(&a.data, a.w, xa as usize, ya as usize, n) });
+        }
+    }
+    let (va, win) = match stats {
+        Some((mean, var)) => (var, Win { data: &a.data[ya as usize * a.w + xa as usize..], stride: a.w, mean }),
+        None => {
+            let va = extract(a, xa, ya, n, wa);
+            (va, Win { data: &wa[..], stride: n, mean: 0.0 })
+        }
+    };
     let (xb, yb) = (x0 + bx, y0 + by);
     let inside = xb >= 0 && yb >= 0 && xb as usize + n <= b.w && yb as usize + n <= b.h;
     // periodic padding: lag l reads b((x + l) mod n), the circular
@@ -378,7 +419,7 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
     if !(va > tiny && vb > tiny) {
         return Some(Peak::NONE);
     }
-    direct_peak(wa, wb, n, m)
+    direct_peak(&win, wb, n, m, plus)
 }
 
 /// Correlate every window of `grid` between `a` and `b`, with integer
@@ -387,11 +428,11 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
 /// One pass's correlation peaks: the direct correlation at the needed lags
 /// where `direct` (FFT for the windows it cannot settle, counted in
 /// `fft_fallback`), else FFT for every window.
-fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fft_fallback: &mut usize) -> Vec<Peak> {
+fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, plus: bool, fft_fallback: &mut usize) -> Vec<Peak> {
     if !direct {
         return correlate_grid(a, b, grid, offsets);
     }
-    let d = direct_grid(a, b, grid, offsets);
+    let d = direct_grid(a, b, grid, offsets, plus);
     let need: Vec<usize> = (0..d.len()).filter(|&k| d[k].is_none()).collect();
     let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need) };
     let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
@@ -476,6 +517,40 @@ fn bin(img: &Img, q: usize, ox: usize, oy: usize) -> Img {
         }
     });
     out
+}
+
+/// Full-resolution refinement of the binned first pass: the binned field
+/// (median-tested, outliers replaced) rounded to whole pixels gives each
+/// window an integer offset (split symmetrically between the frames, as in
+/// the `deform = false` passes); the windows of the first-pass size are then
+/// correlated at full resolution around that offset by the direct
+/// correlation (FFT where the climb leaves its +-2 px range). So the first
+/// pass's sub-pixel part comes from full-resolution windows, with less loss
+/// of pairs than the unshifted windows of a plain first pass (window
+/// offset, Westerweel et al. 1997); the binned FFT only locates the peak.
+fn refine_first(a: &Img, b: &Img, grid: &Grid, coarse: &[Peak], set: &Settings, fft_fallback: &mut usize) -> Vec<Peak> {
+    let nwin = grid.nx * grid.ny;
+    let mut u: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dx } else { 0.0 }).collect();
+    let mut v: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dy } else { 0.0 }).collect();
+    let bad: Vec<bool> = coarse.iter().map(|p| !p.ok).collect();
+    let flags = median_test(&u, &v, grid.nx, grid.ny, &bad, set.median_eps, set.median_threshold);
+    replace_flagged(&mut u, &mut v, grid.nx, grid.ny, &flags);
+    let mut offs = Vec::with_capacity(nwin);
+    let mut int = Vec::with_capacity(nwin);
+    for k in 0..nwin {
+        let (ou, ov) = (u[k].round() as isize, v[k].round() as isize);
+        let (hu, hv) = (ou.div_euclid(2), ov.div_euclid(2));
+        offs.push((-hu, -hv, ou - hu, ov - hv));
+        int.push((ou as f64, ov as f64));
+    }
+    let mut p = correlate_pass(a, b, grid, Some(&offs), true, true, fft_fallback);
+    for (pk, (ou, ov)) in p.iter_mut().zip(int) {
+        if pk.ok {
+            pk.dx += ou;
+            pk.dy += ov;
+        }
+    }
+    p
 }
 
 /// Separable [1 2 1]/4 smoothing of a grid field (edges replicated).
@@ -570,7 +645,11 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                     pk.dx *= q as f64;
                     pk.dy *= q as f64;
                 }
-                p
+                if set.first_refine {
+                    refine_first(a, b, &grid, &p, set, &mut fft_fallback)
+                } else {
+                    p
+                }
             }
             None => correlate_grid(a, b, &grid, None),
             Some(f) if set.deform && !(set.offset_intermediate && pass != last_pass) => {
@@ -604,7 +683,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = pv;
                     }
                 }
-                correlate_pass(da, db, &grid, None, set.direct, &mut fft_fallback)
+                correlate_pass(da, db, &grid, None, set.direct, false, &mut fft_fallback)
             }
             Some(f) => {
                 let mut offs = Vec::with_capacity(nwin);
@@ -618,7 +697,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = ov as f64;
                     }
                 }
-                correlate_pass(a, b, &grid, Some(&offs), set.direct, &mut fft_fallback)
+                correlate_pass(a, b, &grid, Some(&offs), set.direct, false, &mut fft_fallback)
             }
         };
         let bad: Vec<bool> = peaks.iter().map(|p| !p.ok).collect();

@@ -49,12 +49,16 @@ pub enum Command {
         /// direct correlation around the predictor, FFT as fallback).
         #[arg(long)]
         fft_only: bool,
-        /// First pass on frames binned N x N (window and step / N; the
-        /// predictor only needs ~0.2 px, the later passes are full
-        /// resolution); 1 = full resolution. 2 is ~25% faster and leaves
-        /// ~0.001 px more error at integer shifts.
-        #[arg(long, default_value_t = 1)]
+        /// First pass on frames binned N x N (window and step / N), then
+        /// refined at full resolution around the binned peak (see
+        /// --no-first-refine); 1 = the first pass's FFT at full resolution.
+        #[arg(long, default_value_t = 2)]
         first_bin: usize,
+        /// With --first-bin > 1: keep the binned estimate as the first pass
+        /// (no full-resolution refinement; faster, ~0.001 px more error at
+        /// integer shifts).
+        #[arg(long)]
+        no_first_refine: bool,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
@@ -166,6 +170,7 @@ pub fn run(cmd: Command) -> Result<()> {
             no_deform,
             fft_only,
             first_bin,
+            no_first_refine,
             median_threshold,
             truth,
             border,
@@ -189,6 +194,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 offset_intermediate: interp_intermediate == "offset",
                 direct: !fft_only,
                 first_bin,
+                first_refine: !no_first_refine,
                 median_threshold,
                 ..Settings::default()
             };

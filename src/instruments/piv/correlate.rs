@@ -241,40 +241,62 @@ fn sum8(s: &[f32; 8]) -> f32 {
 /// fused multiply-adds (correctly rounded, so the AVX2 + FMA path gives the
 /// same value), summed in a fixed order.
 #[inline(always)]
-fn lag_value(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
+fn lag_value(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     let mut acc = [0f32; 8];
     let ch = n / 8;
     let mut tail = 0f32;
+    let am = a.mean;
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
         for c in 0..ch {
             let aa: &[f32; 8] = ar[c * 8..c * 8 + 8].try_into().unwrap();
             let bb: &[f32; 8] = br[c * 8..c * 8 + 8].try_into().unwrap();
             for l in 0..8 {
-                acc[l] = aa[l].mul_add(bb[l], acc[l]);
+                acc[l] = (aa[l] - am).mul_add(bb[l], acc[l]);
             }
         }
         for c in ch * 8..n {
-            tail = ar[c].mul_add(br[c], tail);
+            tail = (ar[c] - am).mul_add(br[c], tail);
         }
     }
     sum8(&acc) + tail
 }
 
-fn direct_peak_impl(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    let bw = n + 2 * m;
-    let mut first = [0f32; 9];
-    for (q, f) in first.iter_mut().enumerate() {
-        *f = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
+/// Window of frame A for the direct correlation: row y at
+/// `data[y * stride..y * stride + n]`, `mean` subtracted on the fly (the
+/// window proper need not be copied; `mean` = 0 for an already centred
+/// copy: x - 0 = x exactly).
+#[derive(Clone, Copy)]
+pub struct Win<'a> {
+    pub data: &'a [f32],
+    pub stride: usize,
+    pub mean: f32,
+}
+
+/// Lags of the first sweep: the 3 x 3 neighbourhood of lag 0, or (plus) its
+/// centre and four edge neighbours; index (ly + 1) * 3 + lx + 1.
+fn first_lags(plus: bool) -> &'static [usize] {
+    if plus {
+        &[1, 3, 4, 5, 7]
+    } else {
+        &[0, 1, 2, 3, 4, 5, 6, 7, 8]
     }
-    direct_peak_with(a, b, n, m, &first, lag_value)
+}
+
+fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
+    let bw = n + 2 * m;
+    let mut first = [f32::NAN; 9];
+    for &q in first_lags(plus) {
+        first[q] = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
+    }
+    direct_peak_with(a, b, n, m, &first, plus, lag_value)
 }
 
 /// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
 /// already evaluated), evaluating further lags with `lagv` as needed.
 #[inline(always)]
-fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], lagv: impl Fn(&[f32], &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
+fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], plus: bool, lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
     let mut cache = [f32::NAN; 81];
@@ -301,7 +323,7 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
         let (mut bx, mut by, mut best) = (cx, cy, c0);
         for dy in -1..=1isize {
             for dx in -1..=1isize {
-                if dx == 0 && dy == 0 {
+                if (dx == 0 && dy == 0) || (plus && dx != 0 && dy != 0) {
                     continue;
                 }
                 let v = get(cx + dx, cy + dy, &mut cache);
@@ -329,22 +351,24 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
 /// AVX2 + FMA [`lag_value`]: same lanes, same order (bit-identical).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
+unsafe fn lag_value_avx2(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     use std::arch::x86_64::*;
     let ch = n / 8;
     let mut acc = _mm256_setzero_ps();
     let mut tail = 0f32;
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
         for c in 0..ch {
             // SAFETY: c * 8 + 8 <= n = ar.len() = br.len()
-            let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
             let bb = _mm256_loadu_ps(br.as_ptr().add(c * 8));
             acc = _mm256_fmadd_ps(aa, bb, acc);
         }
         for c in ch * 8..n {
-            tail = ar[c].mul_add(br[c], tail);
+            tail = (ar[c] - am).mul_add(br[c], tail);
         }
     }
     let mut l = [0f32; 8];
@@ -357,18 +381,20 @@ unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, o
 /// exactly the order of [`lag_value_avx2`]: `out[(ly + 1) * 3 + lx + 1]`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
+unsafe fn lags3x3_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
     use std::arch::x86_64::*;
     let bw = n + 2 * m;
     let ch = n / 8;
     let mut acc = [_mm256_setzero_ps(); 9];
     let mut tail = [0f32; 9];
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         for c in 0..ch {
             // SAFETY: c * 8 + 8 <= n; b rows y + m - 1 + dy < n + 2m, columns
             // m - 1 + dx + c * 8 + 8 <= n + 2m
-            let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
             for q in 0..9 {
                 let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
                 let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
@@ -379,7 +405,7 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
             let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
             let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
             for c in ch * 8..n {
-                tail[q] = ar[c].mul_add(br[c], tail[q]);
+                tail[q] = (ar[c] - am).mul_add(br[c], tail[q]);
             }
         }
     }
@@ -394,9 +420,51 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    let first = lags3x3_avx2(a, b, n, m);
-    direct_peak_with(a, b, n, m, &first, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
+    let first = if plus { lags_plus_avx2(a, b, n, m) } else { lags3x3_avx2(a, b, n, m) };
+    direct_peak_with(a, b, n, m, &first, plus, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+}
+
+/// The five lags 0, (+-1, 0), (0, +-1) in one sweep, each summed in exactly
+/// the order of [`lag_value_avx2`]; `out` indexed as in [`lags3x3_avx2`]
+/// (diagonals NaN = not evaluated).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn lags_plus_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
+    use std::arch::x86_64::*;
+    const Q: [usize; 5] = [1, 3, 4, 5, 7];
+    let bw = n + 2 * m;
+    let ch = n / 8;
+    let mut acc = [_mm256_setzero_ps(); 5];
+    let mut tail = [0f32; 5];
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
+    for y in 0..n {
+        let ar = &a.data[y * a.stride..y * a.stride + n];
+        for c in 0..ch {
+            // SAFETY: as in lags3x3_avx2
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
+            for (i, q) in Q.iter().enumerate() {
+                let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+                let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
+                acc[i] = _mm256_fmadd_ps(aa, bb, acc[i]);
+            }
+        }
+        for (i, q) in Q.iter().enumerate() {
+            let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+            let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
+            for c in ch * 8..n {
+                tail[i] = (ar[c] - am).mul_add(br[c], tail[i]);
+            }
+        }
+    }
+    let mut out = [f32::NAN; 9];
+    for (i, q) in Q.iter().enumerate() {
+        let mut l = [0f32; 8];
+        _mm256_storeu_ps(l.as_mut_ptr(), acc[i]);
+        out[*q] = sum8(&l) + tail[i];
+    }
+    out
 }
 
 /// Direct (spatial-domain) correlation for a pass whose windows are already
@@ -412,16 +480,20 @@ unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<P
 /// Returns None when the climb reaches |lag| = m - 1 (the caller falls back
 /// to the FFT correlation) or the peak is not positive. Lanes are summed in
 /// a fixed order, so the value does not depend on the SIMD path.
-pub fn direct_peak(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    debug_assert!(a.len() >= n * n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
+///
+/// `plus`: the climb looks at the four edge neighbours only (5 lags per
+/// step instead of 9; the Gaussian fit uses only those), for a first-pass
+/// refinement whose estimate only feeds the predictor.
+pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
+    assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
     #[cfg(target_arch = "x86_64")]
     {
         if super::interp::use_avx2_fma() {
             // SAFETY: AVX2 and FMA support checked just above.
-            return unsafe { direct_peak_avx2(a, b, n, m) };
+            return unsafe { direct_peak_avx2(a, b, n, m, plus) };
         }
     }
-    direct_peak_impl(a, b, n, m)
+    direct_peak_impl(a, b, n, m, plus)
 }
 
 /// Three-point Gaussian sub-pixel offset of a peak c0 with neighbours cm,
