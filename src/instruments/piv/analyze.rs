@@ -9,7 +9,7 @@
 //! predicted displacement (so the estimate belongs to the window centre at
 //! mid-time), measures the residual and adds it to the predictor.
 
-use super::correlate::{direct_peak, find_peak, Correlator, Peak, Win};
+use super::correlate::{direct_peak, find_peak, Correlator, Fit, Peak, Win};
 use super::image::Img;
 use super::deform::deform_pair;
 use super::interp::{prefilter_into, GridField, Interp};
@@ -65,6 +65,17 @@ pub struct Settings {
     /// resolution (window offset by its rounded field, direct correlation;
     /// see `refine_first`). false = the binned estimate is the first pass.
     pub first_refine: bool,
+    /// Sub-pixel fit of the overlap-corrected correlation (each value
+    /// divided by the overlap fraction of its lag, see
+    /// `correlate::gauss3_overlap`): removes the ~8% bias toward zero of
+    /// 32 px windows that iterative deformation otherwise carries over
+    /// from pass to pass.
+    pub unbias: bool,
+    /// With `first_refine`: the binned first pass runs on every
+    /// `first_locate_stride`-th window of the first-pass grid in x and y
+    /// (1 = all); its field, interpolated, only sets the integer offsets
+    /// of the full-resolution refinement, which runs at every window.
+    pub first_locate_stride: usize,
 }
 
 impl Default for Settings {
@@ -85,6 +96,8 @@ impl Default for Settings {
             offset_intermediate: false,
             first_bin: 2,
             first_refine: true,
+            unbias: false,
+            first_locate_stride: 2,
         }
     }
 }
@@ -349,7 +362,7 @@ const DIRECT_MARGIN: usize = 4;
 /// [`direct_peak`]), circular like the FFT path (b periodically padded),
 /// evaluated only at the lags the peak search needs; None for the windows
 /// that need the FFT.
-fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, plus: bool) -> Vec<Option<Peak>> {
+fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, fit: Fit) -> Vec<Option<Peak>> {
     let n = grid.win;
     let m = DIRECT_MARGIN;
     let bw = n + 2 * m;
@@ -360,14 +373,14 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
             || (vec![0f32; n * n], vec![0f32; n * n], vec![0f32; bw * bw]),
             |bufs, k| {
                 let o = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
-                direct_window(a, b, grid, k, &o, plus, bufs)
+                direct_window(a, b, grid, k, &o, fit, bufs)
             },
         )
         .collect()
 }
 
 /// One window of [`direct_grid`].
-fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), plus: bool, bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
+fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), fit: Fit, bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
     let (wa, wn, wb) = (&mut bufs.0[..], &mut bufs.1[..], &mut bufs.2[..]);
     let n = grid.win;
     let m = DIRECT_MARGIN;
@@ -419,7 +432,7 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
     if !(va > tiny && vb > tiny) {
         return Some(Peak::NONE);
     }
-    direct_peak(&win, wb, n, m, plus)
+    direct_peak(&win, wb, n, m, fit)
 }
 
 /// Correlate every window of `grid` between `a` and `b`, with integer
@@ -428,13 +441,13 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
 /// One pass's correlation peaks: the direct correlation at the needed lags
 /// where `direct` (FFT for the windows it cannot settle, counted in
 /// `fft_fallback`), else FFT for every window.
-fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, plus: bool, fft_fallback: &mut usize) -> Vec<Peak> {
+fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fit: Fit, fft_fallback: &mut usize) -> Vec<Peak> {
     if !direct {
-        return correlate_grid(a, b, grid, offsets);
+        return correlate_grid(a, b, grid, offsets, fit.unbias);
     }
-    let d = direct_grid(a, b, grid, offsets, plus);
+    let d = direct_grid(a, b, grid, offsets, fit);
     let need: Vec<usize> = (0..d.len()).filter(|&k| d[k].is_none()).collect();
-    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need) };
+    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need, fit.unbias) };
     let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
     for (q, &k) in need.iter().enumerate() {
         out[k] = fb[q];
@@ -443,13 +456,13 @@ fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize
     out
 }
 
-fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Peak> {
+fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, unbias: bool) -> Vec<Peak> {
     let all: Vec<usize> = (0..grid.nx * grid.ny).collect();
-    correlate_subset(a, b, grid, offsets, &all)
+    correlate_subset(a, b, grid, offsets, &all, unbias)
 }
 
 /// FFT correlation of the windows `ks` of `grid` (results in the order of `ks`).
-fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, ks: &[usize]) -> Vec<Peak> {
+fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, ks: &[usize], unbias: bool) -> Vec<Peak> {
     let n = grid.win;
     let corr = Correlator::new(n);
     let nwin = ks.len();
@@ -478,15 +491,15 @@ fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isi
                     (false, false) => (Peak::NONE, Peak::NONE),
                     (true, false) => {
                         corr.correlate(s, wa1, wb1, None);
-                        (find_peak(&s.plane1, n, max_lag), Peak::NONE)
+                        (find_peak(&s.plane1, n, max_lag, unbias), Peak::NONE)
                     }
                     (false, true) => {
                         corr.correlate(s, wa2, wb2, None);
-                        (Peak::NONE, find_peak(&s.plane1, n, max_lag))
+                        (Peak::NONE, find_peak(&s.plane1, n, max_lag, unbias))
                     }
                     (true, true) => {
                         corr.correlate(s, wa1, wb1, Some((wa2, wb2)));
-                        (find_peak(&s.plane1, n, max_lag), find_peak(&s.plane2, n, max_lag))
+                        (find_peak(&s.plane1, n, max_lag, unbias), find_peak(&s.plane2, n, max_lag, unbias))
                     }
                 }
             },
@@ -528,22 +541,28 @@ fn bin(img: &Img, q: usize, ox: usize, oy: usize) -> Img {
 /// pass's sub-pixel part comes from full-resolution windows, with less loss
 /// of pairs than the unshifted windows of a plain first pass (window
 /// offset, Westerweel et al. 1997); the binned FFT only locates the peak.
-fn refine_first(a: &Img, b: &Img, grid: &Grid, coarse: &[Peak], set: &Settings, fft_fallback: &mut usize) -> Vec<Peak> {
+///
+/// `coarse` holds the binned peaks on the locator grid `lg` (the first
+/// pass's grid or a sparser one); their median-tested field is interpolated
+/// bilinearly to the first pass's window centres before rounding.
+fn refine_first(a: &Img, b: &Img, grid: &Grid, lg: &Grid, coarse: &[Peak], set: &Settings, fft_fallback: &mut usize) -> Vec<Peak> {
     let nwin = grid.nx * grid.ny;
     let mut u: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dx } else { 0.0 }).collect();
     let mut v: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dy } else { 0.0 }).collect();
     let bad: Vec<bool> = coarse.iter().map(|p| !p.ok).collect();
-    let flags = median_test(&u, &v, grid.nx, grid.ny, &bad, set.median_eps, set.median_threshold);
-    replace_flagged(&mut u, &mut v, grid.nx, grid.ny, &flags);
+    let flags = median_test(&u, &v, lg.nx, lg.ny, &bad, set.median_eps, set.median_threshold);
+    replace_flagged(&mut u, &mut v, lg.nx, lg.ny, &flags);
+    let loc = GridField { xs: lg.xs(), ys: lg.ys(), u, v };
     let mut offs = Vec::with_capacity(nwin);
     let mut int = Vec::with_capacity(nwin);
     for k in 0..nwin {
-        let (ou, ov) = (u[k].round() as isize, v[k].round() as isize);
+        let (pu, pv) = loc.at(grid.xc(k % grid.nx), grid.yc(k / grid.nx));
+        let (ou, ov) = (pu.round() as isize, pv.round() as isize);
         let (hu, hv) = (ou.div_euclid(2), ov.div_euclid(2));
         offs.push((-hu, -hv, ou - hu, ov - hv));
         int.push((ou as f64, ov as f64));
     }
-    let mut p = correlate_pass(a, b, grid, Some(&offs), true, true, fft_fallback);
+    let mut p = correlate_pass(a, b, grid, Some(&offs), set.direct, Fit { plus: true, unbias: set.unbias }, fft_fallback);
     for (pk, (ou, ov)) in p.iter_mut().zip(int) {
         if pk.ok {
             pk.dx += ou;
@@ -637,21 +656,32 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
         let peaks = match &pred {
             None if set.first_bin > 1 && win % set.first_bin == 0 && grid.step % set.first_bin == 0 => {
                 let q = set.first_bin;
-                let (ox, oy) = (grid.x0 % q, grid.y0 % q);
+                // the binned grid: the first pass's, or with `first_refine`
+                // every `first_locate_stride`-th window (it only locates
+                // the peaks that the refinement measures at every window)
+                let st = if set.first_refine { set.first_locate_stride.max(1) } else { 1 };
+                let lg = if st == 1 {
+                    grid.clone()
+                } else {
+                    let step = grid.step * st;
+                    let (nx, ny) = ((w - win) / step + 1, (h - win) / step + 1);
+                    Grid { win, step, nx, ny, x0: (w - win - (nx - 1) * step) / 2, y0: (h - win - (ny - 1) * step) / 2 }
+                };
+                let (ox, oy) = (lg.x0 % q, lg.y0 % q);
                 let (ba, bb) = rayon::join(|| bin(a, q, ox, oy), || bin(b, q, ox, oy));
-                let g = Grid { win: win / q, step: grid.step / q, nx: grid.nx, ny: grid.ny, x0: grid.x0 / q, y0: grid.y0 / q };
-                let mut p = correlate_grid(&ba, &bb, &g, None);
+                let g = Grid { win: win / q, step: lg.step / q, nx: lg.nx, ny: lg.ny, x0: lg.x0 / q, y0: lg.y0 / q };
+                let mut p = correlate_grid(&ba, &bb, &g, None, set.unbias);
                 for pk in p.iter_mut() {
                     pk.dx *= q as f64;
                     pk.dy *= q as f64;
                 }
                 if set.first_refine {
-                    refine_first(a, b, &grid, &p, set, &mut fft_fallback)
+                    refine_first(a, b, &grid, &lg, &p, set, &mut fft_fallback)
                 } else {
                     p
                 }
             }
-            None => correlate_grid(a, b, &grid, None),
+            None => correlate_grid(a, b, &grid, None, set.unbias),
             Some(f) if set.deform && !(set.offset_intermediate && pass != last_pass) => {
                 let it = interp_of(pass);
                 let (ca, cb) = match coefs.iter().find(|c| c.0 == it) {
@@ -683,7 +713,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = pv;
                     }
                 }
-                correlate_pass(da, db, &grid, None, set.direct, false, &mut fft_fallback)
+                correlate_pass(da, db, &grid, None, set.direct, Fit { plus: false, unbias: set.unbias }, &mut fft_fallback)
             }
             Some(f) => {
                 let mut offs = Vec::with_capacity(nwin);
@@ -697,7 +727,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = ov as f64;
                     }
                 }
-                correlate_pass(a, b, &grid, Some(&offs), set.direct, false, &mut fft_fallback)
+                correlate_pass(a, b, &grid, Some(&offs), set.direct, Fit { plus: false, unbias: set.unbias }, &mut fft_fallback)
             }
         };
         let bad: Vec<bool> = peaks.iter().map(|p| !p.ok).collect();

@@ -59,6 +59,15 @@ pub enum Command {
         /// integer shifts).
         #[arg(long)]
         no_first_refine: bool,
+        /// Overlap-corrected three-point Gaussian fit (each correlation
+        /// value divided by the overlap fraction of its lag; the plain fit
+        /// is biased ~8% toward zero at 32 px).
+        #[arg(long)]
+        unbias: bool,
+        /// With the refined binned first pass: bin-locate every Nth window
+        /// in x and y (1 = every window).
+        #[arg(long, default_value_t = 2)]
+        first_locate_stride: usize,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
@@ -171,6 +180,8 @@ pub fn run(cmd: Command) -> Result<()> {
             fft_only,
             first_bin,
             no_first_refine,
+            unbias,
+            first_locate_stride,
             median_threshold,
             truth,
             border,
@@ -195,6 +206,8 @@ pub fn run(cmd: Command) -> Result<()> {
                 direct: !fft_only,
                 first_bin,
                 first_refine: !no_first_refine,
+                unbias,
+                first_locate_stride,
                 median_threshold,
                 ..Settings::default()
             };

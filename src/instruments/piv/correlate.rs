@@ -202,7 +202,10 @@ unsafe fn transpose_avx(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
 /// fit it with the three-point Gaussian estimator in x and y separately
 /// (parabolic where a neighbour is not positive). Lags beyond `max_lag`
 /// are not searched.
-pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
+///
+/// `unbias`: divide the three values of each fit by the overlap fraction
+/// 1 - |l| / n of their lag l (see [`gauss3_overlap`]).
+pub fn find_peak(plane: &[f32], n: usize, max_lag: usize, unbias: bool) -> Peak {
     let (mut best, mut bi) = (f32::NEG_INFINITY, usize::MAX);
     let ok = |i: usize| i <= max_lag || i >= n - max_lag;
     for y in 0..n {
@@ -224,9 +227,8 @@ pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
     let (px, py) = (bi % n, bi / n);
     let at = |x: usize, y: usize| plane[y * n + x] as f64;
     let c0 = best as f64;
-    let fit = |cm: f64, cp: f64| -> f64 { gauss3(cm, c0, cp) };
-    let ddx = fit(at((px + n - 1) % n, py), at((px + 1) % n, py));
-    let ddy = fit(at(px, (py + n - 1) % n), at(px, (py + 1) % n));
+    let ddx = gauss3_overlap(at((px + n - 1) % n, py), c0, at((px + 1) % n, py), lag(px), n, unbias);
+    let ddy = gauss3_overlap(at(px, (py + n - 1) % n), c0, at(px, (py + 1) % n), lag(py), n, unbias);
     Peak { dx: lag(px) as f64 + ddx, dy: lag(py) as f64 + ddy, strength: c0, ok: true }
 }
 
@@ -284,19 +286,19 @@ fn first_lags(plus: bool) -> &'static [usize] {
     }
 }
 
-fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
+fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
     let bw = n + 2 * m;
     let mut first = [f32::NAN; 9];
-    for &q in first_lags(plus) {
+    for &q in first_lags(fit.plus) {
         first[q] = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
     }
-    direct_peak_with(a, b, n, m, &first, plus, lag_value)
+    direct_peak_with(a, b, n, m, &first, fit, lag_value)
 }
 
 /// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
 /// already evaluated), evaluating further lags with `lagv` as needed.
 #[inline(always)]
-fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], plus: bool, lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
+fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], fit: Fit, lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
     let mut cache = [f32::NAN; 81];
@@ -323,7 +325,7 @@ fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], pl
         let (mut bx, mut by, mut best) = (cx, cy, c0);
         for dy in -1..=1isize {
             for dx in -1..=1isize {
-                if (dx == 0 && dy == 0) || (plus && dx != 0 && dy != 0) {
+                if (dx == 0 && dy == 0) || (fit.plus && dx != 0 && dy != 0) {
                     continue;
                 }
                 let v = get(cx + dx, cy + dy, &mut cache);
@@ -339,8 +341,8 @@ fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], pl
                 return None;
             }
             let c0 = c0 as f64;
-            let ddx = gauss3(get(cx - 1, cy, &mut cache) as f64, c0, get(cx + 1, cy, &mut cache) as f64);
-            let ddy = gauss3(get(cx, cy - 1, &mut cache) as f64, c0, get(cx, cy + 1, &mut cache) as f64);
+            let ddx = gauss3_overlap(get(cx - 1, cy, &mut cache) as f64, c0, get(cx + 1, cy, &mut cache) as f64, cx, n, fit.unbias);
+            let ddy = gauss3_overlap(get(cx, cy - 1, &mut cache) as f64, c0, get(cx, cy + 1, &mut cache) as f64, cy, n, fit.unbias);
             return Some(Peak { dx: cx as f64 + ddx, dy: cy as f64 + ddy, strength: c0, ok: true });
         }
         cx = bx;
@@ -420,9 +422,9 @@ unsafe fn lags3x3_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
-    let first = if plus { lags_plus_avx2(a, b, n, m) } else { lags3x3_avx2(a, b, n, m) };
-    direct_peak_with(a, b, n, m, &first, plus, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+    let first = if fit.plus { lags_plus_avx2(a, b, n, m) } else { lags3x3_avx2(a, b, n, m) };
+    direct_peak_with(a, b, n, m, &first, fit, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
 }
 
 /// The five lags 0, (+-1, 0), (0, +-1) in one sweep, each summed in exactly
@@ -481,19 +483,53 @@ unsafe fn lags_plus_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
 /// to the FFT correlation) or the peak is not positive. Lanes are summed in
 /// a fixed order, so the value does not depend on the SIMD path.
 ///
-/// `plus`: the climb looks at the four edge neighbours only (5 lags per
-/// step instead of 9; the Gaussian fit uses only those), for a first-pass
-/// refinement whose estimate only feeds the predictor.
-pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, plus: bool) -> Option<Peak> {
+/// `fit.plus`: the climb looks at the four edge neighbours only (5 lags
+/// per step instead of 9; the Gaussian fit uses only those), for a
+/// first-pass refinement whose estimate only feeds the predictor;
+/// `fit.unbias` as in [`find_peak`].
+pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
     assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
     #[cfg(target_arch = "x86_64")]
     {
         if super::interp::use_avx2_fma() {
             // SAFETY: AVX2 and FMA support checked just above.
-            return unsafe { direct_peak_avx2(a, b, n, m, plus) };
+            return unsafe { direct_peak_avx2(a, b, n, m, fit) };
         }
     }
-    direct_peak_impl(a, b, n, m, plus)
+    direct_peak_impl(a, b, n, m, fit)
+}
+
+/// Options of the direct correlation's peak search and fit.
+#[derive(Debug, Clone, Copy)]
+pub struct Fit {
+    /// Climb over the four edge neighbours only (5 lags per step).
+    pub plus: bool,
+    /// Overlap-corrected fit ([`gauss3_overlap`]).
+    pub unbias: bool,
+}
+
+/// [`gauss3`] of the values at lags l - 1, l, l + 1 (one axis) of an
+/// n-point window correlation, each divided by the overlap fraction
+/// 1 - |lag| / n of its lag when `unbias`. Why: only the part of a window
+/// whose shifted position stays inside the other window correlates (the
+/// wrapped part of the circular correlation is uncorrelated), so the
+/// expected correlation is the particle-image correlation times
+/// (1 - |lx| / n)(1 - |ly| / n) (Westerweel 1997, Meas. Sci. Technol. 8;
+/// Raffel et al. 2018). That weight is symmetric about lag 0, so it adds
+/// 2 ln(1 - 1/n) to both neighbours' logarithms and widens the fitted
+/// curvature: the estimate of a displacement d near 0 is
+/// d sigma^-2 / (sigma^-2 - 2 ln(1 - 1/n)) ~ 0.92 d for 32 px windows and
+/// correlation peaks of sigma^2 ~ 1.3 px^2 (3 px particles), measured
+/// 0.924 without the correction. Iterative deformation carries that 8% of
+/// the predictor's error into every pass; divided out, the fit is unbiased
+/// in expectation. The weight of the other axis is common to the three
+/// values and cancels.
+pub fn gauss3_overlap(cm: f64, c0: f64, cp: f64, l: isize, n: usize, unbias: bool) -> f64 {
+    if !unbias {
+        return gauss3(cm, c0, cp);
+    }
+    let w = |k: isize| 1.0 - (k.unsigned_abs() as f64) / n as f64;
+    gauss3(cm / w(l - 1), c0 / w(l), cp / w(l + 1))
 }
 
 /// Three-point Gaussian sub-pixel offset of a peak c0 with neighbours cm,

@@ -61,10 +61,17 @@ pub(super) unsafe fn extract_inside(data: &[f32], stride: usize, x0: usize, y0: 
         // data, row r of out: inside the asserted lengths
         let s = sp.add((y0 + r) * stride + x0);
         let o = op.add(r * n);
-        for c in 0..ch {
-            _mm256_storeu_ps(o.add(c * 8), _mm256_loadu_ps(s.add(c * 8)));
+        let mut c = 0;
+        while c < ch {
+            for u in 0..4 {
+                if c + u < ch {
+                    let x = _mm256_loadu_ps(s.add((c + u) * 8));
+                    _mm256_storeu_ps(o.add((c + u) * 8), x);
+                    acc[u] = _mm256_add_ps(acc[u], x);
+                }
+            }
+            c += 4;
         }
-        add_chunks(&mut acc, s, ch, false);
     }
     let mean = combine(acc) / (n * n) as f32;
     let mv = _mm256_set1_ps(mean);
@@ -104,11 +111,20 @@ pub(super) unsafe fn extract_periodic(data: &[f32], stride: usize, x0: usize, y0
             *d.add(i) = *s.add(n - m + i);
             *d.add(m + n + i) = *s.add(i);
         }
-        for c in 0..ch {
-            _mm256_storeu_ps(d.add(m + c * 8), _mm256_loadu_ps(s.add(c * 8)));
-        }
-        if r >= m && r < m + n {
-            add_chunks(&mut acc, s, ch, false);
+        // one load per chunk: stored, and summed in the window proper
+        let inner = r >= m && r < m + n;
+        let mut c = 0;
+        while c < ch {
+            for u in 0..4 {
+                if c + u < ch {
+                    let x = _mm256_loadu_ps(s.add((c + u) * 8));
+                    _mm256_storeu_ps(d.add(m + (c + u) * 8), x);
+                    if inner {
+                        acc[u] = _mm256_add_ps(acc[u], x);
+                    }
+                }
+            }
+            c += 4;
         }
     }
     let mean = combine(acc) / (n * n) as f32;
