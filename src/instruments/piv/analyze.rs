@@ -76,6 +76,10 @@ pub struct Settings {
     /// (1 = all); its field, interpolated, only sets the integer offsets
     /// of the full-resolution refinement, which runs at every window.
     pub first_locate_stride: usize,
+    /// Deformed passes: the direct correlation's climb compares each lag
+    /// with its four edge neighbours only (5 lags per step; the Gaussian
+    /// fit uses those four anyway). false = the 3 x 3 neighbourhood.
+    pub direct_plus: bool,
 }
 
 impl Default for Settings {
@@ -98,6 +102,7 @@ impl Default for Settings {
             first_refine: true,
             unbias: false,
             first_locate_stride: 2,
+            direct_plus: true,
         }
     }
 }
@@ -525,7 +530,9 @@ fn bin(img: &Img, q: usize, ox: usize, oy: usize) -> Img {
             let src = &img.data[(oy + yb * q + dy) * img.w + ox..];
             for (xb, o) in row.iter_mut().enumerate() {
                 let s = &src[xb * q..xb * q + q];
-                *o += s.iter().sum::<f32>();
+                // q = 2: the same two-term sum (0 + s0 + s1 = s0 + s1 for
+                // the non-negative pixels), without the iterator's loop
+                *o += if q == 2 { s[0] + s[1] } else { s.iter().sum::<f32>() };
             }
         }
     });
@@ -713,7 +720,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = pv;
                     }
                 }
-                correlate_pass(da, db, &grid, None, set.direct, Fit { plus: false, unbias: set.unbias }, &mut fft_fallback)
+                correlate_pass(da, db, &grid, None, set.direct, Fit { plus: set.direct_plus, unbias: set.unbias }, &mut fft_fallback)
             }
             Some(f) => {
                 let mut offs = Vec::with_capacity(nwin);

@@ -68,6 +68,10 @@ pub enum Command {
         /// in x and y (1 = every window).
         #[arg(long, default_value_t = 2)]
         first_locate_stride: usize,
+        /// Deformed passes: climb over the 3 x 3 lag neighbourhood (default:
+        /// the four edge neighbours).
+        #[arg(long)]
+        direct_3x3: bool,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
@@ -182,6 +186,7 @@ pub fn run(cmd: Command) -> Result<()> {
             no_first_refine,
             unbias,
             first_locate_stride,
+            direct_3x3,
             median_threshold,
             truth,
             border,
@@ -208,6 +213,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 first_refine: !no_first_refine,
                 unbias,
                 first_locate_stride,
+                direct_plus: !direct_3x3,
                 median_threshold,
                 ..Settings::default()
             };
