@@ -261,17 +261,63 @@ fn binned_first_pass_meets_the_same_bounds() {
     // `first_bin = 2` runs the first (64 px) pass on 2 x 2-binned frames;
     // the two full-resolution deformed passes after it must meet the same
     // a-priori bounds as the default (sub-pixel shifts 0.02 px, the vortex
-    // 0.05 px; see the two tests above for their justification).
-    let set = Settings { first_bin: 2, ..Settings::default() };
-    for (k, s) in [0.3, 0.5, 1.0, 1.5].iter().enumerate() {
-        let field = Field::Uniform { dx: *s, dy: -0.6 * s };
-        let (a, b) = pair(384, 256, 0.05, field, 200 + k as u64);
-        let (bu, bv, rms, n) = errors(&a, &b, &set, field, 32.0);
-        assert!(n > 50);
-        assert!(bu.abs() < 0.02 && bv.abs() < 0.02 && rms < 0.02, "s = {s}: bias ({bu}, {bv}) rms {rms}");
+    // 0.05 px; see the two tests above for their justification). Checked
+    // for every variant of the binned first pass: refined at full
+    // resolution (the default, binned on every or every second window)
+    // and the plain binned estimate, and the full-resolution first pass.
+    let variants = [
+        Settings { first_bin: 2, ..Settings::default() },
+        Settings { first_bin: 2, first_locate_stride: 1, ..Settings::default() },
+        Settings { first_bin: 2, first_refine: false, ..Settings::default() },
+        Settings { first_bin: 1, ..Settings::default() },
+    ];
+    for set in &variants {
+        for (k, s) in [0.3, 0.5, 1.0, 1.5].iter().enumerate() {
+            let field = Field::Uniform { dx: *s, dy: -0.6 * s };
+            let (a, b) = pair(384, 256, 0.05, field, 200 + k as u64);
+            let (bu, bv, rms, n) = errors(&a, &b, set, field, 32.0);
+            assert!(n > 50);
+            assert!(bu.abs() < 0.02 && bv.abs() < 0.02 && rms < 0.02, "{set:?} s = {s}: bias ({bu}, {bv}) rms {rms}");
+        }
+        let field = Field::Lamb { rc: 80.0, vmax: 4.0, dx: 0.0, dy: 0.0 };
+        let (a, b) = pair(448, 384, 0.05, field, 11);
+        let (bu, bv, rms, _) = errors(&a, &b, set, field, 32.0);
+        assert!(rms < 0.05 && bu.abs() < 0.01 && bv.abs() < 0.01, "{set:?} vortex: bias ({bu}, {bv}) rms {rms}");
     }
-    let field = Field::Lamb { rc: 80.0, vmax: 4.0, dx: 0.0, dy: 0.0 };
-    let (a, b) = pair(448, 384, 0.05, field, 11);
-    let (bu, bv, rms, _) = errors(&a, &b, &set, field, 32.0);
-    assert!(rms < 0.05 && bu.abs() < 0.01 && bv.abs() < 0.01, "vortex: bias ({bu}, {bv}) rms {rms}");
+}
+
+#[test]
+fn integer_shift_is_exact_with_the_full_resolution_first_pass_too() {
+    // The default's first pass is binned and refined (first_bin 2); the
+    // full-resolution first pass (first_bin 1) must meet the same bound
+    // as `integer_shift_is_exact_to_1e_3px` (same justification).
+    for (dx, dy) in [(2.0, -2.0), (4.0, 0.0)] {
+        let field = Field::Uniform { dx, dy };
+        let (a, b) = pair(320, 256, 0.05, field, 7);
+        let set = Settings { first_bin: 1, ..Settings::default() };
+        let (bu, bv, rms, _) = errors(&a, &b, &set, field, 32.0);
+        assert!(bu.abs() < 1e-3 && bv.abs() < 1e-3 && rms < 1e-3, "({dx},{dy}): bias ({bu}, {bv}) rms {rms}");
+    }
+}
+
+#[test]
+fn overlap_corrected_fit_removes_the_single_pass_bias() {
+    // One pass of 32 px windows on a uniform 0.2 px shift (no predictor).
+    // Only the overlapping part of two windows correlates, so the expected
+    // correlation is weighted by (1 - |l| / 32) per axis; the plain
+    // three-point Gaussian fit then returns d / (1 - 2 sigma^2 ln(1 - 1/32))
+    // ~ 0.92 d for sigma^2 ~ 1.3 px^2 (3 px particles, pixel-integrated):
+    // a bias of about -0.016 px at d = 0.2. Dividing the three values by
+    // their overlap fractions removes it in expectation; what is left is
+    // the mean of ~300 random errors of ~0.01 px (std of the mean ~0.001
+    // px), so |bias| < 0.004 px with the correction and < -0.01 px without.
+    let field = Field::Uniform { dx: 0.2, dy: 0.0 };
+    let (a, b) = pair(640, 384, 0.05, field, 9);
+    let plain = Settings { passes: 1, ..Settings::default() };
+    let corrected = Settings { unbias: true, ..plain.clone() };
+    let (bu0, _, _, n) = errors(&a, &b, &plain, field, 32.0);
+    let (bu1, bv1, _, _) = errors(&a, &b, &corrected, field, 32.0);
+    assert!(n > 200);
+    assert!(bu0 < -0.01, "plain fit bias {bu0}: expected ~ -0.016 px");
+    assert!(bu1.abs() < 0.004 && bv1.abs() < 0.004, "corrected fit bias ({bu1}, {bv1})");
 }

@@ -50,16 +50,18 @@ pub struct Settings {
     /// instead of image deformation (only the last pass deforms).
     pub offset_intermediate: bool,
     /// Deformed passes: direct spatial correlation around lag 0 with an
-    /// FFT fallback (see `correlate::direct_peak`); false = FFT everywhere.
+    /// FFT fallback (see `correlate::direct_peak`); false = FFT in every
+    /// deformed or offset pass (the refinement of a binned first pass,
+    /// `first_refine`, is a direct correlation either way).
     pub direct: bool,
     /// First pass on frames binned `first_bin` x `first_bin` (1 = off):
     /// the same windows (px) at 1/first_bin the resolution, so its FFTs
-    /// are first_bin^2 smaller. The first pass only has to bring the
-    /// residual of the second within its direct-correlation search
-    /// (|lag| <= 2 px); the later passes are full resolution. Ignored when
-    /// the first window or step is not a multiple of it. Default 1: the
-    /// coarser predictor leaves ~0.001 px more error after the last pass
-    /// at integer shifts (docs/piv.md, session 3).
+    /// are first_bin^2 smaller; with `first_refine` (default) the binned
+    /// FFT only locates the peak and the first pass's value comes from a
+    /// full-resolution direct correlation around it. Ignored when the
+    /// first window or step is not a multiple of it. Default 2 (session 4;
+    /// without the refinement the coarser predictor leaves ~0.001 px more
+    /// error at integer shifts, docs/piv.md session 3).
     pub first_bin: usize,
     /// With `first_bin` > 1: refine the binned first pass at full
     /// resolution (window offset by its rounded field, direct correlation;
@@ -569,7 +571,9 @@ fn refine_first(a: &Img, b: &Img, grid: &Grid, lg: &Grid, coarse: &[Peak], set: 
         offs.push((-hu, -hv, ou - hu, ov - hv));
         int.push((ou as f64, ov as f64));
     }
-    let mut p = correlate_pass(a, b, grid, Some(&offs), set.direct, Fit { plus: true, unbias: set.unbias }, fft_fallback);
+    // always the direct correlation (a local climb around the located peak;
+    // `direct` = false concerns the deformed passes)
+    let mut p = correlate_pass(a, b, grid, Some(&offs), true, Fit { plus: true, unbias: set.unbias }, fft_fallback);
     for (pk, (ou, ov)) in p.iter_mut().zip(int) {
         if pk.ok {
             pk.dx += ou;

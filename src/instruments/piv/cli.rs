@@ -45,8 +45,10 @@ pub enum Command {
         /// Integer window offset only (no image deformation).
         #[arg(long)]
         no_deform: bool,
-        /// FFT correlation in every pass (default: deformed passes use the
-        /// direct correlation around the predictor, FFT as fallback).
+        /// FFT correlation in every deformed / offset pass (default: they
+        /// use the direct correlation around the predictor, FFT as
+        /// fallback; the refinement of the binned first pass is direct
+        /// either way).
         #[arg(long)]
         fft_only: bool,
         /// First pass on frames binned N x N (window and step / N), then
