@@ -9,12 +9,14 @@
 //! predicted displacement (so the estimate belongs to the window centre at
 //! mid-time), measures the residual and adds it to the predictor.
 
-use super::correlate::{direct_peak, find_peak, Correlator, Peak};
+use super::correlate::{direct_peak, find_peak, Correlator, Fit, Peak, Win};
 use super::image::Img;
 use super::deform::deform_pair;
 use super::interp::{prefilter_into, GridField, Interp};
 use super::validate::{median_test, replace_flagged};
 use rayon::prelude::*;
+
+mod extract;
 
 #[derive(Debug, Clone)]
 pub struct Settings {
@@ -48,21 +50,42 @@ pub struct Settings {
     /// instead of image deformation (only the last pass deforms).
     pub offset_intermediate: bool,
     /// Deformed passes: direct spatial correlation around lag 0 with an
-    /// FFT fallback (see `correlate::direct_peak`); false = FFT everywhere.
+    /// FFT fallback (see `correlate::direct_peak`); false = FFT in every
+    /// deformed or offset pass (the refinement of a binned first pass,
+    /// `first_refine`, is a direct correlation either way).
     pub direct: bool,
     /// First pass on frames binned `first_bin` x `first_bin` (1 = off):
     /// the same windows (px) at 1/first_bin the resolution, so its FFTs
-    /// are first_bin^2 smaller. The first pass only has to bring the
-    /// residual of the second within its direct-correlation search
-    /// (|lag| <= 2 px); the later passes are full resolution. Ignored when
-    /// the first window or step is not a multiple of it. Default 1: the
-    /// coarser predictor leaves ~0.001 px more error after the last pass
-    /// at integer shifts (docs/piv.md, session 3).
+    /// are first_bin^2 smaller; with `first_refine` (default) the binned
+    /// FFT only locates the peak and the first pass's value comes from a
+    /// full-resolution direct correlation around it. Ignored when the
+    /// first window or step is not a multiple of it. Default 2 (session 4;
+    /// without the refinement the coarser predictor leaves ~0.001 px more
+    /// error at integer shifts, docs/piv.md session 3).
     pub first_bin: usize,
     /// Windows whose grey-level standard deviation in either frame is
     /// below this (grey levels) hold no particle image and are flagged
     /// like empty ones (signal.rs); 0 = off (default).
     pub min_window_std: f64,
+    /// With `first_bin` > 1: refine the binned first pass at full
+    /// resolution (window offset by its rounded field, direct correlation;
+    /// see `refine_first`). false = the binned estimate is the first pass.
+    pub first_refine: bool,
+    /// Sub-pixel fit of the overlap-corrected correlation (each value
+    /// divided by the overlap fraction of its lag, see
+    /// `correlate::gauss3_overlap`): removes the ~8% bias toward zero of
+    /// 32 px windows that iterative deformation otherwise carries over
+    /// from pass to pass.
+    pub unbias: bool,
+    /// With `first_refine`: the binned first pass runs on every
+    /// `first_locate_stride`-th window of the first-pass grid in x and y
+    /// (1 = all); its field, interpolated, only sets the integer offsets
+    /// of the full-resolution refinement, which runs at every window.
+    pub first_locate_stride: usize,
+    /// Deformed passes: the direct correlation's climb compares each lag
+    /// with its four edge neighbours only (5 lags per step; the Gaussian
+    /// fit uses those four anyway). false = the 3 x 3 neighbourhood.
+    pub direct_plus: bool,
 }
 
 impl Default for Settings {
@@ -81,8 +104,12 @@ impl Default for Settings {
             interp_intermediate: Some(Interp::Cubic),
             direct: true,
             offset_intermediate: false,
-            first_bin: 1,
             min_window_std: 0.0,
+            first_bin: 2,
+            first_refine: true,
+            unbias: false,
+            first_locate_stride: 2,
+            direct_plus: true,
         }
     }
 }
@@ -267,6 +294,13 @@ fn center_sumsq(v: &mut [f32], n: usize, mean: f32) -> f32 {
 fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
     let (w, h) = (img.w as isize, img.h as isize);
     let inside = x0 >= 0 && y0 >= 0 && x0 + n as isize <= w && y0 + n as isize <= h;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if inside && n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            return unsafe { extract::extract_inside(&img.data, img.w, x0 as usize, y0 as usize, n, out) };
+        }
+    }
     let out = &mut out[..n * n];
     let mean = if inside {
         let mut acc = Acc::default();
@@ -295,6 +329,13 @@ fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
 /// [`extract`] (for n a multiple of 8).
 #[inline(always)]
 fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &mut [f32]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            return unsafe { extract::extract_periodic(&img.data, img.w, x0, y0, n, m, out) };
+        }
+    }
     let bw = n + 2 * m;
     let out = &mut out[..bw * bw];
     let mut acc = Acc::default();
@@ -333,7 +374,7 @@ const DIRECT_MARGIN: usize = 4;
 /// [`direct_peak`]), circular like the FFT path (b periodically padded),
 /// evaluated only at the lags the peak search needs; None for the windows
 /// that need the FFT.
-fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Option<Peak>> {
+fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, fit: Fit) -> Vec<Option<Peak>> {
     let n = grid.win;
     let m = DIRECT_MARGIN;
     let bw = n + 2 * m;
@@ -344,14 +385,14 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
             || (vec![0f32; n * n], vec![0f32; n * n], vec![0f32; bw * bw]),
             |bufs, k| {
                 let o = offsets.map(|o| o[k]).unwrap_or((0, 0, 0, 0));
-                direct_window(a, b, grid, k, &o, bufs)
+                direct_window(a, b, grid, k, &o, fit, bufs)
             },
         )
         .collect()
 }
 
 /// One window of [`direct_grid`].
-fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
+fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), fit: Fit, bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
     let (wa, wn, wb) = (&mut bufs.0[..], &mut bufs.1[..], &mut bufs.2[..]);
     let n = grid.win;
     let m = DIRECT_MARGIN;
@@ -360,7 +401,27 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
     let (i, j) = (k % grid.nx, k / grid.nx);
     let (x0, y0) = ((grid.x0 + i * grid.step) as isize, (grid.y0 + j * grid.step) as isize);
     let (ax, ay, bx, by) = *o;
-    let va = extract(a, x0 + ax, y0 + ay, n, wa);
+    // frame A's window is read in place where it lies inside the image
+    // (AVX2: its mean and variance without a copy, the lags centre it on
+    // the fly: the same values as the centred copy)
+    let (xa, ya) = (x0 + ax, y0 + ay);
+    let a_in = xa >= 0 && ya >= 0 && xa as usize + n <= a.w && ya as usize + n <= a.h;
+    #[allow(unused_mut)]
+    let mut stats = None;
+    #[cfg(target_arch = "x86_64")]
+    {
+        if a_in && n % 8 == 0 && super::interp::use_avx2() {
+            // SAFETY: AVX2 checked; the kernel asserts its bounds
+            stats = Some(unsafe { extract::stats_inside(&a.data, a.w, xa as usize, ya as usize, n) });
+        }
+    }
+    let (va, win) = match stats {
+        Some((mean, var)) => (var, Win { data: &a.data[ya as usize * a.w + xa as usize..], stride: a.w, mean }),
+        None => {
+            let va = extract(a, xa, ya, n, wa);
+            (va, Win { data: &wa[..], stride: n, mean: 0.0 })
+        }
+    };
     let (xb, yb) = (x0 + bx, y0 + by);
     let inside = xb >= 0 && yb >= 0 && xb as usize + n <= b.w && yb as usize + n <= b.h;
     // periodic padding: lag l reads b((x + l) mod n), the circular
@@ -383,7 +444,7 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
     if !(va > tiny && vb > tiny) {
         return Some(Peak::NONE);
     }
-    direct_peak(wa, wb, n, m)
+    direct_peak(&win, wb, n, m, fit)
 }
 
 /// Correlate every window of `grid` between `a` and `b`, with integer
@@ -392,13 +453,13 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
 /// One pass's correlation peaks: the direct correlation at the needed lags
 /// where `direct` (FFT for the windows it cannot settle, counted in
 /// `fft_fallback`), else FFT for every window.
-fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fft_fallback: &mut usize) -> Vec<Peak> {
+fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fit: Fit, fft_fallback: &mut usize) -> Vec<Peak> {
     if !direct {
-        return correlate_grid(a, b, grid, offsets);
+        return correlate_grid(a, b, grid, offsets, fit.unbias);
     }
-    let d = direct_grid(a, b, grid, offsets);
+    let d = direct_grid(a, b, grid, offsets, fit);
     let need: Vec<usize> = (0..d.len()).filter(|&k| d[k].is_none()).collect();
-    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need) };
+    let fb = if need.is_empty() { Vec::new() } else { correlate_subset(a, b, grid, offsets, &need, fit.unbias) };
     let mut out: Vec<Peak> = d.iter().map(|p| p.unwrap_or(Peak::NONE)).collect();
     for (q, &k) in need.iter().enumerate() {
         out[k] = fb[q];
@@ -407,13 +468,13 @@ fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize
     out
 }
 
-fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>) -> Vec<Peak> {
+fn correlate_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, unbias: bool) -> Vec<Peak> {
     let all: Vec<usize> = (0..grid.nx * grid.ny).collect();
-    correlate_subset(a, b, grid, offsets, &all)
+    correlate_subset(a, b, grid, offsets, &all, unbias)
 }
 
 /// FFT correlation of the windows `ks` of `grid` (results in the order of `ks`).
-fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, ks: &[usize]) -> Vec<Peak> {
+fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, ks: &[usize], unbias: bool) -> Vec<Peak> {
     let n = grid.win;
     let corr = Correlator::new(n);
     let nwin = ks.len();
@@ -442,15 +503,15 @@ fn correlate_subset(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isi
                     (false, false) => (Peak::NONE, Peak::NONE),
                     (true, false) => {
                         corr.correlate(s, wa1, wb1, None);
-                        (find_peak(&s.plane1, n, max_lag), Peak::NONE)
+                        (find_peak(&s.plane1, n, max_lag, unbias), Peak::NONE)
                     }
                     (false, true) => {
                         corr.correlate(s, wa2, wb2, None);
-                        (Peak::NONE, find_peak(&s.plane1, n, max_lag))
+                        (Peak::NONE, find_peak(&s.plane1, n, max_lag, unbias))
                     }
                     (true, true) => {
                         corr.correlate(s, wa1, wb1, Some((wa2, wb2)));
-                        (find_peak(&s.plane1, n, max_lag), find_peak(&s.plane2, n, max_lag))
+                        (find_peak(&s.plane1, n, max_lag, unbias), find_peak(&s.plane2, n, max_lag, unbias))
                     }
                 }
             },
@@ -476,11 +537,55 @@ fn bin(img: &Img, q: usize, ox: usize, oy: usize) -> Img {
             let src = &img.data[(oy + yb * q + dy) * img.w + ox..];
             for (xb, o) in row.iter_mut().enumerate() {
                 let s = &src[xb * q..xb * q + q];
-                *o += s.iter().sum::<f32>();
+                // q = 2: the same two-term sum (0 + s0 + s1 = s0 + s1 for
+                // the non-negative pixels), without the iterator's loop
+                *o += if q == 2 { s[0] + s[1] } else { s.iter().sum::<f32>() };
             }
         }
     });
     out
+}
+
+/// Full-resolution refinement of the binned first pass: the binned field
+/// (median-tested, outliers replaced) rounded to whole pixels gives each
+/// window an integer offset (split symmetrically between the frames, as in
+/// the `deform = false` passes); the windows of the first-pass size are then
+/// correlated at full resolution around that offset by the direct
+/// correlation (FFT where the climb leaves its +-2 px range). So the first
+/// pass's sub-pixel part comes from full-resolution windows, with less loss
+/// of pairs than the unshifted windows of a plain first pass (window
+/// offset, Westerweel et al. 1997); the binned FFT only locates the peak.
+///
+/// `coarse` holds the binned peaks on the locator grid `lg` (the first
+/// pass's grid or a sparser one); their median-tested field is interpolated
+/// bilinearly to the first pass's window centres before rounding.
+fn refine_first(a: &Img, b: &Img, grid: &Grid, lg: &Grid, coarse: &[Peak], set: &Settings, fft_fallback: &mut usize) -> Vec<Peak> {
+    let nwin = grid.nx * grid.ny;
+    let mut u: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dx } else { 0.0 }).collect();
+    let mut v: Vec<f64> = coarse.iter().map(|p| if p.ok { p.dy } else { 0.0 }).collect();
+    let bad: Vec<bool> = coarse.iter().map(|p| !p.ok).collect();
+    let flags = median_test(&u, &v, lg.nx, lg.ny, &bad, set.median_eps, set.median_threshold);
+    replace_flagged(&mut u, &mut v, lg.nx, lg.ny, &flags);
+    let loc = GridField { xs: lg.xs(), ys: lg.ys(), u, v };
+    let mut offs = Vec::with_capacity(nwin);
+    let mut int = Vec::with_capacity(nwin);
+    for k in 0..nwin {
+        let (pu, pv) = loc.at(grid.xc(k % grid.nx), grid.yc(k / grid.nx));
+        let (ou, ov) = (pu.round() as isize, pv.round() as isize);
+        let (hu, hv) = (ou.div_euclid(2), ov.div_euclid(2));
+        offs.push((-hu, -hv, ou - hu, ov - hv));
+        int.push((ou as f64, ov as f64));
+    }
+    // always the direct correlation (a local climb around the located peak;
+    // `direct` = false concerns the deformed passes)
+    let mut p = correlate_pass(a, b, grid, Some(&offs), true, Fit { plus: true, unbias: set.unbias }, fft_fallback);
+    for (pk, (ou, ov)) in p.iter_mut().zip(int) {
+        if pk.ok {
+            pk.dx += ou;
+            pk.dy += ov;
+        }
+    }
+    p
 }
 
 /// Separable [1 2 1]/4 smoothing of a grid field (edges replicated).
@@ -567,17 +672,32 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
         let peaks = match &pred {
             None if set.first_bin > 1 && win % set.first_bin == 0 && grid.step % set.first_bin == 0 => {
                 let q = set.first_bin;
-                let (ox, oy) = (grid.x0 % q, grid.y0 % q);
+                // the binned grid: the first pass's, or with `first_refine`
+                // every `first_locate_stride`-th window (it only locates
+                // the peaks that the refinement measures at every window)
+                let st = if set.first_refine { set.first_locate_stride.max(1) } else { 1 };
+                let lg = if st == 1 {
+                    grid.clone()
+                } else {
+                    let step = grid.step * st;
+                    let (nx, ny) = ((w - win) / step + 1, (h - win) / step + 1);
+                    Grid { win, step, nx, ny, x0: (w - win - (nx - 1) * step) / 2, y0: (h - win - (ny - 1) * step) / 2 }
+                };
+                let (ox, oy) = (lg.x0 % q, lg.y0 % q);
                 let (ba, bb) = rayon::join(|| bin(a, q, ox, oy), || bin(b, q, ox, oy));
-                let g = Grid { win: win / q, step: grid.step / q, nx: grid.nx, ny: grid.ny, x0: grid.x0 / q, y0: grid.y0 / q };
-                let mut p = correlate_grid(&ba, &bb, &g, None);
+                let g = Grid { win: win / q, step: lg.step / q, nx: lg.nx, ny: lg.ny, x0: lg.x0 / q, y0: lg.y0 / q };
+                let mut p = correlate_grid(&ba, &bb, &g, None, set.unbias);
                 for pk in p.iter_mut() {
                     pk.dx *= q as f64;
                     pk.dy *= q as f64;
                 }
-                p
+                if set.first_refine {
+                    refine_first(a, b, &grid, &lg, &p, set, &mut fft_fallback)
+                } else {
+                    p
+                }
             }
-            None => correlate_grid(a, b, &grid, None),
+            None => correlate_grid(a, b, &grid, None, set.unbias),
             Some(f) if set.deform && !(set.offset_intermediate && pass != last_pass) => {
                 let it = interp_of(pass);
                 let (ca, cb) = match coefs.iter().find(|c| c.0 == it) {
@@ -609,7 +729,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = pv;
                     }
                 }
-                correlate_pass(da, db, &grid, None, set.direct, &mut fft_fallback)
+                correlate_pass(da, db, &grid, None, set.direct, Fit { plus: set.direct_plus, unbias: set.unbias }, &mut fft_fallback)
             }
             Some(f) => {
                 let mut offs = Vec::with_capacity(nwin);
@@ -623,7 +743,7 @@ pub fn analyze_with(ws: &mut Workspace, a: &Img, b: &Img, set: &Settings) -> Res
                         v[j * grid.nx + i] = ov as f64;
                     }
                 }
-                correlate_pass(a, b, &grid, Some(&offs), set.direct, &mut fft_fallback)
+                correlate_pass(a, b, &grid, Some(&offs), set.direct, Fit { plus: false, unbias: set.unbias }, &mut fft_fallback)
             }
         };
         let low = super::signal::low_signal(a, b, &grid, set.min_window_std);

@@ -45,16 +45,35 @@ pub enum Command {
         /// Integer window offset only (no image deformation).
         #[arg(long)]
         no_deform: bool,
-        /// FFT correlation in every pass (default: deformed passes use the
-        /// direct correlation around the predictor, FFT as fallback).
+        /// FFT correlation in every deformed / offset pass (default: they
+        /// use the direct correlation around the predictor, FFT as
+        /// fallback; the refinement of the binned first pass is direct
+        /// either way).
         #[arg(long)]
         fft_only: bool,
-        /// First pass on frames binned N x N (window and step / N; the
-        /// predictor only needs ~0.2 px, the later passes are full
-        /// resolution); 1 = full resolution. 2 is ~25% faster and leaves
-        /// ~0.001 px more error at integer shifts.
-        #[arg(long, default_value_t = 1)]
+        /// First pass on frames binned N x N (window and step / N), then
+        /// refined at full resolution around the binned peak (see
+        /// --no-first-refine); 1 = the first pass's FFT at full resolution.
+        #[arg(long, default_value_t = 2)]
         first_bin: usize,
+        /// With --first-bin > 1: keep the binned estimate as the first pass
+        /// (no full-resolution refinement; faster, ~0.001 px more error at
+        /// integer shifts).
+        #[arg(long)]
+        no_first_refine: bool,
+        /// Overlap-corrected three-point Gaussian fit (each correlation
+        /// value divided by the overlap fraction of its lag; the plain fit
+        /// is biased ~8% toward zero at 32 px).
+        #[arg(long)]
+        unbias: bool,
+        /// With the refined binned first pass: bin-locate every Nth window
+        /// in x and y (1 = every window).
+        #[arg(long, default_value_t = 2)]
+        first_locate_stride: usize,
+        /// Deformed passes: climb over the 3 x 3 lag neighbourhood (default:
+        /// the four edge neighbours).
+        #[arg(long)]
+        direct_3x3: bool,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
         #[arg(long, default_value_t = 2.0)]
         median_threshold: f64,
@@ -215,6 +234,10 @@ pub fn run(cmd: Command) -> Result<()> {
             no_deform,
             fft_only,
             first_bin,
+            no_first_refine,
+            unbias,
+            first_locate_stride,
+            direct_3x3,
             median_threshold,
             min_std,
             truth,
@@ -239,6 +262,10 @@ pub fn run(cmd: Command) -> Result<()> {
                 offset_intermediate: interp_intermediate == "offset",
                 direct: !fft_only,
                 first_bin,
+                first_refine: !no_first_refine,
+                unbias,
+                first_locate_stride,
+                direct_plus: !direct_3x3,
                 median_threshold,
                 min_window_std: min_std,
                 ..Settings::default()

@@ -202,7 +202,10 @@ unsafe fn transpose_avx(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
 /// fit it with the three-point Gaussian estimator in x and y separately
 /// (parabolic where a neighbour is not positive). Lags beyond `max_lag`
 /// are not searched.
-pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
+///
+/// `unbias`: divide the three values of each fit by the overlap fraction
+/// 1 - |l| / n of their lag l (see [`gauss3_overlap`]).
+pub fn find_peak(plane: &[f32], n: usize, max_lag: usize, unbias: bool) -> Peak {
     let (mut best, mut bi) = (f32::NEG_INFINITY, usize::MAX);
     let ok = |i: usize| i <= max_lag || i >= n - max_lag;
     for y in 0..n {
@@ -224,9 +227,8 @@ pub fn find_peak(plane: &[f32], n: usize, max_lag: usize) -> Peak {
     let (px, py) = (bi % n, bi / n);
     let at = |x: usize, y: usize| plane[y * n + x] as f64;
     let c0 = best as f64;
-    let fit = |cm: f64, cp: f64| -> f64 { gauss3(cm, c0, cp) };
-    let ddx = fit(at((px + n - 1) % n, py), at((px + 1) % n, py));
-    let ddy = fit(at(px, (py + n - 1) % n), at(px, (py + 1) % n));
+    let ddx = gauss3_overlap(at((px + n - 1) % n, py), c0, at((px + 1) % n, py), lag(px), n, unbias);
+    let ddy = gauss3_overlap(at(px, (py + n - 1) % n), c0, at(px, (py + 1) % n), lag(py), n, unbias);
     Peak { dx: lag(px) as f64 + ddx, dy: lag(py) as f64 + ddy, strength: c0, ok: true }
 }
 
@@ -241,40 +243,62 @@ fn sum8(s: &[f32; 8]) -> f32 {
 /// fused multiply-adds (correctly rounded, so the AVX2 + FMA path gives the
 /// same value), summed in a fixed order.
 #[inline(always)]
-fn lag_value(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
+fn lag_value(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     let mut acc = [0f32; 8];
     let ch = n / 8;
     let mut tail = 0f32;
+    let am = a.mean;
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
         for c in 0..ch {
             let aa: &[f32; 8] = ar[c * 8..c * 8 + 8].try_into().unwrap();
             let bb: &[f32; 8] = br[c * 8..c * 8 + 8].try_into().unwrap();
             for l in 0..8 {
-                acc[l] = aa[l].mul_add(bb[l], acc[l]);
+                acc[l] = (aa[l] - am).mul_add(bb[l], acc[l]);
             }
         }
         for c in ch * 8..n {
-            tail = ar[c].mul_add(br[c], tail);
+            tail = (ar[c] - am).mul_add(br[c], tail);
         }
     }
     sum8(&acc) + tail
 }
 
-fn direct_peak_impl(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    let bw = n + 2 * m;
-    let mut first = [0f32; 9];
-    for (q, f) in first.iter_mut().enumerate() {
-        *f = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
+/// Window of frame A for the direct correlation: row y at
+/// `data[y * stride..y * stride + n]`, `mean` subtracted on the fly (the
+/// window proper need not be copied; `mean` = 0 for an already centred
+/// copy: x - 0 = x exactly).
+#[derive(Clone, Copy)]
+pub struct Win<'a> {
+    pub data: &'a [f32],
+    pub stride: usize,
+    pub mean: f32,
+}
+
+/// Lags of the first sweep: the 3 x 3 neighbourhood of lag 0, or (plus) its
+/// centre and four edge neighbours; index (ly + 1) * 3 + lx + 1.
+fn first_lags(plus: bool) -> &'static [usize] {
+    if plus {
+        &[1, 3, 4, 5, 7]
+    } else {
+        &[0, 1, 2, 3, 4, 5, 6, 7, 8]
     }
-    direct_peak_with(a, b, n, m, &first, lag_value)
+}
+
+fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+    let bw = n + 2 * m;
+    let mut first = [f32::NAN; 9];
+    for &q in first_lags(fit.plus) {
+        first[q] = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
+    }
+    direct_peak_with(a, b, n, m, &first, fit, lag_value)
 }
 
 /// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
 /// already evaluated), evaluating further lags with `lagv` as needed.
 #[inline(always)]
-fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], lagv: impl Fn(&[f32], &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
+fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], fit: Fit, lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
     let mut cache = [f32::NAN; 81];
@@ -301,7 +325,7 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
         let (mut bx, mut by, mut best) = (cx, cy, c0);
         for dy in -1..=1isize {
             for dx in -1..=1isize {
-                if dx == 0 && dy == 0 {
+                if (dx == 0 && dy == 0) || (fit.plus && dx != 0 && dy != 0) {
                     continue;
                 }
                 let v = get(cx + dx, cy + dy, &mut cache);
@@ -317,8 +341,8 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
                 return None;
             }
             let c0 = c0 as f64;
-            let ddx = gauss3(get(cx - 1, cy, &mut cache) as f64, c0, get(cx + 1, cy, &mut cache) as f64);
-            let ddy = gauss3(get(cx, cy - 1, &mut cache) as f64, c0, get(cx, cy + 1, &mut cache) as f64);
+            let ddx = gauss3_overlap(get(cx - 1, cy, &mut cache) as f64, c0, get(cx + 1, cy, &mut cache) as f64, cx, n, fit.unbias);
+            let ddy = gauss3_overlap(get(cx, cy - 1, &mut cache) as f64, c0, get(cx, cy + 1, &mut cache) as f64, cy, n, fit.unbias);
             return Some(Peak { dx: cx as f64 + ddx, dy: cy as f64 + ddy, strength: c0, ok: true });
         }
         cx = bx;
@@ -329,22 +353,24 @@ fn direct_peak_with(a: &[f32], b: &[f32], n: usize, m: usize, first: &[f32; 9], 
 /// AVX2 + FMA [`lag_value`]: same lanes, same order (bit-identical).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
+unsafe fn lag_value_avx2(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
     use std::arch::x86_64::*;
     let ch = n / 8;
     let mut acc = _mm256_setzero_ps();
     let mut tail = 0f32;
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
         for c in 0..ch {
             // SAFETY: c * 8 + 8 <= n = ar.len() = br.len()
-            let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
             let bb = _mm256_loadu_ps(br.as_ptr().add(c * 8));
             acc = _mm256_fmadd_ps(aa, bb, acc);
         }
         for c in ch * 8..n {
-            tail = ar[c].mul_add(br[c], tail);
+            tail = (ar[c] - am).mul_add(br[c], tail);
         }
     }
     let mut l = [0f32; 8];
@@ -357,18 +383,20 @@ unsafe fn lag_value_avx2(a: &[f32], b: &[f32], n: usize, bw: usize, ox: usize, o
 /// exactly the order of [`lag_value_avx2`]: `out[(ly + 1) * 3 + lx + 1]`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
+unsafe fn lags3x3_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
     use std::arch::x86_64::*;
     let bw = n + 2 * m;
     let ch = n / 8;
     let mut acc = [_mm256_setzero_ps(); 9];
     let mut tail = [0f32; 9];
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
     for y in 0..n {
-        let ar = &a[y * n..y * n + n];
+        let ar = &a.data[y * a.stride..y * a.stride + n];
         for c in 0..ch {
             // SAFETY: c * 8 + 8 <= n; b rows y + m - 1 + dy < n + 2m, columns
             // m - 1 + dx + c * 8 + 8 <= n + 2m
-            let aa = _mm256_loadu_ps(ar.as_ptr().add(c * 8));
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
             for q in 0..9 {
                 let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
                 let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
@@ -379,7 +407,7 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
             let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
             let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
             for c in ch * 8..n {
-                tail[q] = ar[c].mul_add(br[c], tail[q]);
+                tail[q] = (ar[c] - am).mul_add(br[c], tail[q]);
             }
         }
     }
@@ -394,9 +422,51 @@ unsafe fn lags3x3_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> [f32; 9] {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    let first = lags3x3_avx2(a, b, n, m);
-    direct_peak_with(a, b, n, m, &first, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+    let first = if fit.plus { lags_plus_avx2(a, b, n, m) } else { lags3x3_avx2(a, b, n, m) };
+    direct_peak_with(a, b, n, m, &first, fit, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
+}
+
+/// The five lags 0, (+-1, 0), (0, +-1) in one sweep, each summed in exactly
+/// the order of [`lag_value_avx2`]; `out` indexed as in [`lags3x3_avx2`]
+/// (diagonals NaN = not evaluated).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn lags_plus_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
+    use std::arch::x86_64::*;
+    const Q: [usize; 5] = [1, 3, 4, 5, 7];
+    let bw = n + 2 * m;
+    let ch = n / 8;
+    let mut acc = [_mm256_setzero_ps(); 5];
+    let mut tail = [0f32; 5];
+    let am = a.mean;
+    let amv = _mm256_set1_ps(am);
+    for y in 0..n {
+        let ar = &a.data[y * a.stride..y * a.stride + n];
+        for c in 0..ch {
+            // SAFETY: as in lags3x3_avx2
+            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
+            for (i, q) in Q.iter().enumerate() {
+                let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+                let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
+                acc[i] = _mm256_fmadd_ps(aa, bb, acc[i]);
+            }
+        }
+        for (i, q) in Q.iter().enumerate() {
+            let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
+            let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
+            for c in ch * 8..n {
+                tail[i] = (ar[c] - am).mul_add(br[c], tail[i]);
+            }
+        }
+    }
+    let mut out = [f32::NAN; 9];
+    for (i, q) in Q.iter().enumerate() {
+        let mut l = [0f32; 8];
+        _mm256_storeu_ps(l.as_mut_ptr(), acc[i]);
+        out[*q] = sum8(&l) + tail[i];
+    }
+    out
 }
 
 /// Direct (spatial-domain) correlation for a pass whose windows are already
@@ -412,16 +482,54 @@ unsafe fn direct_peak_avx2(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<P
 /// Returns None when the climb reaches |lag| = m - 1 (the caller falls back
 /// to the FFT correlation) or the peak is not positive. Lanes are summed in
 /// a fixed order, so the value does not depend on the SIMD path.
-pub fn direct_peak(a: &[f32], b: &[f32], n: usize, m: usize) -> Option<Peak> {
-    debug_assert!(a.len() >= n * n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
+///
+/// `fit.plus`: the climb looks at the four edge neighbours only (5 lags
+/// per step instead of 9; the Gaussian fit uses only those), for a
+/// first-pass refinement whose estimate only feeds the predictor;
+/// `fit.unbias` as in [`find_peak`].
+pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+    assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
     #[cfg(target_arch = "x86_64")]
     {
         if super::interp::use_avx2_fma() {
             // SAFETY: AVX2 and FMA support checked just above.
-            return unsafe { direct_peak_avx2(a, b, n, m) };
+            return unsafe { direct_peak_avx2(a, b, n, m, fit) };
         }
     }
-    direct_peak_impl(a, b, n, m)
+    direct_peak_impl(a, b, n, m, fit)
+}
+
+/// Options of the direct correlation's peak search and fit.
+#[derive(Debug, Clone, Copy)]
+pub struct Fit {
+    /// Climb over the four edge neighbours only (5 lags per step).
+    pub plus: bool,
+    /// Overlap-corrected fit ([`gauss3_overlap`]).
+    pub unbias: bool,
+}
+
+/// [`gauss3`] of the values at lags l - 1, l, l + 1 (one axis) of an
+/// n-point window correlation, each divided by the overlap fraction
+/// 1 - |lag| / n of its lag when `unbias`. Why: only the part of a window
+/// whose shifted position stays inside the other window correlates (the
+/// wrapped part of the circular correlation is uncorrelated), so the
+/// expected correlation is the particle-image correlation times
+/// (1 - |lx| / n)(1 - |ly| / n) (Westerweel 1997, Meas. Sci. Technol. 8;
+/// Raffel et al. 2018). That weight is symmetric about lag 0, so it adds
+/// 2 ln(1 - 1/n) to both neighbours' logarithms and widens the fitted
+/// curvature: the estimate of a displacement d near 0 is
+/// d sigma^-2 / (sigma^-2 - 2 ln(1 - 1/n)) ~ 0.92 d for 32 px windows and
+/// correlation peaks of sigma^2 ~ 1.3 px^2 (3 px particles), measured
+/// 0.924 without the correction. Iterative deformation carries that 8% of
+/// the predictor's error into every pass; divided out, the fit is unbiased
+/// in expectation. The weight of the other axis is common to the three
+/// values and cancels.
+pub fn gauss3_overlap(cm: f64, c0: f64, cp: f64, l: isize, n: usize, unbias: bool) -> f64 {
+    if !unbias {
+        return gauss3(cm, c0, cp);
+    }
+    let w = |k: isize| 1.0 - (k.unsigned_abs() as f64) / n as f64;
+    gauss3(cm / w(l - 1), c0 / w(l), cp / w(l + 1))
 }
 
 /// Three-point Gaussian sub-pixel offset of a peak c0 with neighbours cm,
