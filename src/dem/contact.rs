@@ -110,7 +110,10 @@ pub struct History {
 impl History {
     #[inline]
     pub fn is_active(&self) -> bool {
-        self.normal != V3::zeros()
+        // Component-wise (the same test as `normal != V3::zeros()`, without
+        // the generic iterator code it compiles to).
+        let n = &self.normal;
+        n.x != 0.0 || n.y != 0.0 || n.z != 0.0
     }
 }
 
@@ -141,18 +144,19 @@ fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
 
 /// Contact force on `a` for overlap `delta` > 0 along unit normal `n`
 /// (from a to b), relative contact-point velocity `v_ab` [2.20] at the time
-/// of the positions, reduced mass `m_ab` [2.18], collision step `dt`.
+/// of the positions, square root of the reduced mass `sqrt_m` = sqrt(m_ab)
+/// [2.18] (sqrt(kg); precomputed per pair type when monodisperse),
+/// collision step `dt`.
 /// `v_drift` is the relative contact-point velocity that moved the
 /// particles over the last step (the integrator's stored velocities): the
 /// tangential spring is integrated with it, as the positions are, so that
 /// normal and tangential springs see the same history. Updates the pair's
 /// history.
 #[inline(always)]
-pub fn contact_force(law: &LawConst, m_ab: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
+pub fn contact_force(law: &LawConst, sqrt_m: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
     let vn = v_ab.dot(&n);
     let v_t = v_ab - n * vn; // [2.21]-[2.22]
     // Normal force [2.15].
-    let sqrt_m = m_ab.sqrt();
     let fn_scalar = -law.k_n * delta - law.sn * sqrt_m * vn;
     let f_n = n * fn_scalar;
     let f_n_mag = fn_scalar.abs();

@@ -2,11 +2,13 @@
 //! and integration (physics.md sections 3-4).
 
 pub mod contact;
+pub mod forces;
 pub mod neighbor;
 pub mod particles;
 pub mod probe;
 pub mod placement;
 pub mod rows;
+pub mod split;
 pub mod system;
 pub mod walls;
 

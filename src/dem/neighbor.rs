@@ -19,8 +19,9 @@ pub struct NeighborList {
     /// Force of the last evaluation on the lower-index particle.
     pub out: Vec<PairForce>,
     /// Per pair: 1 when it was in contact in the last evaluation (its `out`
-    /// is the force), 0 when `out` is zero; lets the gather skip the zero
-    /// records without reading them.
+    /// is the force and its history is active), 0 when `out` is zero and the
+    /// history cleared; lets the gather skip the zero records without
+    /// reading them. Set from the carried histories at a build.
     pub active: Vec<u8>,
     /// Reverse index: pairs where particle j is the partner are
     /// rev_pair[rev_start[j]..rev_start[j+1]], ascending.
@@ -217,8 +218,10 @@ impl NeighborList {
         }
         self.out.clear();
         self.out.resize(npairs, PairForce::default());
+        // `active` marks the pairs whose history is active (the pair loop
+        // clears the history of a pair that leaves contact by this flag).
         self.active.clear();
-        self.active.resize(npairs, 0);
+        self.active.extend(self.hist.iter().map(|h| h.is_active() as u8));
         // Reverse index, in ascending pair order.
         self.rev_start.clear();
         self.rev_start.resize(n + 1, 0);

@@ -6,7 +6,7 @@
 //! fixed tie-break).
 
 /// Rows per sequential leaf task.
-const GRAIN: usize = 512;
+pub const GRAIN: usize = 512;
 
 /// A worst case found by a loop: a value and the index pair it belongs to.
 /// Combining keeps the larger value, ties broken by the smaller indices, so

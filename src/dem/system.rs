@@ -7,10 +7,11 @@
 //! order-independent, so results are bit-identical for any thread count.
 
 use crate::config::case::Integrator;
-use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
+use crate::dem::contact::{History, LawConst, V3};
+use crate::dem::forces::{KinM, KinX, Mono, Own};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
-use crate::dem::rows::{par_blocks3, par_rows3, Worst};
+use crate::dem::rows::{par_blocks3, Worst};
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
@@ -69,27 +70,18 @@ pub struct DemSystem {
     pub track_wall_force: bool,
     pub wall_force: Vec<V3>,
     pub wall_impulse: Vec<V3>,
-    /// Packed kinematics of the current evaluation (scratch).
-    kin: Vec<Kin>,
+    /// Packed kinematics of the current evaluation and the pair loop's
+    /// per-particle sums (scratch, see `forces.rs`).
+    pub(super) kin_x: Vec<KinX>,
+    pub(super) kin_m: Vec<KinM>,
+    pub(super) own: Vec<Own>,
+    /// Constants of a monodisperse system, refreshed at each neighbour build.
+    pub(super) mono: Option<Mono>,
     /// Per particle, the walls within reach (radius + skin) at the last
     /// neighbour build, as bits: the wall loop skips the others.
-    wall_mask: Vec<u64>,
+    pub(super) wall_mask: Vec<u64>,
     max_disp_sq: f64,
-    forces_valid: bool,
-}
-
-/// What the pair loop reads of one particle: position x and radius r (m),
-/// mass m (kg), stored velocity v and r w (m/s), and the half kicks of the
-/// last force dv = dt/2 F/m and dwr = r dt/2 T/I (m/s).
-#[derive(Debug, Clone, Copy, Default)]
-struct Kin {
-    x: V3,
-    r: f64,
-    m: f64,
-    v: V3,
-    wr: V3,
-    dv: V3,
-    dwr: V3,
+    pub(super) forces_valid: bool,
 }
 
 impl DemSystem {
@@ -132,7 +124,10 @@ impl DemSystem {
             wall_force: Vec::new(),
             wall_impulse: Vec::new(),
             wall_mask: vec![0; n],
-            kin: Vec::new(),
+            kin_x: Vec::new(),
+            kin_m: Vec::new(),
+            own: Vec::new(),
+            mono: None,
             max_disp_sq: 0.0,
             forces_valid: false,
         }
@@ -193,8 +188,8 @@ impl DemSystem {
         let dt = self.dt;
         match self.integrator {
             Integrator::SymplecticEuler => {
-                self.compute_forces()?;
-                self.kick_drift(dt, dt)?;
+                // Force evaluation fused with the kick and drift.
+                self.evaluate(Some((dt, dt)))?;
             }
             Integrator::VelocityVerlet => {
                 if !self.forces_valid {
@@ -209,209 +204,6 @@ impl DemSystem {
         self.time += dt;
         self.stats.steps += 1;
         Ok(())
-    }
-
-    /// Evaluate all forces and torques at the current state.
-    pub fn compute_forces(&mut self) -> Result<(), NumericalError> {
-        let n = self.p.len();
-        let dt = self.dt;
-        let pp = self.pp;
-        // Packed per-particle kinematics for the pair loop (one cache-friendly
-        // record per partner). The stored velocities lag the positions by half
-        // a step (symplectic Euler = leapfrog): the dash-pots use them plus half
-        // a kick of the last force (second-order damping), the tangential
-        // spring is integrated with the stored ones, as the positions are.
-        let half = 0.5 * dt;
-        {
-            let p = &self.p;
-            self.kin.resize(p.len(), Kin::default());
-            self.kin.par_iter_mut().enumerate().for_each(|(i, k)| {
-                let r = p.radius[i];
-                *k = Kin {
-                    x: p.pos[i],
-                    r,
-                    m: p.mass[i],
-                    v: p.vel[i],
-                    wr: p.omega[i] * r,
-                    dv: p.force[i] * (half * p.inv_mass[i]),
-                    dwr: p.torque[i] * (half * p.inv_inertia[i] * r),
-                };
-            });
-        }
-        let kin = &self.kin;
-        let partner = &self.nl.partner;
-        let start = &self.nl.start;
-        // Pair forces, each pair once, owned by its lower index.
-        let row_fn = |i: usize, hist: &mut [History], out: &mut [PairForce], act: &mut [u8]| -> (Worst, u64) {
-            let row = &partner[start[i] as usize..start[i + 1] as usize];
-            let a = &kin[i];
-            let mut worst = Worst::NONE;
-            let mut started = 0u64;
-            let n_row = row.len();
-            let (hist, out, act) = (&mut hist[..n_row], &mut out[..n_row], &mut act[..n_row]);
-            for k in 0..n_row {
-                let j = row[k];
-                let (h, o) = (&mut hist[k], &mut out[k]);
-                let b = &kin[j as usize];
-                let d = b.x - a.x;
-                let rs = a.r + b.r;
-                let dist2 = d.norm_squared();
-                if dist2 >= rs * rs {
-                    // Touch memory only when the pair was in contact.
-                    if h.is_active() {
-                        *h = History::default();
-                        *o = PairForce::default();
-                    }
-                    act[k] = 0;
-                    continue;
-                }
-                act[k] = 1;
-                let dist = dist2.sqrt();
-                let nrm = d / dist;
-                let delta = rs - dist;
-                let m_ab = a.m * b.m / (a.m + b.m);
-                let v_drift = (a.v - b.v) + (a.wr + b.wr).cross(&nrm);
-                let v_ab = v_drift + (a.dv - b.dv) + (a.dwr + b.dwr).cross(&nrm);
-                started += (!h.is_active()) as u64;
-                *o = contact_force(&pp, m_ab, nrm, delta, v_ab, v_drift, h, dt);
-                let ratio = delta / (2.0 * a.r.min(b.r));
-                if ratio > worst.value {
-                    worst = Worst { value: ratio, a: i as u32, b: j };
-                }
-            }
-            (worst, started)
-        };
-        let (worst_pair, pp_started) = par_rows3(start, 0, n, &mut self.nl.hist, &mut self.nl.out, &mut self.nl.active, (Worst::NONE, 0u64), &row_fn, &|a: (Worst, u64), b: (Worst, u64)| {
-            (a.0.max(b.0), a.1 + b.1)
-        });
-        let (worst_wall, wall_contacts, pw_started, wall_force) = self.gather();
-        if self.track_wall_force {
-            self.wall_force = wall_force;
-            self.wall_force.resize(self.walls.len(), V3::zeros());
-            self.wall_impulse.resize(self.walls.len(), V3::zeros());
-            for (j, f) in self.wall_impulse.iter_mut().zip(&self.wall_force) {
-                *j += f * dt;
-            }
-        }
-        let worst = worst_pair.max(worst_wall);
-        self.stats.wall_contacts = wall_contacts;
-        self.stats.pp_collisions += pp_started;
-        self.stats.pw_collisions += pw_started;
-        if worst.value > self.stats.max_overlap_over_d {
-            self.stats.max_overlap_over_d = worst.value;
-        }
-        if worst.value > self.max_overlap_over_d {
-            return Err(self.diagnose_overlap(worst));
-        }
-        self.forces_valid = true;
-        Ok(())
-    }
-
-    /// Sum pair, wall, gravity and external forces per particle, in a fixed
-    /// order: own pairs, reverse pairs, external, drag, walls.
-    fn gather(&mut self) -> (Worst, usize, u64, Vec<V3>) {
-        let mut force = std::mem::take(&mut self.p.force);
-        let mut torque = std::mem::take(&mut self.p.torque);
-        let half = 0.5 * self.dt;
-        let n = force.len();
-        let nw = self.walls.len();
-        let stride = nw.max(1);
-        let dt = self.dt;
-        let pw = self.pw;
-        let g = self.gravity;
-        let walls = &self.walls;
-        let wall_mask = &self.wall_mask;
-        let p = &self.p;
-        let nl = &self.nl;
-        let ext = &self.ext_force;
-        let (drag_c, drag_u) = (&self.drag_coef, &self.drag_gas_vel);
-        let track = self.track_wall_force;
-        let block = |lo: usize, hi: usize, f: &mut [V3], t: &mut [V3], wh: &mut [History]| -> (Worst, usize, u64, Vec<V3>) {
-            let mut worst = Worst::NONE;
-            let mut contacts = 0usize;
-            let mut started = 0u64;
-            let mut wall_f = if track { vec![V3::zeros(); nw] } else { Vec::new() };
-            for i in lo..hi {
-                let ri = p.radius[i];
-                // The previous force and torque, still in the output slots.
-                let (f_prev, t_prev) = (f[i - lo], t[i - lo]);
-                let mut fs = g * p.mass[i];
-                let mut nct = V3::zeros();
-                // Pairs not in contact hold a zero record: skipping them
-                // leaves the sums bit-identical (fs and nct start at +0.0 in
-                // every zero component and a round-to-nearest sum is never
-                // -0.0 unless both terms are, so adding +0.0 is exact).
-                let (s0, s1) = (nl.start[i] as usize, nl.start[i + 1] as usize);
-                for (pf, &a) in nl.out[s0..s1].iter().zip(&nl.active[s0..s1]) {
-                    if a != 0 {
-                        fs += pf.force;
-                        nct += pf.n_cross_ft;
-                    }
-                }
-                for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
-                    if nl.active[k as usize] != 0 {
-                        let pf = &nl.out[k as usize];
-                        fs -= pf.force;
-                        nct += pf.n_cross_ft;
-                    }
-                }
-                let mut ts = nct * ri;
-                if !ext.is_empty() {
-                    fs += ext[i];
-                }
-                if !drag_c.is_empty() {
-                    fs += (drag_u[i] - p.vel[i]) * drag_c[i];
-                }
-                let x = p.pos[i];
-                let hrow = &mut wh[(i - lo) * stride..(i - lo) * stride + nw];
-                let mut bits = wall_mask[i];
-                while bits != 0 {
-                    let w = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let wall = &walls[w];
-                    let slot = &mut hrow[w];
-                    match wall.gap(&x, ri) {
-                        Some(gap) if gap.distance < ri => {
-                            let delta = ri - gap.distance;
-                            let v_i = p.vel[i] + f_prev * (half * p.inv_mass[i]);
-                            let w_i = p.omega[i] + t_prev * (half * p.inv_inertia[i]);
-                            let v_ab = v_i + (w_i * ri).cross(&gap.normal);
-                            let v_drift = p.vel[i] + (p.omega[i] * ri).cross(&gap.normal);
-                            started += (!slot.is_active()) as u64;
-                            let pf = contact_force(&pw, p.mass[i], gap.normal, delta, v_ab, v_drift, slot, dt);
-                            fs += pf.force;
-                            ts += pf.n_cross_ft * ri;
-                            if track {
-                                wall_f[w] += pf.force;
-                            }
-                            contacts += 1;
-                            let ratio = delta / (2.0 * ri);
-                            if ratio > worst.value {
-                                worst = Worst { value: ratio, a: i as u32, b: u32::MAX - w as u32 };
-                            }
-                        }
-                        _ => {
-                            if slot.is_active() {
-                                *slot = History::default();
-                            }
-                        }
-                    }
-                }
-                f[i - lo] = fs;
-                t[i - lo] = ts;
-            }
-            (worst, contacts, started, wall_f)
-        };
-        let result = par_blocks3(0, n, &mut force, &mut torque, &mut self.wall_hist, stride, &block, &|a: (Worst, usize, u64, Vec<V3>), b: (Worst, usize, u64, Vec<V3>)| {
-            let mut wf = a.3;
-            for (x, y) in wf.iter_mut().zip(&b.3) {
-                *x += y;
-            }
-            (a.0.max(b.0), a.1 + b.1, a.2 + b.2, wf)
-        });
-        self.p.force = force;
-        self.p.torque = torque;
-        result
     }
 
     /// Rebuild the neighbour list if needed; on a rebuild also check that no
@@ -445,6 +237,7 @@ impl DemSystem {
                 *m = bits;
             });
             self.max_disp_sq = 0.0;
+            self.mono = Mono::of(&self.p.mass, &self.p.radius);
         }
         Ok(())
     }
@@ -471,6 +264,12 @@ impl DemSystem {
             m
         };
         let max_sq = par_blocks3(0, n, &mut p.pos, &mut p.vel, &mut p.omega, 1, &block, &|a: f64, b: f64| if !(b <= a) { b } else { a });
+        self.finish_drift(max_sq)
+    }
+
+    /// After a drift: record the largest squared displacement since the last
+    /// neighbour build (m^2), failing on a non-finite position.
+    pub(super) fn finish_drift(&mut self, max_sq: f64) -> Result<(), NumericalError> {
         if !max_sq.is_finite() {
             let i = self.p.pos.iter().position(|x| !x.iter().all(|v| v.is_finite())).unwrap_or(0);
             return Err(self.diagnose_bad(i, "a non-finite position after integration"));
@@ -489,7 +288,7 @@ impl DemSystem {
         });
     }
 
-    fn diagnose_overlap(&self, w: Worst) -> NumericalError {
+    pub(super) fn diagnose_overlap(&self, w: Worst) -> NumericalError {
         let a = w.a as usize;
         let xa = self.p.pos[a];
         let what = if w.b >= u32::MAX - self.walls.len() as u32 {

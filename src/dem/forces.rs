@@ -1,0 +1,343 @@
+//! One force evaluation of the DEM system, optionally fused with the
+//! symplectic-Euler kick and drift [2.35]:
+//!
+//! 1. pack the kinematics each pair reads (two records per particle: the
+//!    position/radius read by every listed pair's distance test, and the
+//!    motion read only by pairs in contact);
+//! 2. pair loop, parallel over the CSR rows of the half neighbour list: each
+//!    pair once, by its lower index, which also sums its own pairs' forces
+//!    (starting from its weight) while they are in registers;
+//! 3. per-particle gather, parallel over particle blocks: reverse pairs,
+//!    external force, drag, walls; then (fused) v += dt F/m, w += dt T/I,
+//!    x += dt v.
+//!
+//! Every sum runs in a fixed order (own pairs ascending, reverse pairs
+//! ascending, external, drag, walls) and every reduction is combined in a
+//! fixed tree, so results are bit-identical for any thread count.
+
+use crate::dem::contact::{contact_force, History, PairForce, V3};
+use crate::dem::rows::Worst;
+use crate::dem::split::{par_split, Pairs, Rows};
+use crate::dem::system::DemSystem;
+use crate::error::NumericalError;
+use rayon::prelude::*;
+
+/// What every listed pair reads of a partner: position x (m), radius r (m).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct KinX {
+    x: V3,
+    r: f64,
+}
+
+/// What a pair in contact reads of a partner: mass m (kg), stored velocity
+/// v and r w (m/s), and the half kicks of the last force dv = dt/2 F/m and
+/// dwr = r dt/2 T/I (m/s).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct KinM {
+    m: f64,
+    v: V3,
+    wr: V3,
+    dv: V3,
+    dwr: V3,
+}
+
+/// A particle's weight plus the sum of its own pairs' forces (N) and of
+/// their n x F_t (N), from the pair loop.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Own {
+    f: V3,
+    nct: V3,
+}
+
+/// Constants of a monodisperse system (all masses and radii equal):
+/// sqrt(m_ab) with m_ab = m m / (m + m) (sqrt(kg)), and the diameter (m).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Mono {
+    pub sqrt_m_ab: f64,
+    pub d: f64,
+}
+
+impl Mono {
+    /// The constants when every particle has the same mass and radius.
+    pub fn of(mass: &[f64], radius: &[f64]) -> Option<Mono> {
+        let (m, r) = (*mass.first()?, *radius.first()?);
+        let same = mass.iter().all(|&x| x == m) && radius.iter().all(|&x| x == r);
+        same.then(|| Mono { sqrt_m_ab: (m * m / (m + m)).sqrt(), d: 2.0 * r })
+    }
+}
+
+/// Results of the gather: worst wall overlap, wall contacts, wall contacts
+/// begun, per-wall force (when tracked), largest squared displacement since
+/// the last neighbour build (fused kick-drift only, m^2).
+type GatherOut = (Worst, usize, u64, Vec<V3>, f64);
+
+impl DemSystem {
+    /// Evaluate all forces and torques at the current state.
+    pub fn compute_forces(&mut self) -> Result<(), NumericalError> {
+        self.evaluate(None)
+    }
+
+    /// Evaluate forces and torques; with `kick = Some((dt_kick, dt_drift))`
+    /// also apply v += dt_kick F/m, w += dt_kick T/I, x += dt_drift v per
+    /// particle right after its force is complete (the same arithmetic as
+    /// the separate kick-drift). A pair overlap beyond the guard is reported
+    /// before anything moves; a wall overlap beyond it is found in the fused
+    /// gather, so its diagnosis shows the position after the drift.
+    pub(super) fn evaluate(&mut self, kick: Option<(f64, f64)>) -> Result<(), NumericalError> {
+        self.pack();
+        let (worst_pair, pp_started) = self.pair_forces();
+        let kick = if worst_pair.value > self.max_overlap_over_d { None } else { kick };
+        let (worst_wall, wall_contacts, pw_started, wall_force, max_sq) = self.gather(kick);
+        let dt = self.dt;
+        if self.track_wall_force {
+            self.wall_force = wall_force;
+            self.wall_force.resize(self.walls.len(), V3::zeros());
+            self.wall_impulse.resize(self.walls.len(), V3::zeros());
+            for (j, f) in self.wall_impulse.iter_mut().zip(&self.wall_force) {
+                *j += f * dt;
+            }
+        }
+        let worst = worst_pair.max(worst_wall);
+        self.stats.wall_contacts = wall_contacts;
+        self.stats.pp_collisions += pp_started;
+        self.stats.pw_collisions += pw_started;
+        if worst.value > self.stats.max_overlap_over_d {
+            self.stats.max_overlap_over_d = worst.value;
+        }
+        if worst.value > self.max_overlap_over_d {
+            return Err(self.diagnose_overlap(worst));
+        }
+        self.forces_valid = true;
+        if kick.is_some() {
+            self.finish_drift(max_sq)?;
+        }
+        Ok(())
+    }
+
+    /// Pack the pair loop's per-particle records. The stored velocities lag
+    /// the positions by half a step (symplectic Euler = leapfrog): the
+    /// dash-pots use them plus half a kick of the last force (second-order
+    /// damping), the tangential spring is integrated with the stored ones,
+    /// as the positions are.
+    fn pack(&mut self) {
+        let half = 0.5 * self.dt;
+        let p = &self.p;
+        let n = p.len();
+        self.kin_x.resize(n, KinX::default());
+        self.kin_m.resize(n, KinM::default());
+        self.own.resize(n, Own::default());
+        self.kin_x.par_iter_mut().zip(self.kin_m.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kx, km))| {
+            let r = p.radius[i];
+            *kx = KinX { x: p.pos[i], r };
+            *km = KinM {
+                m: p.mass[i],
+                v: p.vel[i],
+                wr: p.omega[i] * r,
+                dv: p.force[i] * (half * p.inv_mass[i]),
+                dwr: p.torque[i] * (half * p.inv_inertia[i] * r),
+            };
+        });
+    }
+
+    /// Pair forces, each pair once, by its lower index; fills the pairs'
+    /// `out`/`active`/`hist` and each particle's [`Own`] sum. Returns the
+    /// worst pair overlap and the contacts begun.
+    fn pair_forces(&mut self) -> (Worst, u64) {
+        let n = self.p.len();
+        let dt = self.dt;
+        let pp = self.pp;
+        let g = self.gravity;
+        let mono = self.mono;
+        let (kx, km) = (&self.kin_x, &self.kin_m);
+        let partner = &self.nl.partner;
+        let start = &self.nl.start;
+        let leaf = |lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): (Pairs<History>, Pairs<PairForce>, Pairs<u8>, Rows<Own>)| -> (Worst, u64) {
+            let base = start[lo] as usize;
+            let mut worst = Worst::NONE;
+            let mut started = 0u64;
+            for i in lo..hi {
+                let (s, e) = (start[i] as usize, start[i + 1] as usize);
+                let row = &partner[s..e];
+                let (hist, out, act) = (&mut hist[s - base..e - base], &mut out[s - base..e - base], &mut act[s - base..e - base]);
+                let (a, am) = (&kx[i], &km[i]);
+                let mut fs = g * am.m;
+                let mut nct = V3::zeros();
+                // Monodisperse: track the largest overlap, divide once.
+                let mut worst_delta = f64::NEG_INFINITY;
+                let mut worst_j = u32::MAX;
+                for k in 0..row.len() {
+                    let j = row[k];
+                    let (h, o) = (&mut hist[k], &mut out[k]);
+                    let b = &kx[j as usize];
+                    let d = b.x - a.x;
+                    let rs = a.r + b.r;
+                    let dist2 = d.norm_squared();
+                    if dist2 >= rs * rs {
+                        // Touch memory only when the pair was in contact
+                        // (`act` is 1 exactly when the history is active).
+                        if act[k] != 0 {
+                            *h = History::default();
+                            *o = PairForce::default();
+                        }
+                        act[k] = 0;
+                        continue;
+                    }
+                    act[k] = 1;
+                    let bm = &km[j as usize];
+                    let dist = dist2.sqrt();
+                    let nrm = d / dist;
+                    let delta = rs - dist;
+                    let sqrt_m = match mono {
+                        Some(c) => c.sqrt_m_ab,
+                        None => (am.m * bm.m / (am.m + bm.m)).sqrt(),
+                    };
+                    let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
+                    let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
+                    started += (!h.is_active()) as u64;
+                    let pf = contact_force(&pp, sqrt_m, nrm, delta, v_ab, v_drift, h, dt);
+                    *o = pf;
+                    fs += pf.force;
+                    nct += pf.n_cross_ft;
+                    if mono.is_some() {
+                        if delta > worst_delta {
+                            worst_delta = delta;
+                            worst_j = j;
+                        }
+                    } else {
+                        let ratio = delta / (2.0 * a.r.min(b.r));
+                        if ratio > worst.value {
+                            worst = Worst { value: ratio, a: i as u32, b: j };
+                        }
+                    }
+                }
+                if let Some(c) = mono {
+                    if worst_j != u32::MAX {
+                        worst = worst.max(Worst { value: worst_delta / c.d, a: i as u32, b: worst_j });
+                    }
+                }
+                own[i - lo] = Own { f: fs, nct };
+            }
+            (worst, started)
+        };
+        let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
+        par_split(Some(start), 0, n, pieces, &leaf, &|a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1))
+    }
+
+    /// Complete each particle's force and torque: own pairs (from the pair
+    /// loop), reverse pairs, external, drag, walls; then the optional fused
+    /// kick-drift.
+    fn gather(&mut self, kick: Option<(f64, f64)>) -> GatherOut {
+        let mut force = std::mem::take(&mut self.p.force);
+        let mut torque = std::mem::take(&mut self.p.torque);
+        let mut pos = std::mem::take(&mut self.p.pos);
+        let mut vel = std::mem::take(&mut self.p.vel);
+        let mut omega = std::mem::take(&mut self.p.omega);
+        let half = 0.5 * self.dt;
+        let n = force.len();
+        let nw = self.walls.len();
+        let stride = nw.max(1);
+        let dt = self.dt;
+        let pw = self.pw;
+        let walls = &self.walls;
+        let wall_mask = &self.wall_mask;
+        let p = &self.p;
+        let nl = &self.nl;
+        let own = &self.own;
+        let built = &self.nl.pos_at_build;
+        let ext = &self.ext_force;
+        let (drag_c, drag_u) = (&self.drag_coef, &self.drag_gas_vel);
+        let track = self.track_wall_force;
+        type Pieces<'a> = (Rows<'a, V3>, Rows<'a, V3>, Rows<'a, History>, Rows<'a, V3>, Rows<'a, V3>, Rows<'a, V3>);
+        let leaf = |lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): Pieces| -> GatherOut {
+            let mut worst = Worst::NONE;
+            let mut contacts = 0usize;
+            let mut started = 0u64;
+            let mut wall_f = if track { vec![V3::zeros(); nw] } else { Vec::new() };
+            let mut max_sq = 0.0f64;
+            for i in lo..hi {
+                let l = i - lo;
+                let ri = p.radius[i];
+                // The previous force and torque, still in the output slots.
+                let (f_prev, t_prev) = (f[l], t[l]);
+                let Own { f: mut fs, mut nct } = own[i];
+                for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
+                    if nl.active[k as usize] != 0 {
+                        let pf = &nl.out[k as usize];
+                        fs -= pf.force;
+                        nct += pf.n_cross_ft;
+                    }
+                }
+                let mut ts = nct * ri;
+                if !ext.is_empty() {
+                    fs += ext[i];
+                }
+                let (x, v, w) = (xs[l], vs[l], ws[l]);
+                if !drag_c.is_empty() {
+                    fs += (drag_u[i] - v) * drag_c[i];
+                }
+                let hrow = &mut wh[l * stride..l * stride + nw];
+                let mut bits = wall_mask[i];
+                while bits != 0 {
+                    let wi = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let slot = &mut hrow[wi];
+                    match walls[wi].gap(&x, ri) {
+                        Some(gap) if gap.distance < ri => {
+                            let delta = ri - gap.distance;
+                            let v_i = v + f_prev * (half * p.inv_mass[i]);
+                            let w_i = w + t_prev * (half * p.inv_inertia[i]);
+                            let v_ab = v_i + (w_i * ri).cross(&gap.normal);
+                            let v_drift = v + (w * ri).cross(&gap.normal);
+                            started += (!slot.is_active()) as u64;
+                            let pf = contact_force(&pw, p.mass[i].sqrt(), gap.normal, delta, v_ab, v_drift, slot, dt);
+                            fs += pf.force;
+                            ts += pf.n_cross_ft * ri;
+                            if track {
+                                wall_f[wi] += pf.force;
+                            }
+                            contacts += 1;
+                            let ratio = delta / (2.0 * ri);
+                            if ratio > worst.value {
+                                worst = Worst { value: ratio, a: i as u32, b: u32::MAX - wi as u32 };
+                            }
+                        }
+                        _ => {
+                            if slot.is_active() {
+                                *slot = History::default();
+                            }
+                        }
+                    }
+                }
+                f[l] = fs;
+                t[l] = ts;
+                if let Some((dt_kick, dt_drift)) = kick {
+                    let v = v + fs * (dt_kick * p.inv_mass[i]);
+                    ws[l] = w + ts * (dt_kick * p.inv_inertia[i]);
+                    let x = x + v * dt_drift;
+                    vs[l] = v;
+                    xs[l] = x;
+                    let d2 = (x - built[i]).norm_squared();
+                    // NaN propagates (a comparison with NaN is false).
+                    if !(d2 <= max_sq) {
+                        max_sq = d2;
+                    }
+                }
+            }
+            (worst, contacts, started, wall_f, max_sq)
+        };
+        let pieces = (Rows(&mut force[..], 1), Rows(&mut torque[..], 1), Rows(&mut self.wall_hist[..], stride), Rows(&mut pos[..], 1), Rows(&mut vel[..], 1), Rows(&mut omega[..], 1));
+        let result = par_split(None, 0, n, pieces, &leaf, &|a: GatherOut, b: GatherOut| {
+            let mut wf = a.3;
+            for (x, y) in wf.iter_mut().zip(&b.3) {
+                *x += y;
+            }
+            (a.0.max(b.0), a.1 + b.1, a.2 + b.2, wf, if !(b.4 <= a.4) { b.4 } else { a.4 })
+        });
+        self.p.force = force;
+        self.p.torque = torque;
+        self.p.pos = pos;
+        self.p.vel = vel;
+        self.p.omega = omega;
+        result
+    }
+}
