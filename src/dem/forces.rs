@@ -15,10 +15,13 @@
 //! ascending, external, drag, walls) and every reduction is combined in a
 //! fixed tree, so results are bit-identical for any thread count.
 
-use crate::dem::contact::{contact_force, History, PairForce, V3};
+use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
 use crate::dem::rows::Worst;
 use crate::dem::split::{par_split, Pairs, Rows};
+use crate::dem::neighbor::NeighborList;
+use crate::dem::particles::Particles;
 use crate::dem::system::DemSystem;
+use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
 
@@ -144,83 +147,19 @@ impl DemSystem {
     /// worst pair overlap and the contacts begun.
     fn pair_forces(&mut self) -> (Worst, u64) {
         let n = self.p.len();
-        let dt = self.dt;
-        let pp = self.pp;
-        let g = self.gravity;
-        let mono = self.mono;
-        let (kx, km) = (&self.kin_x, &self.kin_m);
-        let partner = &self.nl.partner;
-        let start = &self.nl.start;
-        let leaf = |lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): (Pairs<History>, Pairs<PairForce>, Pairs<u8>, Rows<Own>)| -> (Worst, u64) {
-            let base = start[lo] as usize;
-            let mut worst = Worst::NONE;
-            let mut started = 0u64;
-            for i in lo..hi {
-                let (s, e) = (start[i] as usize, start[i + 1] as usize);
-                let row = &partner[s..e];
-                let (hist, out, act) = (&mut hist[s - base..e - base], &mut out[s - base..e - base], &mut act[s - base..e - base]);
-                let (a, am) = (&kx[i], &km[i]);
-                let mut fs = g * am.m;
-                let mut nct = V3::zeros();
-                // Monodisperse: track the largest overlap, divide once.
-                let mut worst_delta = f64::NEG_INFINITY;
-                let mut worst_j = u32::MAX;
-                for k in 0..row.len() {
-                    let j = row[k];
-                    let (h, o) = (&mut hist[k], &mut out[k]);
-                    let b = &kx[j as usize];
-                    let d = b.x - a.x;
-                    let rs = a.r + b.r;
-                    let dist2 = d.norm_squared();
-                    if dist2 >= rs * rs {
-                        // Touch memory only when the pair was in contact
-                        // (`act` is 1 exactly when the history is active).
-                        if act[k] != 0 {
-                            *h = History::default();
-                            *o = PairForce::default();
-                        }
-                        act[k] = 0;
-                        continue;
-                    }
-                    act[k] = 1;
-                    let bm = &km[j as usize];
-                    let dist = dist2.sqrt();
-                    let nrm = d / dist;
-                    let delta = rs - dist;
-                    let sqrt_m = match mono {
-                        Some(c) => c.sqrt_m_ab,
-                        None => (am.m * bm.m / (am.m + bm.m)).sqrt(),
-                    };
-                    let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
-                    let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
-                    started += (!h.is_active()) as u64;
-                    let pf = contact_force(&pp, sqrt_m, nrm, delta, v_ab, v_drift, h, dt);
-                    *o = pf;
-                    fs += pf.force;
-                    nct += pf.n_cross_ft;
-                    if mono.is_some() {
-                        if delta > worst_delta {
-                            worst_delta = delta;
-                            worst_j = j;
-                        }
-                    } else {
-                        let ratio = delta / (2.0 * a.r.min(b.r));
-                        if ratio > worst.value {
-                            worst = Worst { value: ratio, a: i as u32, b: j };
-                        }
-                    }
-                }
-                if let Some(c) = mono {
-                    if worst_j != u32::MAX {
-                        worst = worst.max(Worst { value: worst_delta / c.d, a: i as u32, b: worst_j });
-                    }
-                }
-                own[i - lo] = Own { f: fs, nct };
+        let c = PairIn { kx: &self.kin_x, km: &self.kin_m, partner: &self.nl.partner, start: &self.nl.start, pp: self.pp, g: self.gravity, mono: self.mono, dt: self.dt };
+        let avx2 = has_avx2();
+        let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: AVX2 support was detected at run time.
+                return unsafe { pair_leaf_avx2(&c, lo, hi, pieces) };
             }
-            (worst, started)
+            let _ = avx2;
+            pair_leaf(&c, lo, hi, pieces)
         };
         let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
-        par_split(Some(start), 0, n, pieces, &leaf, &|a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1))
+        par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &|a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1))
     }
 
     /// Complete each particle's force and torque: own pairs (from the pair
@@ -232,98 +171,35 @@ impl DemSystem {
         let mut pos = std::mem::take(&mut self.p.pos);
         let mut vel = std::mem::take(&mut self.p.vel);
         let mut omega = std::mem::take(&mut self.p.omega);
-        let half = 0.5 * self.dt;
         let n = force.len();
-        let nw = self.walls.len();
-        let stride = nw.max(1);
-        let dt = self.dt;
-        let pw = self.pw;
-        let walls = &self.walls;
-        let wall_mask = &self.wall_mask;
-        let p = &self.p;
-        let nl = &self.nl;
-        let own = &self.own;
-        let built = &self.nl.pos_at_build;
-        let ext = &self.ext_force;
-        let (drag_c, drag_u) = (&self.drag_coef, &self.drag_gas_vel);
-        let track = self.track_wall_force;
-        type Pieces<'a> = (Rows<'a, V3>, Rows<'a, V3>, Rows<'a, History>, Rows<'a, V3>, Rows<'a, V3>, Rows<'a, V3>);
-        let leaf = |lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): Pieces| -> GatherOut {
-            let mut worst = Worst::NONE;
-            let mut contacts = 0usize;
-            let mut started = 0u64;
-            let mut wall_f = if track { vec![V3::zeros(); nw] } else { Vec::new() };
-            let mut max_sq = 0.0f64;
-            for i in lo..hi {
-                let l = i - lo;
-                let ri = p.radius[i];
-                // The previous force and torque, still in the output slots.
-                let (f_prev, t_prev) = (f[l], t[l]);
-                let Own { f: mut fs, mut nct } = own[i];
-                for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
-                    if nl.active[k as usize] != 0 {
-                        let pf = &nl.out[k as usize];
-                        fs -= pf.force;
-                        nct += pf.n_cross_ft;
-                    }
-                }
-                let mut ts = nct * ri;
-                if !ext.is_empty() {
-                    fs += ext[i];
-                }
-                let (x, v, w) = (xs[l], vs[l], ws[l]);
-                if !drag_c.is_empty() {
-                    fs += (drag_u[i] - v) * drag_c[i];
-                }
-                let hrow = &mut wh[l * stride..l * stride + nw];
-                let mut bits = wall_mask[i];
-                while bits != 0 {
-                    let wi = bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let slot = &mut hrow[wi];
-                    match walls[wi].gap(&x, ri) {
-                        Some(gap) if gap.distance < ri => {
-                            let delta = ri - gap.distance;
-                            let v_i = v + f_prev * (half * p.inv_mass[i]);
-                            let w_i = w + t_prev * (half * p.inv_inertia[i]);
-                            let v_ab = v_i + (w_i * ri).cross(&gap.normal);
-                            let v_drift = v + (w * ri).cross(&gap.normal);
-                            started += (!slot.is_active()) as u64;
-                            let pf = contact_force(&pw, p.mass[i].sqrt(), gap.normal, delta, v_ab, v_drift, slot, dt);
-                            fs += pf.force;
-                            ts += pf.n_cross_ft * ri;
-                            if track {
-                                wall_f[wi] += pf.force;
-                            }
-                            contacts += 1;
-                            let ratio = delta / (2.0 * ri);
-                            if ratio > worst.value {
-                                worst = Worst { value: ratio, a: i as u32, b: u32::MAX - wi as u32 };
-                            }
-                        }
-                        _ => {
-                            if slot.is_active() {
-                                *slot = History::default();
-                            }
-                        }
-                    }
-                }
-                f[l] = fs;
-                t[l] = ts;
-                if let Some((dt_kick, dt_drift)) = kick {
-                    let v = v + fs * (dt_kick * p.inv_mass[i]);
-                    ws[l] = w + ts * (dt_kick * p.inv_inertia[i]);
-                    let x = x + v * dt_drift;
-                    vs[l] = v;
-                    xs[l] = x;
-                    let d2 = (x - built[i]).norm_squared();
-                    // NaN propagates (a comparison with NaN is false).
-                    if !(d2 <= max_sq) {
-                        max_sq = d2;
-                    }
-                }
+        let stride = self.walls.len().max(1);
+        let c = GatherIn {
+            half: 0.5 * self.dt,
+            nw: self.walls.len(),
+            stride,
+            dt: self.dt,
+            pw: self.pw,
+            walls: &self.walls,
+            wall_mask: &self.wall_mask,
+            p: &self.p,
+            nl: &self.nl,
+            own: &self.own,
+            built: &self.nl.pos_at_build,
+            ext: &self.ext_force,
+            drag_c: &self.drag_coef,
+            drag_u: &self.drag_gas_vel,
+            track: self.track_wall_force,
+            kick,
+        };
+        let avx2 = has_avx2();
+        let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: AVX2 support was detected at run time.
+                return unsafe { gather_leaf_avx2(&c, lo, hi, pieces) };
             }
-            (worst, contacts, started, wall_f, max_sq)
+            let _ = avx2;
+            gather_leaf(&c, lo, hi, pieces)
         };
         let pieces = (Rows(&mut force[..], 1), Rows(&mut torque[..], 1), Rows(&mut self.wall_hist[..], stride), Rows(&mut pos[..], 1), Rows(&mut vel[..], 1), Rows(&mut omega[..], 1));
         let result = par_split(None, 0, n, pieces, &leaf, &|a: GatherOut, b: GatherOut| {
@@ -340,4 +216,231 @@ impl DemSystem {
         self.p.omega = omega;
         result
     }
+}
+
+/// Pieces of the pair loop's arrays one leaf task owns.
+type PairPieces<'a> = (Pairs<'a, History>, Pairs<'a, PairForce>, Pairs<'a, u8>, Rows<'a, Own>);
+
+/// Read-only inputs of the pair loop.
+struct PairIn<'a> {
+    kx: &'a [KinX],
+    km: &'a [KinM],
+    partner: &'a [u32],
+    start: &'a [u32],
+    pp: LawConst,
+    g: V3,
+    mono: Option<Mono>,
+    dt: f64,
+}
+
+/// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`).
+#[inline(always)]
+fn pair_leaf(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
+    let PairIn { kx, km, partner, start, pp, g, mono, dt } = *c;
+    let base = start[lo] as usize;
+    let mut worst = Worst::NONE;
+    let mut started = 0u64;
+    for i in lo..hi {
+        let (s, e) = (start[i] as usize, start[i + 1] as usize);
+        let row = &partner[s..e];
+        let (hist, out, act) = (&mut hist[s - base..e - base], &mut out[s - base..e - base], &mut act[s - base..e - base]);
+        let (a, am) = (&kx[i], &km[i]);
+        let mut fs = g * am.m;
+        let mut nct = V3::zeros();
+        // Monodisperse: track the largest overlap, divide once.
+        let mut worst_delta = f64::NEG_INFINITY;
+        let mut worst_j = u32::MAX;
+        for k in 0..row.len() {
+            let j = row[k];
+            let (h, o) = (&mut hist[k], &mut out[k]);
+            let b = &kx[j as usize];
+            let d = b.x - a.x;
+            let rs = a.r + b.r;
+            let dist2 = d.norm_squared();
+            if dist2 >= rs * rs {
+                // Touch memory only when the pair was in contact
+                // (`act` is 1 exactly when the history is active).
+                if act[k] != 0 {
+                    *h = History::default();
+                    *o = PairForce::default();
+                }
+                act[k] = 0;
+                continue;
+            }
+            act[k] = 1;
+            let bm = &km[j as usize];
+            let dist = dist2.sqrt();
+            let nrm = d / dist;
+            let delta = rs - dist;
+            let sqrt_m = match mono {
+                Some(c) => c.sqrt_m_ab,
+                None => (am.m * bm.m / (am.m + bm.m)).sqrt(),
+            };
+            let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
+            let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
+            started += (!h.is_active()) as u64;
+            let pf = contact_force(&pp, sqrt_m, nrm, delta, v_ab, v_drift, h, dt);
+            *o = pf;
+            fs += pf.force;
+            nct += pf.n_cross_ft;
+            if mono.is_some() {
+                if delta > worst_delta {
+                    worst_delta = delta;
+                    worst_j = j;
+                }
+            } else {
+                let ratio = delta / (2.0 * a.r.min(b.r));
+                if ratio > worst.value {
+                    worst = Worst { value: ratio, a: i as u32, b: j };
+                }
+            }
+        }
+        if let Some(c) = mono {
+            if worst_j != u32::MAX {
+                worst = worst.max(Worst { value: worst_delta / c.d, a: i as u32, b: worst_j });
+            }
+        }
+        own[i - lo] = Own { f: fs, nct };
+    }
+    (worst, started)
+}
+
+/// [`pair_leaf`] compiled for AVX2 (wider registers, three-operand
+/// instructions; no FMA, so the arithmetic and its bits are the same).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn pair_leaf_avx2(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) {
+    pair_leaf(c, lo, hi, pieces)
+}
+
+/// Whether the CPU supports AVX2 (detected once, cached by std).
+#[inline]
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Pieces of the per-particle arrays one gather task owns: force, torque,
+/// wall histories, position, velocity, angular velocity.
+type GatherPieces<'a> = (Rows<'a, V3>, Rows<'a, V3>, Rows<'a, History>, Rows<'a, V3>, Rows<'a, V3>, Rows<'a, V3>);
+
+/// Read-only inputs of the gather.
+struct GatherIn<'a> {
+    half: f64,
+    nw: usize,
+    stride: usize,
+    dt: f64,
+    pw: LawConst,
+    walls: &'a [Wall],
+    wall_mask: &'a [u64],
+    p: &'a Particles,
+    nl: &'a NeighborList,
+    own: &'a [Own],
+    built: &'a [V3],
+    ext: &'a [V3],
+    drag_c: &'a [f64],
+    drag_u: &'a [V3],
+    track: bool,
+    kick: Option<(f64, f64)>,
+}
+
+/// The gather (and fused kick-drift) on particles `lo..hi` (see
+/// `DemSystem::gather`).
+#[inline(always)]
+fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces) -> GatherOut {
+    let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick } = *c;
+    let mut worst = Worst::NONE;
+    let mut contacts = 0usize;
+    let mut started = 0u64;
+    let mut wall_f = if track { vec![V3::zeros(); nw] } else { Vec::new() };
+    let mut max_sq = 0.0f64;
+    for i in lo..hi {
+        let l = i - lo;
+        let ri = p.radius[i];
+        // The previous force and torque, still in the output slots.
+        let (f_prev, t_prev) = (f[l], t[l]);
+        let Own { f: mut fs, mut nct } = own[i];
+        for &k in &nl.rev_pair[nl.rev_start[i] as usize..nl.rev_start[i + 1] as usize] {
+            if nl.active[k as usize] != 0 {
+                let pf = &nl.out[k as usize];
+                fs -= pf.force;
+                nct += pf.n_cross_ft;
+            }
+        }
+        let mut ts = nct * ri;
+        if !ext.is_empty() {
+            fs += ext[i];
+        }
+        let (x, v, w) = (xs[l], vs[l], ws[l]);
+        if !drag_c.is_empty() {
+            fs += (drag_u[i] - v) * drag_c[i];
+        }
+        let hrow = &mut wh[l * stride..l * stride + nw];
+        let mut bits = wall_mask[i];
+        while bits != 0 {
+            let wi = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let slot = &mut hrow[wi];
+            match walls[wi].gap(&x, ri) {
+                Some(gap) if gap.distance < ri => {
+                    let delta = ri - gap.distance;
+                    let v_i = v + f_prev * (half * p.inv_mass[i]);
+                    let w_i = w + t_prev * (half * p.inv_inertia[i]);
+                    let v_ab = v_i + (w_i * ri).cross(&gap.normal);
+                    let v_drift = v + (w * ri).cross(&gap.normal);
+                    started += (!slot.is_active()) as u64;
+                    let pf = contact_force(&pw, p.mass[i].sqrt(), gap.normal, delta, v_ab, v_drift, slot, dt);
+                    fs += pf.force;
+                    ts += pf.n_cross_ft * ri;
+                    if track {
+                        wall_f[wi] += pf.force;
+                    }
+                    contacts += 1;
+                    let ratio = delta / (2.0 * ri);
+                    if ratio > worst.value {
+                        worst = Worst { value: ratio, a: i as u32, b: u32::MAX - wi as u32 };
+                    }
+                }
+                _ => {
+                    if slot.is_active() {
+                        *slot = History::default();
+                    }
+                }
+            }
+        }
+        f[l] = fs;
+        t[l] = ts;
+        if let Some((dt_kick, dt_drift)) = kick {
+            let v = v + fs * (dt_kick * p.inv_mass[i]);
+            ws[l] = w + ts * (dt_kick * p.inv_inertia[i]);
+            let x = x + v * dt_drift;
+            vs[l] = v;
+            xs[l] = x;
+            let d2 = (x - built[i]).norm_squared();
+            // NaN propagates (a comparison with NaN is false).
+            if !(d2 <= max_sq) {
+                max_sq = d2;
+            }
+        }
+    }
+    (worst, contacts, started, wall_f, max_sq)
+}
+
+/// [`gather_leaf`] compiled for AVX2 (no FMA: the same bits).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn gather_leaf_avx2(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut {
+    gather_leaf(c, lo, hi, pieces)
 }
