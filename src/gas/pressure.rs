@@ -47,14 +47,20 @@ impl Stencil {
     #[inline]
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
         for c in 0..self.diag.len() {
-            let nb = &self.nbr[c];
-            let g = &self.off[c];
-            let mut s = self.diag[c] * x[c];
-            for k in 0..6 {
-                s -= g[k] * x[nb[k] as usize];
-            }
-            y[c] = s;
+            y[c] = self.row(c, x);
         }
+    }
+
+    /// (A x)_c: diag_c x_c minus the six couplings, in a fixed order.
+    #[inline(always)]
+    fn row(&self, c: usize, x: &[f64]) -> f64 {
+        let nb = &self.nbr[c];
+        let g = &self.off[c];
+        let mut s = self.diag[c] * x[c];
+        for k in 0..6 {
+            s -= g[k] * x[nb[k] as usize];
+        }
+        s
     }
 
     /// y = A x and the dot product x.y, with the four partial sums of
@@ -66,12 +72,7 @@ impl Stencil {
         let n4 = n / 4 * 4;
         let mut p = [0.0f64; 4];
         for c in 0..n {
-            let nb = &self.nbr[c];
-            let g = &self.off[c];
-            let mut s = self.diag[c] * x[c];
-            for k in 0..6 {
-                s -= g[k] * x[nb[k] as usize];
-            }
+            let s = self.row(c, x);
             y[c] = s;
             if c < n4 {
                 p[c & 3] += x[c] * s;

@@ -378,17 +378,26 @@ unsafe fn lag_value_avx2(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy:
     sum8(&l) + tail
 }
 
-/// The nine lags (-1..=1)^2 around 0 in one sweep over the window (nine
-/// independent accumulators instead of one dependent chain), each summed in
-/// exactly the order of [`lag_value_avx2`]: `out[(ly + 1) * 3 + lx + 1]`.
+/// Lag indices q = (ly + 1) * 3 + lx + 1 of the 3 x 3 neighbourhood of lag 0:
+/// all nine, and the five of the climb over the edge neighbours (0,
+/// (+-1, 0), (0, +-1)).
+#[cfg(target_arch = "x86_64")]
+const LAGS_3X3: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
+#[cfg(target_arch = "x86_64")]
+const LAGS_PLUS: [usize; 5] = [1, 3, 4, 5, 7];
+
+/// The lags `qs` (indices as in [`LAGS_3X3`]) in one sweep over the window
+/// (one independent accumulator per lag instead of one dependent chain),
+/// each summed in exactly the order of [`lag_value_avx2`]; `out[q]` for q
+/// in `qs`, NaN where not evaluated.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn lags3x3_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
+unsafe fn lags_avx2<const K: usize>(a: &Win, b: &[f32], n: usize, m: usize, qs: [usize; K]) -> [f32; 9] {
     use std::arch::x86_64::*;
     let bw = n + 2 * m;
     let ch = n / 8;
-    let mut acc = [_mm256_setzero_ps(); 9];
-    let mut tail = [0f32; 9];
+    let mut acc = [_mm256_setzero_ps(); K];
+    let mut tail = [0f32; K];
     let am = a.mean;
     let amv = _mm256_set1_ps(am);
     for y in 0..n {
@@ -397,62 +406,13 @@ unsafe fn lags3x3_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
             // SAFETY: c * 8 + 8 <= n; b rows y + m - 1 + dy < n + 2m, columns
             // m - 1 + dx + c * 8 + 8 <= n + 2m
             let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
-            for q in 0..9 {
-                let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
-                let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
-                acc[q] = _mm256_fmadd_ps(aa, bb, acc[q]);
-            }
-        }
-        for q in 0..9 {
-            let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
-            let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
-            for c in ch * 8..n {
-                tail[q] = (ar[c] - am).mul_add(br[c], tail[q]);
-            }
-        }
-    }
-    let mut out = [0f32; 9];
-    for q in 0..9 {
-        let mut l = [0f32; 8];
-        _mm256_storeu_ps(l.as_mut_ptr(), acc[q]);
-        out[q] = sum8(&l) + tail[q];
-    }
-    out
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
-    let first = if fit.plus { lags_plus_avx2(a, b, n, m) } else { lags3x3_avx2(a, b, n, m) };
-    direct_peak_with(a, b, n, m, &first, fit, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
-}
-
-/// The five lags 0, (+-1, 0), (0, +-1) in one sweep, each summed in exactly
-/// the order of [`lag_value_avx2`]; `out` indexed as in [`lags3x3_avx2`]
-/// (diagonals NaN = not evaluated).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn lags_plus_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
-    use std::arch::x86_64::*;
-    const Q: [usize; 5] = [1, 3, 4, 5, 7];
-    let bw = n + 2 * m;
-    let ch = n / 8;
-    let mut acc = [_mm256_setzero_ps(); 5];
-    let mut tail = [0f32; 5];
-    let am = a.mean;
-    let amv = _mm256_set1_ps(am);
-    for y in 0..n {
-        let ar = &a.data[y * a.stride..y * a.stride + n];
-        for c in 0..ch {
-            // SAFETY: as in lags3x3_avx2
-            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
-            for (i, q) in Q.iter().enumerate() {
+            for (i, q) in qs.iter().enumerate() {
                 let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
                 let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
                 acc[i] = _mm256_fmadd_ps(aa, bb, acc[i]);
             }
         }
-        for (i, q) in Q.iter().enumerate() {
+        for (i, q) in qs.iter().enumerate() {
             let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
             let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
             for c in ch * 8..n {
@@ -461,12 +421,19 @@ unsafe fn lags_plus_avx2(a: &Win, b: &[f32], n: usize, m: usize) -> [f32; 9] {
         }
     }
     let mut out = [f32::NAN; 9];
-    for (i, q) in Q.iter().enumerate() {
+    for (i, q) in qs.iter().enumerate() {
         let mut l = [0f32; 8];
         _mm256_storeu_ps(l.as_mut_ptr(), acc[i]);
         out[*q] = sum8(&l) + tail[i];
     }
     out
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+    let first = if fit.plus { lags_avx2(a, b, n, m, LAGS_PLUS) } else { lags_avx2(a, b, n, m, LAGS_3X3) };
+    direct_peak_with(a, b, n, m, &first, fit, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
 }
 
 /// Direct (spatial-domain) correlation for a pass whose windows are already
