@@ -121,7 +121,16 @@ pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>, from: Option<&Path>, save: Option<&Path>) -> Result<()> {
+pub fn bench_cli(
+    path: &Path,
+    set: &[String],
+    steps: u64,
+    warmup: u64,
+    threads: &[usize],
+    out: Option<&Path>,
+    from: Option<&Path>,
+    save: Option<&Path>,
+) -> Result<()> {
     let mut rows = Vec::new();
     println!("threads  particles  steps  wall_s  particle-steps/s  per-CPU-s  builds  contacts  listed");
     for &t in threads {
@@ -133,7 +142,12 @@ pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
         rows.push(r);
     }
     if rows.len() > 1 {
-        println!("speed-up {} -> {} threads: {:.2}", rows[0].threads, rows[rows.len() - 1].threads, rows[rows.len() - 1].particle_steps_per_s / rows[0].particle_steps_per_s);
+        println!(
+            "speed-up {} -> {} threads: {:.2}",
+            rows[0].threads,
+            rows[rows.len() - 1].threads,
+            rows[rows.len() - 1].particle_steps_per_s / rows[0].particle_steps_per_s
+        );
     }
     if let Some(o) = out {
         crate::io::atomic::write_atomic(o, serde_json::to_string_pretty(&rows)?.as_bytes())?;

@@ -15,11 +15,7 @@ pub struct InputError {
 
 impl InputError {
     pub fn new(file: impl AsRef<Path>, field: impl Into<String>, problem: impl Into<String>) -> Self {
-        InputError {
-            file: file.as_ref().to_path_buf(),
-            field: field.into(),
-            problem: problem.into(),
-        }
+        InputError { file: file.as_ref().to_path_buf(), field: field.into(), problem: problem.into() }
     }
 }
 

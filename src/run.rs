@@ -111,13 +111,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     let path = &opts.case_path;
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
-    let mut report = Report {
-        case: case.name.clone(),
-        version: env!("CARGO_PKG_VERSION").to_string(),
-        threads,
-        seed: case.seed,
-        ..Default::default()
-    };
+    let mut report = Report { case: case.name.clone(), version: env!("CARGO_PKG_VERSION").to_string(), threads, seed: case.seed, ..Default::default() };
     for w in warnings(case) {
         if !opts.quiet {
             eprintln!("warning: {}: {w}", path.display());
@@ -134,11 +128,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     let mut insts = crate::instruments::build_all(path, case)?;
     report.add_stage("setup", t0.elapsed().as_secs_f64());
 
-    let mut truth = if case.output.truth {
-        Some(TruthWriter::create(&out_dir.join("truth.h5"), &case.name, case.seed)?)
-    } else {
-        None
-    };
+    let mut truth = if case.output.truth { Some(TruthWriter::create(&out_dir.join("truth.h5"), &case.name, case.seed)?) } else { None };
     let result = advance(opts, case, &mut sim, cfd.as_mut(), truth.as_mut(), &mut insts, &mut report);
     if let Err(e) = result {
         if let Some(t) = truth {

@@ -71,7 +71,11 @@ pub fn dem_step(out: &Path, quick: bool) -> Result<()> {
     // 10x shorter, so it gets fewer to keep the sweep to minutes.
     let collisions = |k_n: f64| -> u64 {
         let base = if quick { 20 } else { 100 };
-        if k_n > 1e5 { base / 5 } else { base }
+        if k_n > 1e5 {
+            base / 5
+        } else {
+            base
+        }
     };
     let integs = [(Integrator::SymplecticEuler, "symplectic_euler"), (Integrator::VelocityVerlet, "velocity_verlet")];
     let m = mass(D);
@@ -137,7 +141,16 @@ pub fn dem_step(out: &Path, quick: bool) -> Result<()> {
         writeln!(
             csv,
             "{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-            r.case, r.integrator, r.steps_per_contact, r.dt_s, r.e_n_error, r.tangential_error, r.energy_drift, r.max_overlap_over_d, r.steps_per_sim_s, r.particle_steps_per_cpu_s
+            r.case,
+            r.integrator,
+            r.steps_per_contact,
+            r.dt_s,
+            r.e_n_error,
+            r.tangential_error,
+            r.energy_drift,
+            r.max_overlap_over_d,
+            r.steps_per_sim_s,
+            r.particle_steps_per_cpu_s
         )?;
     }
     write_atomic(&out.join("dem_step.csv"), csv.as_bytes())?;
@@ -148,27 +161,59 @@ pub fn dem_step(out: &Path, quick: bool) -> Result<()> {
                 if only_se && iname != "symplectic_euler" {
                     continue;
                 }
-                let pts: Vec<(f64, f64)> = rows.iter().filter(|r| r.case == c.name && r.integrator == iname).map(|r| (r.steps_per_contact, f(r).max(1e-9))).collect();
+                let pts: Vec<(f64, f64)> =
+                    rows.iter().filter(|r| r.case == c.name && r.integrator == iname).map(|r| (r.steps_per_contact, f(r).max(1e-9))).collect();
                 v.push(Series::line(format!("{} {}", c.name, if iname == "symplectic_euler" { "SE" } else { "VV" }), pts));
             }
         }
         v
     };
     let log = Axes { log_x: true, log_y: true };
-    chart(&out.join("dem_step_restitution.png"), "Worst restitution error over contact phases", "collision steps per contact", "|e_meas - e_n| / e_n", &series(&|r| r.e_n_error, true), log)?;
-    chart(&out.join("dem_step_tangential.png"), "Worst tangential error (e_t sticking / Coulomb impulse sliding)", "collision steps per contact", "relative error", &series(&|r| r.tangential_error, true), log)?;
-    chart(&out.join("dem_step_energy.png"), "Energy drift of an elastic gas (64 spheres)", "collision steps per contact", "|dE| / E", &series(&|r| r.energy_drift.abs(), true), log)?;
+    chart(
+        &out.join("dem_step_restitution.png"),
+        "Worst restitution error over contact phases",
+        "collision steps per contact",
+        "|e_meas - e_n| / e_n",
+        &series(&|r| r.e_n_error, true),
+        log,
+    )?;
+    chart(
+        &out.join("dem_step_tangential.png"),
+        "Worst tangential error (e_t sticking / Coulomb impulse sliding)",
+        "collision steps per contact",
+        "relative error",
+        &series(&|r| r.tangential_error, true),
+        log,
+    )?;
+    chart(
+        &out.join("dem_step_energy.png"),
+        "Energy drift of an elastic gas (64 spheres)",
+        "collision steps per contact",
+        "|dE| / E",
+        &series(&|r| r.energy_drift.abs(), true),
+        log,
+    )?;
     // Cost: wall seconds per simulated second for 12,000 particles.
     let cost: Vec<Series> = integs
         .iter()
         .map(|&(_, iname)| {
             Series::line(
                 format!("glass {iname}: CPU s per simulated s, 12,000 particles"),
-                rows.iter().filter(|r| r.case == "glass" && r.integrator == iname).map(|r| (r.steps_per_contact, 12000.0 * r.steps_per_sim_s / r.particle_steps_per_cpu_s)).collect(),
+                rows.iter()
+                    .filter(|r| r.case == "glass" && r.integrator == iname)
+                    .map(|r| (r.steps_per_contact, 12000.0 * r.steps_per_sim_s / r.particle_steps_per_cpu_s))
+                    .collect(),
             )
         })
         .collect();
-    chart(&out.join("dem_step_cost.png"), "Run time per simulated second (from the gas run's particle-steps per CPU-s)", "collision steps per contact", "CPU s / simulated s", &cost, log)?;
+    chart(
+        &out.join("dem_step_cost.png"),
+        "Run time per simulated second (from the gas run's particle-steps per CPU-s)",
+        "collision steps per contact",
+        "CPU s / simulated s",
+        &cost,
+        log,
+    )?;
     println!("wrote {}/dem_step.csv and dem_step_*.png ({} rows)", out.display(), rows.len());
     Ok(())
 }

@@ -516,7 +516,13 @@ fn balance_window(sim: &mut spoutlab::dem::DemSystem, cfd: &mut spoutlab::coupli
         m_out += st.mass_out;
         if trace && dps.len() % 250 == 0 {
             let fp: f64 = sim.wall_force.iter().zip(&is_plate).filter(|(_, p)| **p).map(|(f, _)| f.z).sum();
-            eprintln!("  t = {:.3} s: <z> = {:.2} mm, dp A / W' = {:.3}, plate force / W' = {:.3}", cfd.gas.time, 1e3 * zs.last().unwrap(), dps.last().unwrap() * area / w, fp / w);
+            eprintln!(
+                "  t = {:.3} s: <z> = {:.2} mm, dp A / W' = {:.3}, plate force / W' = {:.3}",
+                cfd.gas.time,
+                1e3 * zs.last().unwrap(),
+                dps.last().unwrap() * area / w,
+                fp / w
+            );
         }
     }
     let t = steps as f64 * cfd.gas.par.dt;
@@ -572,7 +578,24 @@ fn env_f(name: &str, default: f64) -> f64 {
 /// (reached by a linear ramp over the first `ramp_s` of the warm-up) for
 /// `warm_s` + `avg_s` (balance over the last `avg_s`).
 #[allow(clippy::too_many_arguments)]
-fn fluidized_balance(e_n: f64, lx: f64, ly: f64, lz: f64, ny: Option<usize>, n: usize, h: f64, region_h: f64, mu_pw: f64, k_n: f64, dt_coll: f64, u: f64, settle_s: f64, ramp_s: f64, warm_s: f64, avg_s: f64) -> Balance {
+fn fluidized_balance(
+    e_n: f64,
+    lx: f64,
+    ly: f64,
+    lz: f64,
+    ny: Option<usize>,
+    n: usize,
+    h: f64,
+    region_h: f64,
+    mu_pw: f64,
+    k_n: f64,
+    dt_coll: f64,
+    u: f64,
+    settle_s: f64,
+    ramp_s: f64,
+    warm_s: f64,
+    avg_s: f64,
+) -> Balance {
     // The inflow steps from 0.3 m/s to u, or ramps linearly over ramp_s (a
     // step to 2 u_mf lifts the settled bed as one start-up slug to the top).
     let ny = ny.unwrap_or((ly / h).round().max(1.0) as usize);
@@ -593,7 +616,8 @@ dt_flow_s = 1.0e-4
 wall = "free_slip"
 background_velocity_m_s = 0.3
 "#,
-        glass_header("fluid_balance", [lx, ly, cells[2] as f64 * h], r#""x-", "x+", "y-", "y+", "z-", "z+""#, 3e-3, k_n, mu_pw).replace("e_n = 0.9", &format!("e_n = {e_n}")),
+        glass_header("fluid_balance", [lx, ly, cells[2] as f64 * h], r#""x-", "x+", "y-", "y+", "z-", "z+""#, 3e-3, k_n, mu_pw)
+            .replace("e_n = 0.9", &format!("e_n = {e_n}")),
         cells[0],
         cells[1],
         cells[2]

@@ -3,11 +3,11 @@
 
 mod common;
 use common::law;
-use spoutlab::dem::probe::{elastic_gas, mass, plane, system, D, RHO};
 use spoutlab::config::case::Integrator;
 use spoutlab::config::parse_case;
 use spoutlab::dem::contact::V3;
 use spoutlab::dem::particles::Particles;
+use spoutlab::dem::probe::{elastic_gas, mass, plane, system, D, RHO};
 use spoutlab::dem::DemSystem;
 use std::path::Path;
 
@@ -54,7 +54,8 @@ fn particle_on_plate_and_column_stay_at_rest() {
     // A lone sphere resting on the plate elsewhere.
     p.push(0, D / 2.0, RHO, V3::new(0.03, 0.01, D / 2.0 - m * g / k), V3::zeros());
     let x0 = p.pos.clone();
-    let mut sys = system(p, box_walls([0.04, 0.02, 0.05]), &l, &l, V3::new(0.0, 0.0, -g), dt, Integrator::SymplecticEuler, V3::zeros(), V3::new(0.04, 0.02, 0.05));
+    let mut sys =
+        system(p, box_walls([0.04, 0.02, 0.05]), &l, &l, V3::new(0.0, 0.0, -g), dt, Integrator::SymplecticEuler, V3::zeros(), V3::new(0.04, 0.02, 0.05));
     for _ in 0..100_000 {
         sys.step().unwrap();
     }

@@ -4,7 +4,7 @@
 use spoutlab::instruments::ect::caps;
 use spoutlab::instruments::ect::cli::phantom_caps;
 use spoutlab::instruments::ect::fem::{pair_vector, reciprocity_error, Fem, EPS0};
-use spoutlab::instruments::ect::pixels::{PixelGrid, Phantom, Shape};
+use spoutlab::instruments::ect::pixels::{Phantom, PixelGrid, Shape};
 use spoutlab::instruments::ect::recon::{maxwell_eps_p, normalise, Method, Recon, ReconError};
 use spoutlab::instruments::ect::sensitivity::compute_with;
 use spoutlab::instruments::ect::sensor::{Gaps, Sensor};
@@ -85,10 +85,18 @@ fn concentric_disc_matches_analytic_solution() {
     s.mesh_edge_refine = 256.0;
     let rho = 0.5;
     let fem = Fem::with_rings(&s, s.mesh_h(), &[rho * s.inner_radius_m]).unwrap();
-    let eps: Vec<f64> = fem.interior.iter().map(|&e| {
-        let c = fem.mesh.centroid(e);
-        if (c[0] * c[0] + c[1] * c[1]).sqrt() < rho * s.inner_radius_m { 3.0 } else { 1.0 }
-    }).collect();
+    let eps: Vec<f64> = fem
+        .interior
+        .iter()
+        .map(|&e| {
+            let c = fem.mesh.centroid(e);
+            if (c[0] * c[0] + c[1] * c[1]).sqrt() < rho * s.inner_radius_m {
+                3.0
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let sol = fem.solve(&fem.element_eps(&eps)).unwrap();
     let arcs: Vec<(f64, f64)> = (0..12).map(|k| ((k as f64 * 30.0 - 13.0).to_radians(), (k as f64 * 30.0 + 13.0).to_radians())).collect();
     for j in 1..12 {
@@ -119,11 +127,8 @@ fn twelve_fold_symmetry_and_reciprocity() {
     let r = s.inner_radius_m;
     let disc = Phantom { name: "disc".into(), shapes: vec![Shape::Disc { x: 0.0, y: 0.0, r: 0.3 * r }] };
     let fr = disc.element_fraction(&fem);
-    let cases: Vec<(&str, Vec<f64>)> = vec![
-        ("empty", vec![1.0; n_int]),
-        ("full", vec![2.5; n_int]),
-        ("centred disc", fr.iter().map(|f| 1.0 + 2.4 * f).collect()),
-    ];
+    let cases: Vec<(&str, Vec<f64>)> =
+        vec![("empty", vec![1.0; n_int]), ("full", vec![2.5; n_int]), ("centred disc", fr.iter().map(|f| 1.0 + 2.4 * f).collect())];
     for (name, eps) in cases {
         let sol = fem.solve(&fem.element_eps(&eps)).unwrap();
         // The mesh is built from one half-sector by the 24 symmetry
@@ -192,7 +197,7 @@ fn normalised_capacitance_full_is_one_empty_is_zero_and_s_is_consistent() {
     let ld = normalise(&cd, &ce, &cf);
     let g = d / (s.eps_high() - s.eps_low());
     let opp = 5; // pair 1-7
-    // Second-order term ~ d: relative difference below 2 %.
+                 // Second-order term ~ d: relative difference below 2 %.
     assert!(((ld[opp] - model.s[opp * 1024 + p] * g) / (model.s[opp * 1024 + p] * g)).abs() < 0.02, "FD {} vs S {}", ld[opp], model.s[opp * 1024 + p] * g);
 }
 
@@ -263,7 +268,19 @@ fn landweber_refuses_unstable_step_and_detects_divergence() {
     let cpath = dir.join("caps.csv");
     write_caps(&cpath, &[("empty", 1.0), ("full", 2.0), ("f1", 1.3)]);
     let out = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
-        .args(["ect", "reconstruct", cpath.to_str().unwrap(), "--sensor", sensor_path().to_str().unwrap(), "--out", dir.join("img.csv").to_str().unwrap(), "--relaxation", "1000", "--cache-dir", dir.join("cal").to_str().unwrap()])
+        .args([
+            "ect",
+            "reconstruct",
+            cpath.to_str().unwrap(),
+            "--sensor",
+            sensor_path().to_str().unwrap(),
+            "--out",
+            dir.join("img.csv").to_str().unwrap(),
+            "--relaxation",
+            "1000",
+            "--cache-dir",
+            dir.join("cal").to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
@@ -291,7 +308,12 @@ fn phantoms_through_nonlinear_forward_model_with_noise() {
     // noise realisation). Our default step is 1.8/sigma^2, and our phantoms
     // use eps_H = 2.57 (glass 5 in air at 0.6), a milder nonlinearity than
     // its 3.4, so this is not a tighter test than the reference's own.
-    let bounds = [("centre_disc_r0.3R", 0.656, 0.919), ("offcentre_disc_r0.3R_at(0.5R,0)", 0.559, 0.953), ("annulus_0.7R-1.0R", 0.285, 0.931), ("two_discs_r0.2R_at(0,+-0.5R)", 0.712, 0.866)];
+    let bounds = [
+        ("centre_disc_r0.3R", 0.656, 0.919),
+        ("offcentre_disc_r0.3R_at(0.5R,0)", 0.559, 0.953),
+        ("annulus_0.7R-1.0R", 0.285, 0.931),
+        ("two_discs_r0.2R_at(0,+-0.5R)", 0.712, 0.866),
+    ];
     for (name, emax, ccmin) in bounds {
         let (_, c, img) = ph.iter().find(|p| p.0 == name).unwrap();
         let noisy: Vec<f64> = c.iter().zip(ce.iter().zip(&cf)).map(|(c, (l, h))| c + Normal::new(0.0, 0.005 * (h - l)).unwrap().sample(&mut rng)).collect();
@@ -353,7 +375,17 @@ fn run_reconstruct(caps_text: &str, tag: &str) -> (Option<i32>, String) {
     let p = dir.join("caps.csv");
     std::fs::write(&p, caps_text).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
-        .args(["ect", "reconstruct", p.to_str().unwrap(), "--sensor", sensor_path().to_str().unwrap(), "--out", dir.join("img.csv").to_str().unwrap(), "--cache-dir", dir.join("cal").to_str().unwrap()])
+        .args([
+            "ect",
+            "reconstruct",
+            p.to_str().unwrap(),
+            "--sensor",
+            sensor_path().to_str().unwrap(),
+            "--out",
+            dir.join("img.csv").to_str().unwrap(),
+            "--cache-dir",
+            dir.join("cal").to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(!dir.join("img.csv").exists(), "no output on bad input");
@@ -418,7 +450,17 @@ fn reconstruct_cli_writes_image_csv_and_caches_s() {
     let cal = dir.join("cal");
     for pass in 0..2 {
         let out = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
-            .args(["ect", "reconstruct", p.to_str().unwrap(), "--sensor", sensor_path().to_str().unwrap(), "--out", dir.join("img.csv").to_str().unwrap(), "--cache-dir", cal.to_str().unwrap()])
+            .args([
+                "ect",
+                "reconstruct",
+                p.to_str().unwrap(),
+                "--sensor",
+                sensor_path().to_str().unwrap(),
+                "--out",
+                dir.join("img.csv").to_str().unwrap(),
+                "--cache-dir",
+                cal.to_str().unwrap(),
+            ])
             .output()
             .unwrap();
         assert_eq!(out.status.code(), Some(0), "pass {pass}: {}", String::from_utf8_lossy(&out.stderr));
@@ -454,10 +496,18 @@ fn discrepancy_principle_stops_at_the_noise_level_and_noise_is_estimated_from_re
     // disc: here the residual can fall to the noise, so frames do stop.
     let grid = &model.grid;
     let na = recon.active.len();
-    let g: Vec<f64> = recon.active.iter().map(|&p| {
-        let (x, y) = grid.center(p / 32, p % 32);
-        if (x * x + y * y).sqrt() < 0.3 * 0.07 { 1.0 } else { 0.0 }
-    }).collect();
+    let g: Vec<f64> = recon
+        .active
+        .iter()
+        .map(|&p| {
+            let (x, y) = grid.center(p / 32, p % 32);
+            if (x * x + y * y).sqrt() < 0.3 * 0.07 {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
     let nd = Normal::new(0.0, 0.005).unwrap();
     let nf = 40;
@@ -475,12 +525,15 @@ fn discrepancy_principle_stops_at_the_noise_level_and_noise_is_estimated_from_re
         // image equals a fixed-count run with stops[j] iterations.
         let lj: f64 = (0..66).map(|m| lam[(m, j)].powi(2)).sum::<f64>().sqrt();
         assert!(res[j] / 100.0 * lj <= delta * (1.0 + 1e-4), "frame {j}: residual {} > delta {delta}", res[j] / 100.0 * lj);
-        let fixed = recon.reconstruct(lam.subcols(j, 1), Method::Landweber { iterations: stops[j], alpha: recon.default_alpha(), project: true }, true).unwrap();
+        let fixed =
+            recon.reconstruct(lam.subcols(j, 1), Method::Landweber { iterations: stops[j], alpha: recon.default_alpha(), project: true }, true).unwrap();
         for a in 0..na {
             assert!((fixed[(a, 0)] - k[(a, j)]).abs() < 1e-5, "frame {j} pixel {a}");
         }
         if stops[j] > 0 {
-            let before = recon.reconstruct(lam.subcols(j, 1), Method::Landweber { iterations: stops[j] - 1, alpha: recon.default_alpha(), project: true }, true).unwrap();
+            let before = recon
+                .reconstruct(lam.subcols(j, 1), Method::Landweber { iterations: stops[j] - 1, alpha: recon.default_alpha(), project: true }, true)
+                .unwrap();
             let rb = recon.residual(lam.subcols(j, 1), before.as_ref())[0] / 100.0 * lj;
             assert!(rb > delta * (1.0 - 1e-4), "frame {j}: already below delta one iteration earlier ({rb})");
         }
@@ -512,7 +565,18 @@ fn discrepancy_principle_stops_at_the_noise_level_and_noise_is_estimated_from_re
     std::fs::write(&p, &text).unwrap();
     let run = |p: &std::path::Path| {
         Command::new(env!("CARGO_BIN_EXE_spoutlab"))
-            .args(["ect", "reconstruct", p.to_str().unwrap(), "--sensor", sensor_path().to_str().unwrap(), "--out", dir.join("img.csv").to_str().unwrap(), "--discrepancy", "--cache-dir", dir.join("cal").to_str().unwrap()])
+            .args([
+                "ect",
+                "reconstruct",
+                p.to_str().unwrap(),
+                "--sensor",
+                sensor_path().to_str().unwrap(),
+                "--out",
+                dir.join("img.csv").to_str().unwrap(),
+                "--discrepancy",
+                "--cache-dir",
+                dir.join("cal").to_str().unwrap(),
+            ])
             .output()
             .unwrap()
     };

@@ -145,7 +145,18 @@ fn cfl_breach_and_unconverged_pressure_stop_the_run_with_a_diagnosis() {
 #[test]
 fn run_with_gas_reports_stages_fields_and_solver_statistics() {
     let out = tmp("report");
-    let (code, err) = run_bin(&["run", "cases/quickstart_gas.toml", "--until", "0.01", "--threads", "2", "--out", out.to_str().unwrap(), "--set", "time.snapshot_every_s=0.005"]);
+    let (code, err) = run_bin(&[
+        "run",
+        "cases/quickstart_gas.toml",
+        "--until",
+        "0.01",
+        "--threads",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "time.snapshot_every_s=0.005",
+    ]);
     assert_eq!(code, 0, "{err}");
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     for s in ["gas", "coupling", "dem"] {

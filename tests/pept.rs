@@ -112,7 +112,13 @@ fn static_tracer_rms_matches_analytic_expectation() {
     let expect: Vec<f64> = (0..3).map(|a| cov[a][a].sqrt()).collect();
     let rms3 = (rms.iter().map(|r| r * r).sum::<f64>()).sqrt();
     let exp3 = (expect.iter().map(|r| r * r).sum::<f64>()).sqrt();
-    println!("RMS x/y/z {:?} mm, expected {:?} mm; 3D {:.4} vs {:.4} mm", rms.iter().map(|r| r * 1e3).collect::<Vec<_>>(), expect.iter().map(|r| r * 1e3).collect::<Vec<_>>(), rms3 * 1e3, exp3 * 1e3);
+    println!(
+        "RMS x/y/z {:?} mm, expected {:?} mm; 3D {:.4} vs {:.4} mm",
+        rms.iter().map(|r| r * 1e3).collect::<Vec<_>>(),
+        expect.iter().map(|r| r * 1e3).collect::<Vec<_>>(),
+        rms3 * 1e3,
+        exp3 * 1e3
+    );
     for a in 0..3 {
         assert!((rms[a] / expect[a] - 1.0).abs() < 0.10, "axis {a}: RMS {} vs expected {}", rms[a], expect[a]);
         // bias below 0.05 mm (the standard error of the mean is RMS/sqrt(1000) < 0.02 mm)

@@ -79,7 +79,13 @@ fn integer_shift_is_exact_to_1e_3px() {
             s2 += eu * eu + ev * ev;
             n += 1.0;
         }
-        assert!((su / n).abs() < 1e-3 && (sv / n).abs() < 1e-3 && (s2 / n).sqrt() < 1e-3, "({dx},{dy}) deform {deform}: bias ({}, {}) rms {}", su / n, sv / n, (s2 / n).sqrt());
+        assert!(
+            (su / n).abs() < 1e-3 && (sv / n).abs() < 1e-3 && (s2 / n).sqrt() < 1e-3,
+            "({dx},{dy}) deform {deform}: bias ({}, {}) rms {}",
+            su / n,
+            sv / n,
+            (s2 / n).sqrt()
+        );
     }
 }
 

@@ -1,7 +1,7 @@
 //! `spoutlab check`: validate a case and print its derived quantities.
 
-use crate::config::validate::{contact_times, diameter_bounds, domain_bounds, lightest_mass, warnings};
 use crate::config::load_case;
+use crate::config::validate::{contact_times, diameter_bounds, domain_bounds, lightest_mass, warnings};
 use crate::dem::contact::LawConst;
 use std::path::Path;
 

@@ -136,10 +136,7 @@ pub fn main() -> i32 {
             let code = exit_code(&e);
             if code == 2 {
                 // The input error itself is the one line.
-                let msg = e
-                    .chain()
-                    .find_map(|c| c.downcast_ref::<crate::error::InputError>().map(|ie| ie.to_string()))
-                    .unwrap_or_else(|| e.to_string());
+                let msg = e.chain().find_map(|c| c.downcast_ref::<crate::error::InputError>().map(|ie| ie.to_string())).unwrap_or_else(|| e.to_string());
                 eprintln!("error: {msg}");
             } else {
                 eprintln!("error: {e:#}");
@@ -192,11 +189,7 @@ fn print_run_summary(res: &crate::run::RunResult) {
     }
     for (name, ir) in &r.instruments {
         let head = headline_metrics(&ir.metrics);
-        println!(
-            "  instrument {name}: {} metrics in report.json, e.g. {}",
-            ir.metrics.len(),
-            head.join(", ")
-        );
+        println!("  instrument {name}: {} metrics in report.json, e.g. {}", ir.metrics.len(), head.join(", "));
     }
     println!("wrote:");
     let mut files: Vec<PathBuf> = Vec::new();

@@ -64,11 +64,7 @@ pub fn validate(path: &Path, case: &Case) -> R {
             }
             for (i, w) in walls.iter().enumerate() {
                 if !["x-", "x+", "y-", "y+", "z-", "z+"].contains(&w.as_str()) {
-                    return Err(InputError::new(
-                        path,
-                        format!("domain.walls[{i}]"),
-                        format!("unknown face `{w}`, expected one of x-, x+, y-, y+, z-, z+"),
-                    ));
+                    return Err(InputError::new(path, format!("domain.walls[{i}]"), format!("unknown face `{w}`, expected one of x-, x+, y-, y+, z-, z+")));
                 }
             }
             solids
@@ -115,9 +111,7 @@ pub fn validate(path: &Path, case: &Case) -> R {
                     return Err(InputError::new(path, format!("{f}.diameter_range_m"), format!("minimum {a} exceeds maximum {b}")));
                 }
             }
-            (Some(_), Some(_)) => {
-                return Err(InputError::new(path, &f, "give either diameter_m or diameter_range_m, not both"))
-            }
+            (Some(_), Some(_)) => return Err(InputError::new(path, &f, "give either diameter_m or diameter_range_m, not both")),
             (None, None) => return Err(InputError::new(path, &f, "missing field `diameter_m` (or `diameter_range_m`)")),
         }
         positive(path, &format!("{f}.density_kg_m3"), s.density_kg_m3)?;

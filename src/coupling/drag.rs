@@ -11,8 +11,7 @@ pub fn koch_hill_f0(eps_s: f64) -> f64 {
     let eps_f = 1.0 - eps_s;
     if eps_s < 0.4 {
         let lnterm = if eps_s > 0.0 { eps_s * eps_s.ln() } else { 0.0 };
-        (1.0 + 3.0 * (eps_s / 2.0).sqrt() + 135.0 / 64.0 * lnterm + 16.14 * eps_s)
-            / (1.0 + 0.681 * eps_s - 8.48 * eps_s * eps_s + 8.16 * eps_s.powi(3))
+        (1.0 + 3.0 * (eps_s / 2.0).sqrt() + 135.0 / 64.0 * lnterm + 16.14 * eps_s) / (1.0 + 0.681 * eps_s - 8.48 * eps_s * eps_s + 8.16 * eps_s.powi(3))
     } else {
         10.0 * eps_s / eps_f.powi(3)
     }

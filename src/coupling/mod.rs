@@ -148,8 +148,7 @@ impl CfdDem {
     /// Build the gas stage of a validated case.
     pub fn build(path: &Path, case: &Case, g: &GasCase, dem: &DemSystem) -> Result<Self, InputError> {
         let grid = Grid::from_case(case, g);
-        let k = substeps(g.dt_flow_s, case.time.dt_coll_s)
-            .ok_or_else(|| InputError::new(path, "gas.dt_flow_s", "not a whole multiple of time.dt_coll_s"))?;
+        let k = substeps(g.dt_flow_s, case.time.dt_coll_s).ok_or_else(|| InputError::new(path, "gas.dt_flow_s", "not a whole multiple of time.dt_coll_s"))?;
         if grid.blocked.iter().all(|&b| b) {
             return Err(InputError::new(path, "gas.cells", "every cell is blocked by solids"));
         }
@@ -278,7 +277,12 @@ impl CfdDem {
         let kern = &self.kern;
         let p = &dem.p;
         self.drag_out.resize(n, [0.0; 2]);
-        let mut out = [std::mem::take(&mut self.cell_b), std::mem::take(&mut self.cell_bv[0]), std::mem::take(&mut self.cell_bv[1]), std::mem::take(&mut self.cell_bv[2])];
+        let mut out = [
+            std::mem::take(&mut self.cell_b),
+            std::mem::take(&mut self.cell_bv[0]),
+            std::mem::take(&mut self.cell_bv[1]),
+            std::mem::take(&mut self.cell_bv[2]),
+        ];
         self.chunks.run(
             nc,
             &mut self.drag_out,

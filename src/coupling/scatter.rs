@@ -39,7 +39,13 @@ impl ChunkScatter {
     /// in particle order and returns the half-open cell range `[lo, hi)` it
     /// wrote (`lo >= hi`: nothing). `outs[k][c]` is then the sum over the
     /// chunks, in chunk order, of field k at cell c.
-    pub fn run<const F: usize, T: Send>(&mut self, nc: usize, items: &mut [T], body: impl Fn(usize, &mut [T], &mut [f64]) -> (usize, usize) + Sync, outs: &mut [Vec<f64>; F]) {
+    pub fn run<const F: usize, T: Send>(
+        &mut self,
+        nc: usize,
+        items: &mut [T],
+        body: impl Fn(usize, &mut [T], &mut [f64]) -> (usize, usize) + Sync,
+        outs: &mut [Vec<f64>; F],
+    ) {
         let n = items.len();
         let chunk = n.div_ceil(CHUNKS).max(1);
         self.bufs.resize_with(CHUNKS, Vec::new);

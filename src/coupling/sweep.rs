@@ -162,10 +162,7 @@ pub fn fluidization(out: &Path, quick: bool) -> Result<()> {
             Ok((u, packed, mean, rms))
         })
         .collect::<Result<Vec<_>>>()?;
-    let umf = rows
-        .windows(2)
-        .find(|p| p[0].1 <= w && p[1].1 > w)
-        .map(|p| p[0].0 + (w - p[0].1) * (p[1].0 - p[0].0) / (p[1].1 - p[0].1));
+    let umf = rows.windows(2).find(|p| p[0].1 <= w && p[1].1 > w).map(|p| p[0].0 + (w - p[0].1) * (p[1].0 - p[0].0) / (p[1].1 - p[0].1));
     let wy = wen_yu_umf(3e-3, 2505.0, rho_f, 1.8e-5, 9.81);
     let mut csv = String::from("u_m_s,dp_packed_pa,dp_live_pa,dp_live_rms_pa,weight_pa\n");
     for (u, a, b, c) in &rows {

@@ -156,7 +156,7 @@ fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
 pub fn contact_force(law: &LawConst, sqrt_m: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
     let vn = v_ab.dot(&n);
     let v_t = v_ab - n * vn; // [2.21]-[2.22]
-    // Normal force [2.15].
+                             // Normal force [2.15].
     let fn_scalar = -law.k_n * delta - law.sn * sqrt_m * vn;
     let f_n = n * fn_scalar;
     let f_n_mag = fn_scalar.abs();
@@ -182,7 +182,11 @@ pub fn contact_force(law: &LawConst, sqrt_m: f64, n: V3, delta: f64, v_ab: V3, v
             v_t / vt_mag
         } else {
             let tm = trial.norm();
-            if tm > 0.0 { -trial / tm } else { V3::zeros() }
+            if tm > 0.0 {
+                -trial / tm
+            } else {
+                V3::zeros()
+            }
         };
         let f_t = -t * limit;
         let spring = if law.k_t > 0.0 { t * (limit / law.k_t) } else { V3::zeros() };

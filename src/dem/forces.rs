@@ -16,10 +16,10 @@
 //! fixed tree, so results are bit-identical for any thread count.
 
 use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
-use crate::dem::rows::Worst;
-use crate::dem::split::{par_split, Pairs, Rows};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
+use crate::dem::rows::Worst;
+use crate::dem::split::{par_split, Pairs, Rows};
 use crate::dem::system::DemSystem;
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
@@ -147,7 +147,16 @@ impl DemSystem {
     /// worst pair overlap and the contacts begun.
     fn pair_forces(&mut self) -> (Worst, u64) {
         let n = self.p.len();
-        let c = PairIn { kx: &self.kin_x, km: &self.kin_m, partner: &self.nl.partner, start: &self.nl.start, pp: self.pp, g: self.gravity, mono: self.mono, dt: self.dt };
+        let c = PairIn {
+            kx: &self.kin_x,
+            km: &self.kin_m,
+            partner: &self.nl.partner,
+            start: &self.nl.start,
+            pp: self.pp,
+            g: self.gravity,
+            mono: self.mono,
+            dt: self.dt,
+        };
         let avx2 = has_avx2();
         let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) {
             #[cfg(target_arch = "x86_64")]
@@ -201,7 +210,14 @@ impl DemSystem {
             let _ = avx2;
             gather_leaf(&c, lo, hi, pieces)
         };
-        let pieces = (Rows(&mut force[..], 1), Rows(&mut torque[..], 1), Rows(&mut self.wall_hist[..], stride), Rows(&mut pos[..], 1), Rows(&mut vel[..], 1), Rows(&mut omega[..], 1));
+        let pieces = (
+            Rows(&mut force[..], 1),
+            Rows(&mut torque[..], 1),
+            Rows(&mut self.wall_hist[..], stride),
+            Rows(&mut pos[..], 1),
+            Rows(&mut vel[..], 1),
+            Rows(&mut omega[..], 1),
+        );
         let result = par_split(None, 0, n, pieces, &leaf, &|a: GatherOut, b: GatherOut| {
             let mut wf = a.3;
             for (x, y) in wf.iter_mut().zip(&b.3) {

@@ -56,11 +56,7 @@ impl Particles {
 
     /// Total translational + rotational kinetic energy, J.
     pub fn kinetic_energy(&self) -> f64 {
-        (0..self.len())
-            .map(|i| {
-                0.5 * self.mass[i] * self.vel[i].norm_squared() + 0.5 / self.inv_inertia[i] * self.omega[i].norm_squared()
-            })
-            .sum()
+        (0..self.len()).map(|i| 0.5 * self.mass[i] * self.vel[i].norm_squared() + 0.5 / self.inv_inertia[i] * self.omega[i].norm_squared()).sum()
     }
 
     /// Largest diameter, m.

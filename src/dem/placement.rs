@@ -64,11 +64,7 @@ fn place_one(path: &Path, case: &Case, k: usize, pl: &Placement, walls: &[Wall],
                             break 'outer;
                         }
                         let site = V3::new(x, y, z);
-                        let j = V3::new(
-                            rng.random_range(-1.0..=1.0),
-                            rng.random_range(-1.0..=1.0),
-                            rng.random_range(-1.0..=1.0),
-                        ) * jit;
+                        let j = V3::new(rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)) * jit;
                         let pos = site + j;
                         // Sites too close to a wall or solid are skipped.
                         if !fits(case, walls, &site, r_max + jit) {

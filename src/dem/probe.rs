@@ -48,12 +48,7 @@ pub fn plane(point: [f64; 3], normal: [f64; 3]) -> Wall {
 }
 
 /// Run until the contact has ended (or `max_t` elapsed), tracking the gap.
-pub fn run_impact(
-    sys: &mut DemSystem,
-    gap: impl Fn(&DemSystem) -> f64,
-    vn: impl Fn(&DemSystem) -> f64,
-    max_t: f64,
-) -> Result<Impact, NumericalError> {
+pub fn run_impact(sys: &mut DemSystem, gap: impl Fn(&DemSystem) -> f64, vn: impl Fn(&DemSystem) -> f64, max_t: f64) -> Result<Impact, NumericalError> {
     let vn0 = vn(sys);
     let mut g_prev = gap(sys);
     let (mut t_start, mut t_end) = (f64::NAN, f64::NAN);
@@ -96,12 +91,8 @@ pub fn pp_impact(l: &PairLaw, steps_per_contact: f64, phase: f64, v: f64, w_z: f
     p.omega[0] = V3::new(0.0, 0.0, w_z);
     p.omega[1] = V3::new(0.0, 0.0, w_z);
     let mut sys = system(p, vec![], l, l, V3::zeros(), dt, integ, V3::zeros(), V3::repeat(0.1));
-    let imp = run_impact(
-        &mut sys,
-        |s| (s.p.pos[1] - s.p.pos[0]).norm() - D,
-        |s| (s.p.vel[0] - s.p.vel[1]).dot(&(s.p.pos[1] - s.p.pos[0]).normalize()),
-        60.0 * tc,
-    )?;
+    let imp =
+        run_impact(&mut sys, |s| (s.p.pos[1] - s.p.pos[0]).norm() - D, |s| (s.p.vel[0] - s.p.vel[1]).dot(&(s.p.pos[1] - s.p.pos[0]).normalize()), 60.0 * tc)?;
     Ok((imp, tc))
 }
 

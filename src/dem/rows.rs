@@ -38,7 +38,16 @@ impl Worst {
 /// Run `f(i, row_a, row_b)` for every row `i` in `lo..hi`, where `a` and `b`
 /// are the slices of two per-pair arrays holding exactly rows `lo..hi`; row
 /// results are combined with `combine` in a fixed tree.
-pub fn par_rows2<A: Send, B: Send, R: Send + Sync + Copy, F, G>(start: &[u32], lo: usize, hi: usize, a: &mut [A], b: &mut [B], identity: R, f: &F, combine: &G) -> R
+pub fn par_rows2<A: Send, B: Send, R: Send + Sync + Copy, F, G>(
+    start: &[u32],
+    lo: usize,
+    hi: usize,
+    a: &mut [A],
+    b: &mut [B],
+    identity: R,
+    f: &F,
+    combine: &G,
+) -> R
 where
     F: Fn(usize, &mut [A], &mut [B]) -> R + Sync,
     G: Fn(R, R) -> R + Sync,
@@ -57,16 +66,23 @@ where
     let split = (start[mid] - start[lo]) as usize;
     let (a0, a1) = a.split_at_mut(split);
     let (b0, b1) = b.split_at_mut(split);
-    let (w0, w1) = rayon::join(
-        || par_rows2(start, lo, mid, a0, b0, identity, f, combine),
-        || par_rows2(start, mid, hi, a1, b1, identity, f, combine),
-    );
+    let (w0, w1) = rayon::join(|| par_rows2(start, lo, mid, a0, b0, identity, f, combine), || par_rows2(start, mid, hi, a1, b1, identity, f, combine));
     combine(w0, w1)
 }
 
 /// Same as [`par_rows2`] for three per-pair arrays.
 #[allow(clippy::too_many_arguments)]
-pub fn par_rows3<A: Send, B: Send, C: Send, R: Send + Sync + Copy, F, G>(start: &[u32], lo: usize, hi: usize, a: &mut [A], b: &mut [B], c: &mut [C], identity: R, f: &F, combine: &G) -> R
+pub fn par_rows3<A: Send, B: Send, C: Send, R: Send + Sync + Copy, F, G>(
+    start: &[u32],
+    lo: usize,
+    hi: usize,
+    a: &mut [A],
+    b: &mut [B],
+    c: &mut [C],
+    identity: R,
+    f: &F,
+    combine: &G,
+) -> R
 where
     F: Fn(usize, &mut [A], &mut [B], &mut [C]) -> R + Sync,
     G: Fn(R, R) -> R + Sync,
@@ -86,10 +102,7 @@ where
     let (a0, a1) = a.split_at_mut(split);
     let (b0, b1) = b.split_at_mut(split);
     let (c0, c1) = c.split_at_mut(split);
-    let (w0, w1) = rayon::join(
-        || par_rows3(start, lo, mid, a0, b0, c0, identity, f, combine),
-        || par_rows3(start, mid, hi, a1, b1, c1, identity, f, combine),
-    );
+    let (w0, w1) = rayon::join(|| par_rows3(start, lo, mid, a0, b0, c0, identity, f, combine), || par_rows3(start, mid, hi, a1, b1, c1, identity, f, combine));
     combine(w0, w1)
 }
 
@@ -133,9 +146,6 @@ where
     let (a0, a1) = a.split_at_mut(mid - lo);
     let (b0, b1) = b.split_at_mut(mid - lo);
     let (c0, c1) = c.split_at_mut((mid - lo) * cs);
-    let (r0, r1) = rayon::join(
-        || par_blocks3(lo, mid, a0, b0, c0, cs, f, combine),
-        || par_blocks3(mid, hi, a1, b1, c1, cs, f, combine),
-    );
+    let (r0, r1) = rayon::join(|| par_blocks3(lo, mid, a0, b0, c0, cs, f, combine), || par_blocks3(mid, hi, a1, b1, c1, cs, f, combine));
     combine(r0, r1)
 }

@@ -267,11 +267,7 @@ pub fn validate(path: &Path, case: &Case, g: &GasCase) -> Result<(), InputError>
             let ha = walls.iter().any(|w| w == a);
             let hb = walls.iter().any(|w| w == b);
             if ha != hb {
-                return Err(InputError::new(
-                    path,
-                    "domain.walls",
-                    format!("with [gas], faces {a} and {b} must both be walls or both be open (periodic gas)"),
-                ));
+                return Err(InputError::new(path, "domain.walls", format!("with [gas], faces {a} and {b} must both be walls or both be open (periodic gas)")));
             }
         }
     }
@@ -301,7 +297,10 @@ pub fn validate(path: &Path, case: &Case, g: &GasCase) -> Result<(), InputError>
             return Err(InputError::new(
                 path,
                 &f,
-                format!("covers no bottom cell centre of the {}x{} grid (cell size {:.3e} x {:.3e} m); widen it or refine gas.cells", g.cells[0], g.cells[1], h[0], h[1]),
+                format!(
+                    "covers no bottom cell centre of the {}x{} grid (cell size {:.3e} x {:.3e} m); widen it or refine gas.cells",
+                    g.cells[0], g.cells[1], h[0], h[1]
+                ),
             ));
         }
         u_max = u_max.max(s.velocity_m_s);

@@ -174,7 +174,16 @@ pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_it
 /// ([`super::multigrid`]), from the initial guess in `x`; same convergence
 /// test as [`pcg`]. The hierarchy `mg` is built once per grid; its coarse
 /// matrices are recomputed from `a` here.
-pub fn mgpcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: usize, mg: &mut Multigrid, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+pub fn mgpcg(
+    a: &Stencil,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    abs_tol: f64,
+    max_iter: usize,
+    mg: &mut Multigrid,
+    s: &mut CgScratch,
+) -> Result<SolveStats, NumericalError> {
     cg(a, b, x, tol, abs_tol, max_iter, &mut VCycle(mg), s)
 }
 
@@ -182,7 +191,16 @@ pub fn mgpcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_
 /// deterministic); the preconditioner is prepared only when the initial
 /// residual is not already below the target.
 #[allow(clippy::too_many_arguments)]
-fn cg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: usize, m: &mut impl Preconditioner, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+fn cg(
+    a: &Stencil,
+    b: &[f64],
+    x: &mut [f64],
+    tol: f64,
+    abs_tol: f64,
+    max_iter: usize,
+    m: &mut impl Preconditioner,
+    s: &mut CgScratch,
+) -> Result<SolveStats, NumericalError> {
     let n = a.len();
     s.r.resize(n, 0.0);
     s.z.resize(n, 0.0);
@@ -218,7 +236,9 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: u
         let pq = a.apply_dot(&s.p, &mut s.q);
         if !(pq > 0.0) || !(rz > 0.0) {
             return Err(NumericalError {
-                diagnosis: format!("pressure solve: the matrix is not positive definite (p.Ap = {pq:e}, r.z = {rz:e} at iteration {it}); check eps_f and the time step"),
+                diagnosis: format!(
+                    "pressure solve: the matrix is not positive definite (p.Ap = {pq:e}, r.z = {rz:e} at iteration {it}); check eps_f and the time step"
+                ),
             });
         }
         let alpha = rz / pq;

@@ -272,10 +272,11 @@ impl GasSystem {
             use rayon::prelude::*;
             let m = MomentumInputs { g, p: &self.p, rho: &self.rho, eps: &self.eps, centre_vel: &self.centre_vel, gravity: self.par.gravity, dt, mu: nu_mu };
             let (sb, sbv) = (&self.sink_b, &self.sink_bv);
-            let sweeps: Vec<usize> = ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
-                .into_par_iter()
-                .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
-                .collect();
+            let sweeps: Vec<usize> =
+                ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
+                    .into_par_iter()
+                    .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
+                    .collect();
             sweeps.into_iter().max().unwrap_or(0)
         };
         let t1 = std::time::Instant::now();
@@ -349,9 +350,15 @@ impl GasSystem {
             }
             PressureSolverChoice::Cholesky => {
                 if self.chol.as_ref().is_none_or(|c| !c.matches(&self.stencil)) {
-                    self.chol = Some(CholeskyCache::new(&self.stencil).map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?);
+                    self.chol = Some(
+                        CholeskyCache::new(&self.stencil)
+                            .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?,
+                    );
                 }
-                self.chol.as_mut().map(|c| c.solve(&self.stencil, &self.b, &mut self.dp)).unwrap_or_else(|| pressure::cholesky(&self.stencil, &self.b, &mut self.dp))
+                self.chol
+                    .as_mut()
+                    .map(|c| c.solve(&self.stencil, &self.b, &mut self.dp))
+                    .unwrap_or_else(|| pressure::cholesky(&self.stencil, &self.b, &mut self.dp))
             }
         }
         .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?;
@@ -565,7 +572,16 @@ struct SweepRow {
 /// instead of u^n: successive steps' increments are close, so the start is
 /// nearer the solution; the converged u* satisfies the same test.
 #[allow(clippy::too_many_arguments)]
-fn momentum_component(m: &MomentumInputs, d: usize, sink_b: &[f64], sink_bv: &[f64], vel: &mut Vec<f64>, diag: &mut [f64], rows: &mut Vec<SweepRow>, inc: &mut [f64]) -> usize {
+fn momentum_component(
+    m: &MomentumInputs,
+    d: usize,
+    sink_b: &[f64],
+    sink_bv: &[f64],
+    vel: &mut Vec<f64>,
+    diag: &mut [f64],
+    rows: &mut Vec<SweepRow>,
+    inc: &mut [f64],
+) -> usize {
     let g = m.g;
     let dt = m.dt;
     let nu_mu = m.mu;

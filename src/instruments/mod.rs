@@ -48,9 +48,7 @@ pub fn build_all(path: &Path, case: &Case) -> Result<Vec<Box<dyn Instrument>>, I
             "pept" => pept::emulator_from_case(path, case, table, &field)?,
             "ect" => ect::emulator_from_case(path, case, table, &field)?,
             "piv" => piv::emulator_from_case(path, case, table, &field)?,
-            other => {
-                return Err(InputError::new(path, field, format!("unknown instrument `{other}`, expected one of pept, ect, piv")))
-            }
+            other => return Err(InputError::new(path, field, format!("unknown instrument `{other}`, expected one of pept, ect, piv"))),
         };
         out.push(inst);
     }

@@ -11,7 +11,6 @@
 
 pub mod cli;
 
-
 use crate::error::InputError;
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
@@ -79,7 +78,8 @@ impl Calibration {
 /// Gauss-Newton on the residual of [3.3] (uncapped samples with
 /// 0 < eps_3D < cap). Returns (A, B, rms residual over all samples).
 pub fn fit_ab(e2: &[f64], e3: &[f64]) -> Result<(f64, f64, f64), String> {
-    let use_: Vec<usize> = (0..e2.len()).filter(|&k| e2[k] > 1e-4 && e3[k] > 1e-4 && e3[k] < EPS_CAP - 1e-3 && e2[k].is_finite() && e3[k].is_finite()).collect();
+    let use_: Vec<usize> =
+        (0..e2.len()).filter(|&k| e2[k] > 1e-4 && e3[k] > 1e-4 && e3[k] < EPS_CAP - 1e-3 && e2[k].is_finite() && e3[k].is_finite()).collect();
     if use_.len() < 3 {
         return Err(format!("only {} usable (eps_2D, eps_3D) samples with 0 < eps_3D < 0.6; need 3", use_.len()));
     }

@@ -63,7 +63,11 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
         if first && cols[0].eq_ignore_ascii_case("label") {
             first = false;
             if cols.len() != np + 1 {
-                return Err(InputError::new(path, format!("line {ln} (header), column {}", cols.len().min(np + 1) + 1), format!("header has {} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", cols.len(), np + 1, electrodes - 1, electrodes)));
+                return Err(InputError::new(
+                    path,
+                    format!("line {ln} (header), column {}", cols.len().min(np + 1) + 1),
+                    format!("header has {} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", cols.len(), np + 1, electrodes - 1, electrodes),
+                ));
             }
             continue;
         }
@@ -108,13 +112,21 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
     let (e, f) = (mean(&er), mean(&fr));
     let dof = er.len() + fr.len() - 2;
     let calib_var = if dof > 0 {
-        Some((0..np).map(|k| (er.iter().map(|r| (r[k] - e[k]).powi(2)).sum::<f64>() + fr.iter().map(|r| (r[k] - f[k]).powi(2)).sum::<f64>()) / dof as f64).collect())
+        Some(
+            (0..np)
+                .map(|k| (er.iter().map(|r| (r[k] - e[k]).powi(2)).sum::<f64>() + fr.iter().map(|r| (r[k] - f[k]).powi(2)).sum::<f64>()) / dof as f64)
+                .collect(),
+        )
     } else {
         None
     };
     for k in 0..np {
         if f[k] == e[k] {
-            return Err(InputError::new(path, format!("line {fl} (full), column {} ({})", k + 2, names[k]), format!("full equals empty (line {el}) on this pair: {} (cannot normalise)", f[k])));
+            return Err(InputError::new(
+                path,
+                format!("line {fl} (full), column {} ({})", k + 2, names[k]),
+                format!("full equals empty (line {el}) on this pair: {} (cannot normalise)", f[k]),
+            ));
         }
     }
     if frames.is_empty() {

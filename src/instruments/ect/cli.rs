@@ -165,7 +165,22 @@ pub fn run(cmd: Command) -> Result<()> {
             );
             Ok(())
         }
-        Command::Reconstruct { caps: cpath, sensor, out, method, iterations, relaxation, mu_rel, concentration, select: sel, discrepancy, noise, tau, maps, cache_dir } => {
+        Command::Reconstruct {
+            caps: cpath,
+            sensor,
+            out,
+            method,
+            iterations,
+            relaxation,
+            mu_rel,
+            concentration,
+            select: sel,
+            discrepancy,
+            noise,
+            tau,
+            maps,
+            cache_dir,
+        } => {
             let s = Sensor::load(&sensor)?;
             let c = caps::read(&cpath, s.electrodes)?;
             let conc = parse_conc(&concentration)?;
@@ -204,11 +219,23 @@ pub fn run(cmd: Command) -> Result<()> {
                     (Some(n), _) if n.is_finite() && n > 0.0 => vec![n; recon.n_pairs],
                     (Some(_), _) => return Err(InputError::new("", "--noise", "must be > 0").into()),
                     (None, Some(v)) => v,
-                    (None, None) => return Err(InputError::new(&cpath, "--noise", "not given and not estimable: CAPS.csv has a single `empty` and a single `full` row (repeat them, or give --noise)").into()),
+                    (None, None) => {
+                        return Err(InputError::new(
+                            &cpath,
+                            "--noise",
+                            "not given and not estimable: CAPS.csv has a single `empty` and a single `full` row (repeat them, or give --noise)",
+                        )
+                        .into())
+                    }
                 };
                 let delta = sig.iter().map(|x| x * x).sum::<f64>().sqrt();
                 if !delta.is_finite() || delta <= 0.0 {
-                    return Err(InputError::new(&cpath, "--noise", format!("estimated noise norm {delta} is not positive (repeated calibration rows are identical)")).into());
+                    return Err(InputError::new(
+                        &cpath,
+                        "--noise",
+                        format!("estimated noise norm {delta} is not positive (repeated calibration rows are identical)"),
+                    )
+                    .into());
                 }
                 let t0 = std::time::Instant::now();
                 let lam = super::series::normalise_frames(&recon, &c.frames, &c.empty, &c.full);
@@ -234,11 +261,26 @@ pub fn run(cmd: Command) -> Result<()> {
             if let Some(dir) = maps {
                 write_series(&dir, &dir, "caps", s.pixels, s.inner_radius_m, &model.grid.active, &an.eps, None, s.packed_fraction)?;
                 for j in 0..c.frames.len().min(8) {
-                    super::series::plot_map(&dir.join(format!("tomogram_{j:03}.png")), &format!("{}: eps_p", c.labels[j]), &an.eps[j], s.pixels, s.inner_radius_m, &model.grid.active, s.packed_fraction)?;
+                    super::series::plot_map(
+                        &dir.join(format!("tomogram_{j:03}.png")),
+                        &format!("{}: eps_p", c.labels[j]),
+                        &an.eps[j],
+                        s.pixels,
+                        s.inner_radius_m,
+                        &model.grid.active,
+                        s.packed_fraction,
+                    )?;
                 }
             }
             let mr = an.residual.iter().sum::<f64>() / an.residual.len() as f64;
-            println!("{} frames, {} ({:.0} frames/s), mean residual {:.3} %; wrote {}", c.frames.len(), m.describe(recon.sigma2), c.frames.len() as f64 / an.recon_s.max(1e-9), mr, out.display());
+            println!(
+                "{} frames, {} ({:.0} frames/s), mean residual {:.3} %; wrote {}",
+                c.frames.len(),
+                m.describe(recon.sigma2),
+                c.frames.len() as f64 / an.recon_s.max(1e-9),
+                mr,
+                out.display()
+            );
             Ok(())
         }
         Command::Convergence { sensor, out, levels } => convergence(&sensor, &out, &levels),
@@ -297,7 +339,16 @@ fn parse_method(method: &str, iterations: usize, relaxation: Option<f64>, mu_rel
             let alpha = relaxation.unwrap_or(DEFAULT_RELAXATION_FACTOR / recon.sigma2);
             let limit = 2.0 / recon.sigma2;
             if !(alpha.is_finite() && alpha > 0.0 && alpha < limit) {
-                return Err(InputError::new("", "--relaxation", format!("{alpha} is not in (0, 2/sigma_max(S)^2 = {limit:.4}): Landweber would diverge (sigma_max = {:.4}; the default is {:.4})", recon.sigma2.sqrt(), DEFAULT_RELAXATION_FACTOR / recon.sigma2)).into());
+                return Err(InputError::new(
+                    "",
+                    "--relaxation",
+                    format!(
+                        "{alpha} is not in (0, 2/sigma_max(S)^2 = {limit:.4}): Landweber would diverge (sigma_max = {:.4}; the default is {:.4})",
+                        recon.sigma2.sqrt(),
+                        DEFAULT_RELAXATION_FACTOR / recon.sigma2
+                    ),
+                )
+                .into());
             }
             Method::Landweber { iterations, alpha, project: true }
         }
@@ -331,7 +382,12 @@ fn phantoms(s: &Sensor, out: &Path, eps_high: Option<f64>, noise: f64, seed: u64
     let mut frames = Vec::new();
     for (name, c, _) in &ph {
         labels.push(name.clone());
-        frames.push(c.iter().zip(empty.iter().zip(&full)).map(|(c, (l, h))| (c + if noise > 0.0 { Normal::new(0.0, noise * (h - l)).unwrap().sample(&mut rng) } else { 0.0 }) * 1e12).collect::<Vec<f64>>());
+        frames.push(
+            c.iter()
+                .zip(empty.iter().zip(&full))
+                .map(|(c, (l, h))| (c + if noise > 0.0 { Normal::new(0.0, noise * (h - l)).unwrap().sample(&mut rng) } else { 0.0 }) * 1e12)
+                .collect::<Vec<f64>>(),
+        );
     }
     let e12: Vec<f64> = empty.iter().map(|c| c * 1e12).collect();
     let f12: Vec<f64> = full.iter().map(|c| c * 1e12).collect();
@@ -424,7 +480,9 @@ fn sweep(sensor: &Path, out: &Path, cache_dir: &Path) -> Result<()> {
     let mut truth = Vec::new();
     for (_, c, img) in &ph {
         for _ in 0..reps {
-            frames.push(c.iter().zip(empty.iter().zip(&full)).map(|(c, (l, h))| c + Normal::new(0.0, 0.005 * (h - l)).unwrap().sample(&mut rng)).collect::<Vec<f64>>());
+            frames.push(
+                c.iter().zip(empty.iter().zip(&full)).map(|(c, (l, h))| c + Normal::new(0.0, 0.005 * (h - l)).unwrap().sample(&mut rng)).collect::<Vec<f64>>(),
+            );
             truth.push(img.clone());
         }
     }
@@ -494,7 +552,16 @@ fn sweep(sensor: &Path, out: &Path, cache_dir: &Path) -> Result<()> {
         Axes { log_x: true, log_y: false },
     )?;
     // Mean/RMS maps of the whole batch, as a demonstration of the series output.
-    let an = analyse(&recon, &s, &frames[..reps], &empty, &full, Method::Landweber { iterations: 110, alpha: recon.default_alpha(), project: true }, Concentration::Maxwell).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let an = analyse(
+        &recon,
+        &s,
+        &frames[..reps],
+        &empty,
+        &full,
+        Method::Landweber { iterations: 110, alpha: recon.default_alpha(), project: true },
+        Concentration::Maxwell,
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
     write_series(out, out, "sweep_centre_disc", s.pixels, s.inner_radius_m, &model.grid.active, &an.eps, None, s.packed_fraction)?;
     println!("wrote {}", out.join("ect_sweep.csv").display());
     Ok(())
@@ -505,7 +572,17 @@ fn sweep(sensor: &Path, out: &Path, cache_dir: &Path) -> Result<()> {
 /// 0.005 sqrt(66)) and of the residual selection (`--select`) against the
 /// best fixed iteration count per phantom -> ect_stopping.csv.
 #[allow(clippy::too_many_arguments)]
-fn stopping(recon: &Recon, frames: &[Vec<f64>], truth: &[Vec<f64>], empty: &[f64], full: &[f64], names: &[String], reps: usize, lw_per: &[(usize, Vec<f64>, f64)], out: &Path) -> Result<()> {
+fn stopping(
+    recon: &Recon,
+    frames: &[Vec<f64>],
+    truth: &[Vec<f64>],
+    empty: &[f64],
+    full: &[f64],
+    names: &[String],
+    reps: usize,
+    lw_per: &[(usize, Vec<f64>, f64)],
+    out: &Path,
+) -> Result<()> {
     let lam = super::series::normalise_frames(recon, frames, empty, full);
     let score = |k: &faer::Mat<f64>| -> Vec<f64> {
         (0..names.len())
@@ -618,7 +695,8 @@ fn compare(sensor: &Path, reference: &Path, eps_high: Option<f64>, out: Option<&
         let j: usize = v[1].trim().parse().map_err(|_| InputError::new(reference, format!("line {}, column 2", ln + 2), "not an electrode number"))?;
         let Some(m) = pairs.iter().position(|&(a, b)| a + 1 == i && b + 1 == j) else { continue };
         for (k, x) in v.iter().enumerate().skip(2) {
-            refv[k][m] = x.trim().parse().map_err(|_| InputError::new(reference, format!("line {}, column {}", ln + 2, k + 1), format!("not a number: `{x}`")))?;
+            refv[k][m] =
+                x.trim().parse().map_err(|_| InputError::new(reference, format!("line {}, column {}", ln + 2, k + 1), format!("not a number: `{x}`")))?;
         }
     }
     let find = |name: &str| header.iter().position(|h| h == name);

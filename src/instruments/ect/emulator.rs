@@ -146,7 +146,13 @@ pub struct EctEmulator {
 impl EctEmulator {
     pub fn from_case(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<EctEmulator, InputError> {
         let cfg: EctConfig = parse_table(path, table, field)?;
-        let spath = resolve_sensor(path, &cfg.sensor).ok_or_else(|| InputError::new(path, format!("{field}.sensor"), format!("no sensor file `{}` (looked for it as a path and as instruments/{}.toml)", cfg.sensor, cfg.sensor)))?;
+        let spath = resolve_sensor(path, &cfg.sensor).ok_or_else(|| {
+            InputError::new(
+                path,
+                format!("{field}.sensor"),
+                format!("no sensor file `{}` (looked for it as a path and as instruments/{}.toml)", cfg.sensor, cfg.sensor),
+            )
+        })?;
         let mut sensor = Sensor::load(&spath)?;
         if let Some(v) = cfg.particle_permittivity {
             sensor.particle_permittivity = v;
@@ -187,7 +193,11 @@ impl EctEmulator {
             Domain::Box { size_m, .. } => ((size_m[0] / 2.0, size_m[1] / 2.0), size_m[2], size_m[0].min(size_m[1]) / 2.0),
         };
         if (inner - sensor.inner_radius_m).abs() > 0.02 * sensor.inner_radius_m {
-            return Err(InputError::new(path, f("sensor"), format!("sensor inner radius {} m does not match the column (radius {} m)", sensor.inner_radius_m, inner)));
+            return Err(InputError::new(
+                path,
+                f("sensor"),
+                format!("sensor inner radius {} m does not match the column (radius {} m)", sensor.inner_radius_m, inner),
+            ));
         }
         for (k, z) in cfg.planes_m.iter().enumerate() {
             if *z < 0.0 || *z > height {
@@ -402,7 +412,15 @@ impl Instrument for EctEmulator {
             write_atomic(&dir.join(format!("truth_{tag}.csv")), ts.as_bytes())?;
             let vmax = sensor.packed_fraction;
             for j in 0..self.cfg.tomograms.min(frames.len()) {
-                plot_map(&plots.join(format!("ect_{tag}_tomogram_{j:03}.png")), &format!("ECT {tag} frame {j} (t = {:.3} s): eps_p", frames[j].time_s), &an.eps[j], n, r, &grid.active, vmax)?;
+                plot_map(
+                    &plots.join(format!("ect_{tag}_tomogram_{j:03}.png")),
+                    &format!("ECT {tag} frame {j} (t = {:.3} s): eps_p", frames[j].time_s),
+                    &an.eps[j],
+                    n,
+                    r,
+                    &grid.active,
+                    vmax,
+                )?;
             }
             let (mm, mr) = write_series(dir, plots, &tag, n, r, &grid.active, &an.eps, Some(&truth), vmax)?;
             let (tm, trr) = super::series::mean_rms(&truth);

@@ -123,7 +123,8 @@ impl Fem {
             pos.push(p9);
         }
         let sym = SymbolicSparseColMatRef::new_checked(n_free, n_free, &col_ptr, None, &row_idx);
-        let symbolic = factorize_symbolic_cholesky(sym, Side::Lower, Default::default(), Default::default()).map_err(|e| anyhow!("symbolic Cholesky failed: {e:?}"))?;
+        let symbolic =
+            factorize_symbolic_cholesky(sym, Side::Lower, Default::default(), Default::default()).map_err(|e| anyhow!("symbolic Cholesky failed: {e:?}"))?;
         let interior = mesh.interior_elements();
         Ok(Fem { mesh, grad_b, grad_c, area, free_of, n_free, col_ptr, row_idx, pos, symbolic, eps_wall, interior })
     }

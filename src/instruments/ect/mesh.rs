@@ -146,7 +146,11 @@ pub fn build_with_rings(sensor: &Sensor, h: f64, extra: &[f64]) -> Mesh {
         for p in 0..full {
             let s = p / (2 * n);
             let q = p % (2 * n);
-            let (ang, near_center, dist) = if q <= n { (s as f64 * 2.0 * theta + ring.t[q], s, ring.t[q]) } else { ((s + 1) as f64 * 2.0 * theta - ring.t[2 * n - q], (s + 1) % ne, ring.t[2 * n - q]) };
+            let (ang, near_center, dist) = if q <= n {
+                (s as f64 * 2.0 * theta + ring.t[q], s, ring.t[q])
+            } else {
+                ((s + 1) as f64 * 2.0 * theta - ring.t[2 * n - q], (s + 1) % ne, ring.t[2 * n - q])
+            };
             nodes[ring.offset + p] = [ring.r * ang.cos(), ring.r * ang.sin()];
             if is_screen {
                 kind[ring.offset + p] = NodeKind::Ground;

@@ -44,13 +44,9 @@ impl Method {
     pub fn describe(&self, sigma2: f64) -> String {
         match *self {
             Method::Lbp => "lbp".into(),
-            Method::Landweber { iterations, alpha, project } => format!(
-                "landweber{} {} it, alpha {:.4} (= {:.3}/sigma_max^2)",
-                if project { "" } else { " (unprojected)" },
-                iterations,
-                alpha,
-                alpha * sigma2
-            ),
+            Method::Landweber { iterations, alpha, project } => {
+                format!("landweber{} {} it, alpha {:.4} (= {:.3}/sigma_max^2)", if project { "" } else { " (unprojected)" }, iterations, alpha, alpha * sigma2)
+            }
             Method::Tikhonov { mu } => format!("tikhonov mu {:.3e} (= {:.1e} sigma_max^2)", mu, mu / sigma2),
         }
     }
@@ -67,7 +63,9 @@ pub enum ReconError {
 impl std::fmt::Display for ReconError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            ReconError::UnstableStep { alpha, limit } => write!(f, "Landweber relaxation {alpha} is not in (0, {limit}) = (0, 2/sigma_max(S)^2): the iteration would diverge"),
+            ReconError::UnstableStep { alpha, limit } => {
+                write!(f, "Landweber relaxation {alpha} is not in (0, {limit}) = (0, 2/sigma_max(S)^2): the iteration would diverge")
+            }
             ReconError::Diverged { iteration, growth } => write!(f, "Landweber diverged: residual grew by a factor {growth:.3e} by iteration {iteration}"),
         }
     }
@@ -212,7 +210,13 @@ impl Recon {
     /// `thresholds[j]` (= tau x the noise norm), at most `max_iterations`.
     /// Returns the images and the stopping iteration per frame
     /// (`max_iterations` where the residual never got there).
-    pub fn reconstruct_discrepancy(&self, lam: MatRef<'_, f64>, max_iterations: usize, alpha: f64, thresholds: &[f64]) -> Result<(Mat<f64>, Vec<usize>), ReconError> {
+    pub fn reconstruct_discrepancy(
+        &self,
+        lam: MatRef<'_, f64>,
+        max_iterations: usize,
+        alpha: f64,
+        thresholds: &[f64],
+    ) -> Result<(Mat<f64>, Vec<usize>), ReconError> {
         let limit = 2.0 / self.sigma2;
         if !(alpha > 0.0 && alpha < limit) {
             return Err(ReconError::UnstableStep { alpha, limit });
@@ -237,7 +241,14 @@ impl Recon {
         Ok((out, stops))
     }
 
-    fn landweber(&self, lam: MatRef<'_, f64>, iterations: usize, alpha: f64, project: bool, stop: Option<&[f64]>) -> Result<(Mat<f64>, Vec<usize>), ReconError> {
+    fn landweber(
+        &self,
+        lam: MatRef<'_, f64>,
+        iterations: usize,
+        alpha: f64,
+        project: bool,
+        stop: Option<&[f64]>,
+    ) -> Result<(Mat<f64>, Vec<usize>), ReconError> {
         let mut g64 = self.lbp(lam);
         if let Some(sym) = &self.sym {
             for j in 0..g64.ncols() {

@@ -25,7 +25,15 @@ pub struct Analysis {
     pub recon_s: f64,
 }
 
-pub fn analyse(recon: &Recon, sensor: &Sensor, frames: &[Vec<f64>], empty: &[f64], full: &[f64], method: Method, conc: Concentration) -> Result<Analysis, ReconError> {
+pub fn analyse(
+    recon: &Recon,
+    sensor: &Sensor,
+    frames: &[Vec<f64>],
+    empty: &[f64],
+    full: &[f64],
+    method: Method,
+    conc: Concentration,
+) -> Result<Analysis, ReconError> {
     let t0 = std::time::Instant::now();
     let lam = normalise_frames(recon, frames, empty, full);
     let k = recon.reconstruct(lam.as_ref(), method, true)?;
@@ -120,7 +128,17 @@ pub fn plot_map(path: &Path, title: &str, img: &[f64], n: usize, r: f64, active:
 /// measured and (optionally) a true image series. Returns (mean, rms) of the
 /// measured series.
 #[allow(clippy::too_many_arguments)]
-pub fn write_series(dir: &Path, plots: &Path, tag: &str, n: usize, r: f64, active: &[bool], meas: &[Vec<f64>], truth: Option<&[Vec<f64>]>, vmax: f64) -> Result<(Vec<f64>, Vec<f64>)> {
+pub fn write_series(
+    dir: &Path,
+    plots: &Path,
+    tag: &str,
+    n: usize,
+    r: f64,
+    active: &[bool],
+    meas: &[Vec<f64>],
+    truth: Option<&[Vec<f64>]>,
+    vmax: f64,
+) -> Result<(Vec<f64>, Vec<f64>)> {
     let (mm, mr) = mean_rms(meas);
     let tr = truth.map(mean_rms);
     let mut csv = String::from("row,col,x_mm,y_mm,eps_p_mean,eps_p_rms");

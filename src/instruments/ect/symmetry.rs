@@ -208,7 +208,8 @@ impl SymModel {
                     }
                     qperm.push(best);
                 }
-                let ok = |perm: &[(usize, f64)]| perm.iter().enumerate().all(|(i, &(j, sg))| j != usize::MAX && (sg.abs() - 1.0).abs() < 1e-9 && perm[j].0 == i);
+                let ok =
+                    |perm: &[(usize, f64)]| perm.iter().enumerate().all(|(i, &(j, sg))| j != usize::MAX && (sg.abs() - 1.0).abs() < 1e-9 && perm[j].0 == i);
                 if !ok(&pperm) || !ok(&qperm) {
                     continue;
                 }
@@ -266,7 +267,8 @@ impl SymModel {
             let bn = Mat::<f64>::from_fn(p, no, |i, j| sp.pix_new[j].iter().map(|&(o, c)| c * b[(i, o)]).sum());
             let bmax = (0..p).flat_map(|i| (0..no).map(move |j| (i, j))).map(|(i, j)| bn[(i, j)].abs()).fold(0.0, f64::max);
             let (pe, qe) = (sp.ne_pair, sp.ne_pix);
-            let cross = (0..p).flat_map(|i| (0..no).map(move |j| (i, j))).filter(|&(i, j)| (i < pe) != (j < qe)).map(|(i, j)| bn[(i, j)].abs()).fold(0.0, f64::max);
+            let cross =
+                (0..p).flat_map(|i| (0..no).map(move |j| (i, j))).filter(|&(i, j)| (i < pe) != (j < qe)).map(|(i, j)| bn[(i, j)].abs()).fold(0.0, f64::max);
             if cross > 1e-9 * bmax {
                 return None;
             }
@@ -276,7 +278,15 @@ impl SymModel {
         if std::env::var_os("SPOUTLAB_ECT_DEBUG").is_some() {
             for r in 0..4 {
                 match &splits[r] {
-                    Some(sp) => eprintln!("irrep {r}: {} x {} split into {} x {} and {} x {}", pair_basis[r].len(), no, sp.ne_pair, sp.ne_pix, pair_basis[r].len() - sp.ne_pair, no - sp.ne_pix),
+                    Some(sp) => eprintln!(
+                        "irrep {r}: {} x {} split into {} x {} and {} x {}",
+                        pair_basis[r].len(),
+                        no,
+                        sp.ne_pair,
+                        sp.ne_pix,
+                        pair_basis[r].len() - sp.ne_pair,
+                        no - sp.ne_pix
+                    ),
                     None => eprintln!("irrep {r}: {} x {}", pair_basis[r].len(), no),
                 }
             }
@@ -310,7 +320,15 @@ impl SymModel {
     /// residual is at or below its threshold. Returns the images and, per
     /// frame, the number of updates its image has (= `iterations` when the
     /// threshold was not reached).
-    pub fn landweber(&self, lam: MatRef<'_, f64>, g0: &Mat<f64>, iterations: usize, alpha: f64, project: bool, stop: Option<&[f64]>) -> Result<(Mat<f64>, Vec<usize>), (usize, f64)> {
+    pub fn landweber(
+        &self,
+        lam: MatRef<'_, f64>,
+        g0: &Mat<f64>,
+        iterations: usize,
+        alpha: f64,
+        project: bool,
+        stop: Option<&[f64]>,
+    ) -> Result<(Mat<f64>, Vec<usize>), (usize, f64)> {
         let f = lam.ncols();
         let sub = sub_block_frames();
         let mut out = Mat::<f64>::zeros(g0.nrows(), f);
@@ -342,7 +360,19 @@ impl SymModel {
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn landweber_sub(&self, lam: MatRef<'_, f64>, g0: &Mat<f64>, c0: usize, c1: usize, iterations: usize, a: f32, project: bool, stop: Option<&[f64]>, out: &mut Mat<f64>, stops: &mut [usize]) -> Result<(), (usize, f64)> {
+    fn landweber_sub(
+        &self,
+        lam: MatRef<'_, f64>,
+        g0: &Mat<f64>,
+        c0: usize,
+        c1: usize,
+        iterations: usize,
+        a: f32,
+        project: bool,
+        stop: Option<&[f64]>,
+        out: &mut Mat<f64>,
+        stops: &mut [usize],
+    ) -> Result<(), (usize, f64)> {
         const L: usize = LANES;
         let nt = (c1 - c0).div_ceil(L);
         let no = self.orbits.len();
@@ -568,10 +598,5 @@ fn mix(comb: &[Vec<(usize, f32)>], src: &[f32], dst: &mut [f32]) {
 /// and irrep coefficients ((+,+), (-,+), (+,-), (-,-)); it is its own inverse.
 #[inline(always)]
 fn hadamard(x: [f32; 4]) -> [f32; 4] {
-    [
-        0.5 * (x[0] + x[1] + x[2] + x[3]),
-        0.5 * (x[0] - x[1] + x[2] - x[3]),
-        0.5 * (x[0] + x[1] - x[2] - x[3]),
-        0.5 * (x[0] - x[1] - x[2] + x[3]),
-    ]
+    [0.5 * (x[0] + x[1] + x[2] + x[3]), 0.5 * (x[0] - x[1] + x[2] - x[3]), 0.5 * (x[0] + x[1] - x[2] - x[3]), 0.5 * (x[0] - x[1] - x[2] + x[3])]
 }

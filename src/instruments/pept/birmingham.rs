@@ -340,11 +340,7 @@ pub fn locate_all(lines: &[Line], o: &LocateOpts) -> Located {
     let q = (fopt / g).min(1.0);
     let h = ((fopt * o.sample as f64).round() as usize).max(3);
     let starts = sample_starts(lines.len(), o.sample, o.overlap);
-    let res: Vec<Option<Location>> = starts
-        .par_iter()
-        .with_min_len(8)
-        .map(|&s| locate_sample(&lines[s..s + o.sample], h, q, false).map(|r| r.0))
-        .collect();
+    let res: Vec<Option<Location>> = starts.par_iter().with_min_len(8).map(|&s| locate_sample(&lines[s..s + o.sample], h, q, false).map(|r| r.0)).collect();
     let mut locs: Vec<Location> = res.into_iter().flatten().collect();
     let max_error = o.max_error.unwrap_or_else(|| {
         let mut e: Vec<f64> = locs.iter().map(|l| l.error).filter(|e| e.is_finite()).collect();

@@ -105,8 +105,8 @@ pub fn load_camera(name: &str, case_path: Option<&Path>) -> Result<(CameraDef, P
 
 pub fn parse_camera(path: &Path, text: &str) -> Result<CameraDef, InputError> {
     let v: toml::Value = toml::from_str(text).map_err(|e| InputError::new(path, "", e.to_string()))?;
-    let def: CameraDef = crate::instruments::parse_table(path, &v, "")
-        .map_err(|e| InputError::new(path, e.field.trim_start_matches('.').to_string(), e.problem))?;
+    let def: CameraDef =
+        crate::instruments::parse_table(path, &v, "").map_err(|e| InputError::new(path, e.field.trim_start_matches('.').to_string(), e.problem))?;
     def.validate(path)?;
     Ok(def)
 }

@@ -219,7 +219,12 @@ pub fn run(cmd: Command) -> Result<()> {
     match cmd {
         Command::Locate { lors, out, sample, overlap, fopt, threads, time_unit, max_error_mm, truth, truth_time_unit } => {
             if overlap >= sample || sample < 3 {
-                return Err(InputError::new("<command line>", "--overlap", format!("need 3 <= sample and overlap < sample (sample {sample}, overlap {overlap})")).into());
+                return Err(InputError::new(
+                    "<command line>",
+                    "--overlap",
+                    format!("need 3 <= sample and overlap < sample (sample {sample}, overlap {overlap})"),
+                )
+                .into());
             }
             let data = read_lors(&lors, time_unit)?;
             let truth = truth.map(|p| read_truth(&p, truth_time_unit)).transpose()?;
@@ -244,7 +249,13 @@ pub fn run(cmd: Command) -> Result<()> {
                 res.fopt,
                 res.auto.map(|a| format!(" (auto: good-line fraction {:.3}, sigma {:.2} mm)", a.good_fraction, a.sigma_m * 1e3)).unwrap_or_default()
             );
-            println!("  locate: wall {:.1} ms, CPU {:.1} ms -> {:.0} locations/s, {:.0} locations/CPU-s", wall * 1e3, cpu * 1e3, res.locations.len() as f64 / wall, res.locations.len() as f64 / cpu);
+            println!(
+                "  locate: wall {:.1} ms, CPU {:.1} ms -> {:.0} locations/s, {:.0} locations/CPU-s",
+                wall * 1e3,
+                cpu * 1e3,
+                res.locations.len() as f64 / wall,
+                res.locations.len() as f64 / cpu
+            );
             if let Some(tr) = truth {
                 print_score(&score_locations(&res.locations, &tr, false), "all");
             }

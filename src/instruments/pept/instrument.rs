@@ -180,7 +180,12 @@ pub fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Resu
     let grid_rz = match case.domain {
         Domain::Cylinder { diameter_m, .. } => {
             let nr = ((0.5 * diameter_m) / c).ceil().max(1.0) as usize;
-            Some(Grid { plane: Plane::Rz { xc: 0.5 * diameter_m, yc: 0.5 * diameter_m }, lo: [0.0, lo[2]], cell: [0.5 * diameter_m / nr as f64, c], n: [nr, nz] })
+            Some(Grid {
+                plane: Plane::Rz { xc: 0.5 * diameter_m, yc: 0.5 * diameter_m },
+                lo: [0.0, lo[2]],
+                cell: [0.5 * diameter_m / nr as f64, c],
+                n: [nr, nz],
+            })
         }
         _ => None,
     };
@@ -219,7 +224,11 @@ impl PeptInstrument {
             let i = if (id as usize) < p.len() && p.id[id as usize] == id { Some(id as usize) } else { p.id.iter().position(|&x| x == id) };
             match i {
                 Some(i) => self.tracer_idx.push(i),
-                None => anyhow::bail!(InputError::new("<case>", "instruments.pept.tracer_ids", format!("no particle with id {id} (the scene has {} particles)", p.len()))),
+                None => anyhow::bail!(InputError::new(
+                    "<case>",
+                    "instruments.pept.tracer_ids",
+                    format!("no particle with id {id} (the scene has {} particles)", p.len())
+                )),
             }
         }
         self.rec.pos = vec![Vec::new(); self.tracer_idx.len()];
@@ -403,7 +412,14 @@ impl Instrument for PeptInstrument {
         if self.grid_rz.is_some() {
             series.push(Series::line("(r, z) map", conv.iter().map(|c| (c.0, c.2)).collect()));
         }
-        chart(&plots_dir.join("pept_map_convergence.png"), "PEPT velocity map vs all-particle Eulerian truth", "measurement duration [s]", "relative error", &series, Axes { log_x: true, log_y: true })?;
+        chart(
+            &plots_dir.join("pept_map_convergence.png"),
+            "PEPT velocity map vs all-particle Eulerian truth",
+            "measurement duration [s]",
+            "relative error",
+            &series,
+            Axes { log_x: true, log_y: true },
+        )?;
         plots::positions(plots_dir, "pept_positions", &res.locations, Some(&track), Some(&traj), Some(2.0 * seg_len))?;
         Ok(())
     }

@@ -97,9 +97,7 @@ pub fn parse_table_text(path: &Path, text: &str, min_cols: usize, exact_cols: Op
         }
         let mut row = Vec::with_capacity(f.len());
         for (c, s) in f.iter().enumerate() {
-            let v: f64 = s
-                .parse()
-                .map_err(|_| InputError::new(path, format!("line {lineno}, column {}", c + 1), format!("`{s}` is not a number")))?;
+            let v: f64 = s.parse().map_err(|_| InputError::new(path, format!("line {lineno}, column {}", c + 1), format!("`{s}` is not a number")))?;
             if !v.is_finite() {
                 return Err(InputError::new(path, format!("line {lineno}, column {}", c + 1), format!("`{s}` is not a finite number")));
             }

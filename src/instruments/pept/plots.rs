@@ -15,10 +15,8 @@ pub fn positions(dir: &Path, stem: &str, locs: &[Location], track: Option<&Track
     let ax = ["x", "y", "z"];
     let tmax = t_max.unwrap_or(f64::INFINITY);
     for a in 0..3 {
-        let mut series = vec![Series::markers(
-            format!("located {}", ax[a]),
-            locs.iter().filter(|l| l.valid && l.t <= tmax).map(|l| (l.t, l.pos[a] * 1e3)).collect(),
-        )];
+        let mut series =
+            vec![Series::markers(format!("located {}", ax[a]), locs.iter().filter(|l| l.valid && l.t <= tmax).map(|l| (l.t, l.pos[a] * 1e3)).collect())];
         if let Some(tr) = track {
             series.push(Series::line("spline", tr.points.iter().filter(|p| p.t <= tmax).map(|p| (p.t, p.pos[a] * 1e3)).collect()));
         }
@@ -27,7 +25,14 @@ pub fn positions(dir: &Path, stem: &str, locs: &[Location], track: Option<&Track
             let step = (pts.len() / 4000).max(1);
             series.push(Series::line("truth", pts.into_iter().step_by(step).collect()));
         }
-        chart(&dir.join(format!("{stem}_{}.png", ax[a])), &format!("PEPT tracer {} against time", ax[a]), "t [s]", &format!("{} [mm]", ax[a]), &series, Axes::default())?;
+        chart(
+            &dir.join(format!("{stem}_{}.png", ax[a])),
+            &format!("PEPT tracer {} against time", ax[a]),
+            "t [s]",
+            &format!("{} [mm]", ax[a]),
+            &series,
+            Axes::default(),
+        )?;
     }
     Ok(())
 }

@@ -204,7 +204,13 @@ pub fn build_track(locs: &[Location], o: &TrackOpts) -> Track {
             (false, false) => left + right,
             (false, true) => 2.0 * left,
             (true, false) => 2.0 * right,
-            (true, true) => if dt_med.is_finite() { dt_med } else { 0.0 },
+            (true, true) => {
+                if dt_med.is_finite() {
+                    dt_med
+                } else {
+                    0.0
+                }
+            }
         };
     }
     // noise per axis from third differences inside segments

@@ -94,7 +94,13 @@ pub fn score_velocities(vs: &[VelocitySample], truth: &Trajectory) -> VelocitySc
     if n == 0 {
         return VelocityScore { rms_3d_mm_s: f64::NAN, mean_speed_rel_error: f64::NAN, ..Default::default() };
     }
-    let mut sc = VelocityScore { n, rms_3d_mm_s: crate::score::rms(&e3), mean_speed_rel_error: sm / st - 1.0, mean_true_speed_mm_s: st / n as f64 * 1e3, ..Default::default() };
+    let mut sc = VelocityScore {
+        n,
+        rms_3d_mm_s: crate::score::rms(&e3),
+        mean_speed_rel_error: sm / st - 1.0,
+        mean_true_speed_mm_s: st / n as f64 * 1e3,
+        ..Default::default()
+    };
     for a in 0..3 {
         let (b, r) = mm(error_stats(&m[a], &t[a]));
         sc.bias_mm_s[a] = b;

@@ -72,7 +72,16 @@ pub struct SweepRow {
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn sweep(lines: &[Line], truth: &Trajectory, samples: &[usize], fopts: &[Fopt], overlap: usize, threads: usize, repeat: usize, out: &Path) -> Result<Vec<SweepRow>> {
+pub fn sweep(
+    lines: &[Line],
+    truth: &Trajectory,
+    samples: &[usize],
+    fopts: &[Fopt],
+    overlap: usize,
+    threads: usize,
+    repeat: usize,
+    out: &Path,
+) -> Result<Vec<SweepRow>> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build()?;
     let mut rows = Vec::new();
     for &n in samples {
@@ -138,10 +147,7 @@ pub fn sweep(lines: &[Line], truth: &Trajectory, samples: &[usize], fopts: &[Fop
     labels.sort();
     labels.dedup();
     let by = |f: &dyn Fn(&SweepRow) -> f64| -> Vec<Series> {
-        labels
-            .iter()
-            .map(|l| Series::line(format!("f_opt {l}"), rows.iter().filter(|r| &r.fopt == l).map(|r| (f(r), r.score.rms_3d_mm)).collect()))
-            .collect()
+        labels.iter().map(|l| Series::line(format!("f_opt {l}"), rows.iter().filter(|r| &r.fopt == l).map(|r| (f(r), r.score.rms_3d_mm)).collect())).collect()
     };
     chart(
         &out.join("pept_sweep_error_vs_cpu.png"),

@@ -10,8 +10,8 @@
 //! mid-time), measures the residual and adds it to the predictor.
 
 use super::correlate::{direct_peak, find_peak, Correlator, Fit, Peak, Win};
-use super::image::Img;
 use super::deform::deform_pair;
+use super::image::Img;
 use super::interp::{prefilter_into, GridField, Interp};
 use super::validate::{median_test, replace_flagged};
 use rayon::prelude::*;
@@ -392,7 +392,15 @@ fn direct_grid(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, i
 }
 
 /// One window of [`direct_grid`].
-fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isize, isize), fit: Fit, bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>)) -> Option<Peak> {
+fn direct_window(
+    a: &Img,
+    b: &Img,
+    grid: &Grid,
+    k: usize,
+    o: &(isize, isize, isize, isize),
+    fit: Fit,
+    bufs: &mut (Vec<f32>, Vec<f32>, Vec<f32>),
+) -> Option<Peak> {
     let (wa, wn, wb) = (&mut bufs.0[..], &mut bufs.1[..], &mut bufs.2[..]);
     let n = grid.win;
     let m = DIRECT_MARGIN;
@@ -453,7 +461,15 @@ fn direct_window(a: &Img, b: &Img, grid: &Grid, k: usize, o: &(isize, isize, isi
 /// One pass's correlation peaks: the direct correlation at the needed lags
 /// where `direct` (FFT for the windows it cannot settle, counted in
 /// `fft_fallback`), else FFT for every window.
-fn correlate_pass(a: &Img, b: &Img, grid: &Grid, offsets: Option<&[(isize, isize, isize, isize)]>, direct: bool, fit: Fit, fft_fallback: &mut usize) -> Vec<Peak> {
+fn correlate_pass(
+    a: &Img,
+    b: &Img,
+    grid: &Grid,
+    offsets: Option<&[(isize, isize, isize, isize)]>,
+    direct: bool,
+    fit: Fit,
+    fft_fallback: &mut usize,
+) -> Vec<Peak> {
     if !direct {
         return correlate_grid(a, b, grid, offsets, fit.unbias);
     }

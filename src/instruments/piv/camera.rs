@@ -52,8 +52,7 @@ impl CameraDef {
     pub fn load(path: &Path) -> Result<Self, InputError> {
         let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read camera definition: {e}")))?;
         let v: toml::Value = toml::from_str(&text).map_err(|e| InputError::new(path, "", e.to_string()))?;
-        let c: CameraDef = crate::instruments::parse_table(path, &v, "")
-            .map_err(|e| InputError::new(path, e.field.trim_start_matches('.'), e.problem))?;
+        let c: CameraDef = crate::instruments::parse_table(path, &v, "").map_err(|e| InputError::new(path, e.field.trim_start_matches('.'), e.problem))?;
         c.validate(path)?;
         Ok(c)
     }

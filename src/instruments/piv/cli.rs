@@ -258,7 +258,11 @@ pub fn run(cmd: Command) -> Result<()> {
                 first_window,
                 deform: !no_deform,
                 interp,
-                interp_intermediate: Some(if interp_intermediate == "offset" { Interp::Cubic } else { interp_intermediate.parse().map_err(|m: String| InputError::new(Path::new("spoutlab piv analyze"), "--interp-intermediate", m))? }),
+                interp_intermediate: Some(if interp_intermediate == "offset" {
+                    Interp::Cubic
+                } else {
+                    interp_intermediate.parse().map_err(|m: String| InputError::new(Path::new("spoutlab piv analyze"), "--interp-intermediate", m))?
+                }),
                 offset_intermediate: interp_intermediate == "offset",
                 direct: !fft_only,
                 first_bin,
@@ -319,8 +323,15 @@ pub fn run(cmd: Command) -> Result<()> {
                 };
                 let (tw, tc) = (med(&mut times.clone()), med(&mut cpus.clone()));
                 let cpu_mean = cpus.iter().sum::<f64>() / cpus.len() as f64;
-                println!("  time per pair: wall median {:.1} ms (min {:.1}), CPU median {:.1} ms, CPU mean {:.1} ms, {} runs; {:.0} vectors/CPU-s",
-                    tw * 1e3, times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3, tc * 1e3, cpu_mean * 1e3, times.len(), nvec as f64 / cpu_mean);
+                println!(
+                    "  time per pair: wall median {:.1} ms (min {:.1}), CPU median {:.1} ms, CPU mean {:.1} ms, {} runs; {:.0} vectors/CPU-s",
+                    tw * 1e3,
+                    times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3,
+                    tc * 1e3,
+                    cpu_mean * 1e3,
+                    times.len(),
+                    nvec as f64 / cpu_mean
+                );
                 rec["cpu_mean_s"] = cpu_mean.into();
                 rec["wall_median_s"] = tw.into();
                 rec["cpu_median_s"] = tc.into();
@@ -332,7 +343,14 @@ pub fn run(cmd: Command) -> Result<()> {
                 let s = score_against_field(&vf, t, bd);
                 println!(
                     "  scored {} vectors (border {} px): bias u {:+.4} v {:+.4} px | RMS u {:.4} v {:.4} total {:.4} px | |err|>0.5px {:.2}%",
-                    s.n, bd, s.bias_u, s.bias_v, s.rms_u, s.rms_v, s.rms_total, 100.0 * s.frac_gt_0p5
+                    s.n,
+                    bd,
+                    s.bias_u,
+                    s.bias_v,
+                    s.rms_u,
+                    s.rms_v,
+                    s.rms_total,
+                    100.0 * s.frac_gt_0p5
                 );
                 rec["score"] = serde_json::to_value(s)?;
             }
@@ -450,7 +468,12 @@ pub fn run(cmd: Command) -> Result<()> {
                 "convention": "pixel (r,c) centred at (x=c,y=r), x right, y down; particle at midpoint X drawn at X-d/2 in A and X+d/2 in B; truth = d at the midpoint, px per pair",
             });
             crate::io::atomic::write_atomic(&name("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
-            println!("wrote {}_a.{ext}, _b.{ext}, _truth.npy, _meta.json ({} particles incl. margin, generated in {:.1} ms)", base.display(), pair.particles, tgen * 1e3);
+            println!(
+                "wrote {}_a.{ext}, _b.{ext}, _truth.npy, _meta.json ({} particles incl. margin, generated in {:.1} ms)",
+                base.display(),
+                pair.particles,
+                tgen * 1e3
+            );
             Ok(())
         }
         Command::Phantom { case, truth, time, motion, dx, dy, angle_deg, cx, cy, amp, xc, width, set, out } => {

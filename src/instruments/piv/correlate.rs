@@ -223,7 +223,13 @@ pub fn find_peak(plane: &[f32], n: usize, max_lag: usize, unbias: bool) -> Peak 
     if bi == usize::MAX || !(best > 0.0) || !best.is_finite() {
         return Peak::NONE;
     }
-    let lag = |i: usize| -> isize { if i < n / 2 { i as isize } else { i as isize - n as isize } };
+    let lag = |i: usize| -> isize {
+        if i < n / 2 {
+            i as isize
+        } else {
+            i as isize - n as isize
+        }
+    };
     let (px, py) = (bi % n, bi / n);
     let at = |x: usize, y: usize| plane[y * n + x] as f64;
     let c0 = best as f64;
@@ -298,7 +304,15 @@ fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<
 /// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
 /// already evaluated), evaluating further lags with `lagv` as needed.
 #[inline(always)]
-fn direct_peak_with(a: &Win, b: &[f32], n: usize, m: usize, first: &[f32; 9], fit: Fit, lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32) -> Option<Peak> {
+fn direct_peak_with(
+    a: &Win,
+    b: &[f32],
+    n: usize,
+    m: usize,
+    first: &[f32; 9],
+    fit: Fit,
+    lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32,
+) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
     let mut cache = [f32::NAN; 81];

@@ -186,18 +186,7 @@ pub(super) fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) 
         None => None,
     };
     let rho_p = case.species.first().map(|s| s.density_kg_m3).unwrap_or(2500.0);
-    Ok(PivEmulator {
-        next_a: cfg.start_s,
-        cfg,
-        cam,
-        mode,
-        depth_m,
-        rho_p,
-        seed: case.seed,
-        cal,
-        pending: None,
-        pairs: Vec::new(),
-    })
+    Ok(PivEmulator { next_a: cfg.start_s, cfg, cam, mode, depth_m, rho_p, seed: case.seed, cal, pending: None, pairs: Vec::new() })
 }
 
 /// A bead of a phantom frame: position (m), radius (m), mass (kg), id.
@@ -242,14 +231,7 @@ fn snapshot(t: f64, p: &crate::dem::particles::Particles) -> Snapshot {
     let n = p.len();
     let mut beads = Vec::with_capacity(n);
     for k in 0..n {
-        beads.push(Bead {
-            x: p.pos[k][0],
-            y: p.pos[k][1],
-            z: p.pos[k][2],
-            r: p.radius[k],
-            vel: [p.vel[k][0], p.vel[k][1], p.vel[k][2]],
-            index: k as u32,
-        });
+        beads.push(Bead { x: p.pos[k][0], y: p.pos[k][1], z: p.pos[k][2], r: p.radius[k], vel: [p.vel[k][0], p.vel[k][1], p.vel[k][2]], index: k as u32 });
     }
     Snapshot { t, beads, ids: p.id.clone(), mass: p.mass.clone() }
 }
@@ -346,7 +328,21 @@ fn process_pair(em: &PivEmulator, k: usize, a: &Snapshot, b: &Snapshot, flat: &I
         }
     }
     let v_cov = (cx1 - cx0) / m * (cy1 - cy0) / m * em.depth_m;
-    Ok(PairResult { vf, vis: t.vis, bulk: t.bulk, eps_true: t.eps_true, vis_spread: t.vis_spread, coverage: t.coverage, vis_iw: t.vis_iw, vis_gw: t.vis_gw, eps2d, dt: b.t - a.t, m_real, v_cov, piv_s })
+    Ok(PairResult {
+        vf,
+        vis: t.vis,
+        bulk: t.bulk,
+        eps_true: t.eps_true,
+        vis_spread: t.vis_spread,
+        coverage: t.coverage,
+        vis_iw: t.vis_iw,
+        vis_gw: t.vis_gw,
+        eps2d,
+        dt: b.t - a.t,
+        m_real,
+        v_cov,
+        piv_s,
+    })
 }
 
 fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
@@ -522,7 +518,21 @@ fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut Instrumen
     }
     crate::io::atomic::write_atomic(&dir.join("flux.csv"), flux_csv.as_bytes())?;
     // --- plots
-    super::plots::emulator_plots(plots, &res[0].vf, &res[0].vis, &cam, &e2all, &e3all, (a_cal, b_cal, b_adj), &|b| dia::bed_mass_error(&e2all, a_cal, b, em.rho_p, v_cov, m_real), b_lo, &phi_m, &phi_t, g, &lock)?;
+    super::plots::emulator_plots(
+        plots,
+        &res[0].vf,
+        &res[0].vis,
+        &cam,
+        &e2all,
+        &e3all,
+        (a_cal, b_cal, b_adj),
+        &|b| dia::bed_mass_error(&e2all, a_cal, b, em.rho_p, v_cov, m_real),
+        b_lo,
+        &phi_m,
+        &phi_t,
+        g,
+        &lock,
+    )?;
     Ok(())
 }
 

@@ -45,13 +45,7 @@ pub fn read_grey(path: &Path) -> Result<Img, InputError> {
         image::DynamicImage::ImageLuma16(b) => b.into_raw().into_iter().map(|v| v as f32).collect(),
         image::DynamicImage::ImageLumaA8(b) => b.into_raw().chunks(2).map(|p| p[0] as f32).collect(),
         image::DynamicImage::ImageLumaA16(b) => b.into_raw().chunks(2).map(|p| p[0] as f32).collect(),
-        other => {
-            return Err(InputError::new(
-                path,
-                "pixel format",
-                format!("{:?} is not a grey 8/16-bit image", other.color()),
-            ))
-        }
+        other => return Err(InputError::new(path, "pixel format", format!("{:?} is not a grey 8/16-bit image", other.color()))),
     };
     Ok(Img { w, h, data })
 }
@@ -60,8 +54,7 @@ pub fn read_grey(path: &Path) -> Result<Img, InputError> {
 /// TIFF or PNG by the file extension, atomically.
 pub fn write_u16(path: &Path, img: &Img) -> Result<()> {
     let raw: Vec<u16> = img.data.iter().map(|v| v.round().clamp(0.0, 65535.0) as u16).collect();
-    let buf = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(img.w as u32, img.h as u32, raw)
-        .context("image buffer size")?;
+    let buf = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(img.w as u32, img.h as u32, raw).context("image buffer size")?;
     let fmt = match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
         Some("png") => image::ImageFormat::Png,
         _ => image::ImageFormat::Tiff,
@@ -106,8 +99,7 @@ impl TruthField {
         let g = |c: usize, r: usize| self.uv[r * self.w + c];
         let mut out = [0.0; 2];
         for (k, o) in out.iter_mut().enumerate() {
-            *o = (1.0 - fy) * ((1.0 - fx) * g(x0, y0)[k] + fx * g(x0 + 1, y0)[k])
-                + fy * ((1.0 - fx) * g(x0, y0 + 1)[k] + fx * g(x0 + 1, y0 + 1)[k]);
+            *o = (1.0 - fy) * ((1.0 - fx) * g(x0, y0)[k] + fx * g(x0 + 1, y0)[k]) + fy * ((1.0 - fx) * g(x0, y0 + 1)[k] + fx * g(x0 + 1, y0 + 1)[k]);
         }
         out
     }
@@ -133,8 +125,7 @@ pub fn read_npy_field(path: &Path) -> Result<TruthField, InputError> {
         return Err(bad("fortran_order arrays are not supported"));
     }
     let shape_s = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).ok_or_else(|| bad("no shape"))?;
-    let dims: Vec<usize> =
-        shape_s.trim().trim_start_matches('(').split(',').filter_map(|t| t.trim().parse().ok()).collect();
+    let dims: Vec<usize> = shape_s.trim().trim_start_matches('(').split(',').filter_map(|t| t.trim().parse().ok()).collect();
     if dims.len() != 3 || dims[2] != 2 {
         return Err(bad("shape must be (H, W, 2)"));
     }

@@ -322,9 +322,7 @@ impl GridField {
         let (j, fy) = locate(&self.ys, y);
         let i1 = (i + 1).min(nx - 1);
         let j1 = (j + 1).min(self.ys.len() - 1);
-        let g = |a: &[f64]| {
-            (1.0 - fy) * ((1.0 - fx) * a[j * nx + i] + fx * a[j * nx + i1]) + fy * ((1.0 - fx) * a[j1 * nx + i] + fx * a[j1 * nx + i1])
-        };
+        let g = |a: &[f64]| (1.0 - fy) * ((1.0 - fx) * a[j * nx + i] + fx * a[j * nx + i1]) + fy * ((1.0 - fx) * a[j1 * nx + i] + fx * a[j1 * nx + i1]);
         (g(&self.u), g(&self.v))
     }
 }
@@ -361,4 +359,3 @@ pub(crate) fn use_avx2() -> bool {
         }
     })
 }
-

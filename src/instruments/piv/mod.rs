@@ -4,15 +4,15 @@
 
 pub mod analyze;
 pub mod camera;
-pub mod emulator;
-pub mod plots;
 pub mod cli;
 pub mod correlate;
 pub mod deform;
+pub mod emulator;
 pub mod image;
 pub mod interp;
 pub mod metrics;
 pub mod phantom;
+pub mod plots;
 pub mod signal;
 pub mod sweep;
 pub mod synth;

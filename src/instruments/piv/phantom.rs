@@ -110,7 +110,9 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
     }
     // exact truth per IA from the prescribed motion (independent of the
     // emulator's id matching and position differences)
-    let beads = |v: &[PhantomBead]| -> Vec<Bead> { v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect() };
+    let beads = |v: &[PhantomBead]| -> Vec<Bead> {
+        v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect()
+    };
     let mode = if table.get("mode").and_then(|m| m.as_str()) == Some("max") { super::camera::RenderMode::Max } else { super::camera::RenderMode::Occlusion };
     let ra = render(&cam, &beads(&a), depth_m, mode, 1);
     let rb = render(&cam, &beads(&b), depth_m, mode, 1);

@@ -88,7 +88,14 @@ pub fn emulator_plots(
         Axes::default(),
     )?;
     let bs: Vec<(f64, f64)> = (0..=200).map(|i| b_lo + (3.0 * b.max(b_lo) - b_lo) * i as f64 / 200.0).map(|bb| (bb, 100.0 * mass_err(bb))).collect();
-    chart(&plots.join("dia_bed_mass_error_vs_b.png"), "DIA: bed-mass error E vs B [3.4-3.5]", "B", "E (%)", &[Series::line("E(B)", bs)], Axes { log_y: false, log_x: false })?;
+    chart(
+        &plots.join("dia_bed_mass_error_vs_b.png"),
+        "DIA: bed-mass error E vs B [3.4-3.5]",
+        "B",
+        "E (%)",
+        &[Series::line("E(B)", bs)],
+        Axes { log_y: false, log_x: false },
+    )?;
     // flux profile: mean over the IA rows of the lower half of the frame vs x
     let mut pm = Vec::new();
     let mut pt = Vec::new();
@@ -103,8 +110,22 @@ pub fn emulator_plots(
         pm.push((x_mm, sm / n));
         pt.push((x_mm, st / n));
     }
-    chart(&plots.join("flux_profile.png"), "Vertical solids flux [3.6], lower half of the frame", "x (mm)", "<v_z eps> (m/s)", &[Series::line("PIV + DIA", pm), Series::line("true (bulk)", pt)], Axes::default())?;
+    chart(
+        &plots.join("flux_profile.png"),
+        "Vertical solids flux [3.6], lower half of the frame",
+        "x (mm)",
+        "<v_z eps> (m/s)",
+        &[Series::line("PIV + DIA", pm), Series::line("true (bulk)", pt)],
+        Axes::default(),
+    )?;
     let lk: Vec<(f64, f64)> = lock.iter().enumerate().filter(|(_, l)| l.1 > 0).map(|(i, l)| ((i as f64 + 0.5) / 10.0, l.0 / l.1 as f64)).collect();
-    chart(&plots.join("piv_peak_locking.png"), "PIV error vs fractional true displacement", "frac(true displacement) (px)", "mean error (px)", &[Series::markers("mean error", lk)], Axes::default())?;
+    chart(
+        &plots.join("piv_peak_locking.png"),
+        "PIV error vs fractional true displacement",
+        "frac(true displacement) (px)",
+        "mean error (px)",
+        &[Series::markers("mean error", lk)],
+        Axes::default(),
+    )?;
     Ok(())
 }

@@ -23,12 +23,25 @@ use serde::Serialize;
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 #[serde(tag = "field", rename_all = "snake_case")]
 pub enum Field {
-    Uniform { dx: f64, dy: f64 },
+    Uniform {
+        dx: f64,
+        dy: f64,
+    },
     /// Lamb-Oseen vortex centred in the image: core radius rc (px), peak
     /// tangential displacement vmax (px) at r = 1.12092 rc; plus (dx, dy).
-    Lamb { rc: f64, vmax: f64, dx: f64, dy: f64 },
+    Lamb {
+        rc: f64,
+        vmax: f64,
+        dx: f64,
+        dy: f64,
+    },
     /// Sinusoidal shear u = amp sin(2 pi y / wavelength) + dx, v = dy.
-    Shear { amp: f64, wavelength: f64, dx: f64, dy: f64 },
+    Shear {
+        amp: f64,
+        wavelength: f64,
+        dx: f64,
+        dy: f64,
+    },
 }
 
 impl Field {

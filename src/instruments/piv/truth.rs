@@ -131,7 +131,15 @@ pub fn ia_truth(cam: &CameraDef, g: &Grid, a: &Frame, b: &Frame, depth_m: f64) -
         }
     }
     let cap = g.nx * g.ny;
-    let mut t = IaTruth { vis: Vec::with_capacity(cap), bulk: Vec::with_capacity(cap), eps_true: Vec::with_capacity(cap), vis_spread: Vec::with_capacity(cap), coverage: Vec::with_capacity(cap), vis_iw: Vec::with_capacity(cap), vis_gw: Vec::with_capacity(cap) };
+    let mut t = IaTruth {
+        vis: Vec::with_capacity(cap),
+        bulk: Vec::with_capacity(cap),
+        eps_true: Vec::with_capacity(cap),
+        vis_spread: Vec::with_capacity(cap),
+        coverage: Vec::with_capacity(cap),
+        vis_iw: Vec::with_capacity(cap),
+        vis_gw: Vec::with_capacity(cap),
+    };
     for j in 0..g.ny {
         for ii in 0..g.nx {
             let (x0, y0) = (g.x0 + ii * g.step, g.y0 + j * g.step);
