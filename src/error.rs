@@ -1,52 +1,58 @@
-//! Error kinds that decide the exit status (`interface.md`): bad input -> 2,
-//! numerical trouble or internal failure -> 1.
+//! Error kinds that decide the exit status: bad input -> 2, numerical
+//! trouble or internal failure -> 1 (`docs/interface.md`).
 
-use std::fmt;
 use std::path::{Path, PathBuf};
+use thiserror::Error;
 
 /// Bad input: an unreadable or invalid file, an unknown field, an out-of-range
-/// or inconsistent value. Printed as one line `FILE: FIELD: PROBLEM`; exit 2.
-#[derive(Debug, Clone)]
+/// or inconsistent value. Printed as one line `FILE: FIELD: PROBLEM` (the
+/// FIELD part left out when empty); exit 2.
+#[derive(Debug, Clone, Error)]
+#[error("{}", self.line())]
 pub struct InputError {
     pub file: PathBuf,
     pub field: String,
     pub problem: String,
 }
 
+/// The FILE part of an error about a command-line argument.
+pub const COMMAND_LINE: &str = "<command line>";
+
 impl InputError {
     pub fn new(file: impl AsRef<Path>, field: impl Into<String>, problem: impl Into<String>) -> Self {
         InputError { file: file.as_ref().to_path_buf(), field: field.into(), problem: problem.into() }
     }
-}
 
-impl fmt::Display for InputError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        // Always one line: fold any newline the underlying parser produced.
+    /// An error about a command-line argument (`--flag`).
+    pub fn arg(flag: impl Into<String>, problem: impl Into<String>) -> Self {
+        Self::new(COMMAND_LINE, flag, problem)
+    }
+
+    /// The one-line form; any newline an underlying parser produced is folded.
+    fn line(&self) -> String {
         let problem = self.problem.replace('\n', " ");
         if self.field.is_empty() {
-            write!(f, "{}: {}", self.file.display(), problem)
+            format!("{}: {}", self.file.display(), problem)
         } else {
-            write!(f, "{}: {}: {}", self.file.display(), self.field, problem)
+            format!("{}: {}: {}", self.file.display(), self.field, problem)
         }
     }
 }
 
-impl std::error::Error for InputError {}
-
 /// Numerical trouble detected during a run (overlap too deep, NaN, a particle
-/// leaving the domain, ...): the run stops with this diagnosis; exit 1.
-#[derive(Debug, Clone)]
+/// leaving the domain, a solver that does not converge): the run stops with
+/// this diagnosis; exit 1.
+#[derive(Debug, Clone, Error)]
+#[error("numerical failure: {diagnosis}")]
 pub struct NumericalError {
     pub diagnosis: String,
 }
 
-impl fmt::Display for NumericalError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "numerical failure: {}", self.diagnosis)
+impl NumericalError {
+    pub fn new(diagnosis: impl Into<String>) -> Self {
+        NumericalError { diagnosis: diagnosis.into() }
     }
 }
-
-impl std::error::Error for NumericalError {}
 
 /// Exit status for an error chain: 2 when any cause is an [`InputError`].
 pub fn exit_code(err: &anyhow::Error) -> i32 {
@@ -54,5 +60,20 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
         2
     } else {
         1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn input_error_is_one_line_and_maps_to_exit_2() {
+        let e = InputError::new("a.toml", "time.dt_coll_s", "must be\npositive");
+        assert_eq!(e.to_string(), "a.toml: time.dt_coll_s: must be positive");
+        assert_eq!(InputError::new("a.csv", "", "empty").to_string(), "a.csv: empty");
+        let chained = anyhow::Error::new(e).context("loading the case");
+        assert_eq!(exit_code(&chained), 2);
+        assert_eq!(exit_code(&anyhow::Error::new(NumericalError::new("NaN"))), 1);
     }
 }

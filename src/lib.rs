@@ -1,9 +1,22 @@
 //! spoutlab: a virtual measurement lab for dense gas-solid flows.
 //!
-//! A CFD-DEM simulator of spout fluidized beds (`physics.md`) with emulators
-//! of the instruments used on them (`instruments.md`). Data flows one way:
-//! case file -> [`config`] -> stages ([`dem`], ...) -> ground truth
-//! ([`io::truth`]) -> instruments -> [`score`] -> [`io::report`] and plots.
+//! A CFD-DEM simulator of spout fluidized beds (`docs/model.md`) with
+//! emulators of the instruments used on them (`docs/instruments.md`). Data
+//! flows one way, each layer using only those above it in this list:
+//!
+//! - [`error`], [`runtime`], [`simd`], [`score`]: plumbing with no model in it;
+//! - [`config`]: the case file's schema and its own validation;
+//! - [`io`]: file formats (tables, arrays, the HDF5 truth, atomic writes);
+//! - [`dem`], [`gas`], [`coupling`]: the physics, each checking what it
+//!   needs when the scene is built;
+//! - [`plot`]: figures;
+//! - [`sim`]: the simulation of a scene, its time loop and its recorder;
+//! - [`instruments`]: emulators (truth -> raw data), analyses (raw data ->
+//!   measurement, also on outside files) and scores;
+//! - [`report`], [`run`], [`bench`], [`sweep`], [`cli`]: what the commands do.
+
+/// A 3-vector of f64 (positions m, velocities m/s, forces N).
+pub type V3 = nalgebra::Vector3<f64>;
 
 pub mod bench;
 pub mod cli;
@@ -15,6 +28,10 @@ pub mod gas;
 pub mod instruments;
 pub mod io;
 pub mod plot;
+pub mod report;
 pub mod run;
+pub mod runtime;
 pub mod score;
+pub mod sim;
+pub mod simd;
 pub mod sweep;

@@ -12,7 +12,8 @@ mod common_gas;
 use common_gas::{build, glass_header, plate_pressure};
 use spoutlab::coupling::drag::{beta_over_eps_s, koch_hill_f0, koch_hill_f3, wen_yu_umf};
 use spoutlab::coupling::kernel::for_each_weight;
-use spoutlab::gas::config::{DragChoice, R_GAS};
+use spoutlab::config::gas::DragChoice;
+use spoutlab::gas::R_GAS;
 use std::f64::consts::PI;
 
 const MU: f64 = 1.8e-5;
@@ -126,7 +127,7 @@ fn terminal_velocity_periodic_column() {
 
 #[test]
 fn mapped_volume_is_particle_volume_at_walls_corners_and_faces() {
-    use spoutlab::gas::config::GasCase;
+    use spoutlab::config::gas::GasCase;
     let text = format!(
         r#"{}
 [[placement]]
@@ -194,7 +195,7 @@ dt_flow_s = 1.0e-4
     );
     let (_c, sim, cfd) = build(&text, &[]);
     let vp: f64 = sim.p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
-    let mapped: f64 = cfd.solid_vol.iter().sum();
+    let mapped: f64 = cfd.coupling.solid_vol.iter().sum();
     assert!((mapped / vp - 1.0).abs() < 1e-10, "{mapped} vs {vp}");
 }
 
@@ -292,7 +293,7 @@ fn packed_bed_curve_gives_u_mf_close_to_ergun_for_the_same_bed() {
         cfd.flow_step(&mut sim).unwrap();
     }
     let settled = sim.p.pos.clone();
-    let h_gas = |cfd: &spoutlab::coupling::CfdDem| rho_f * 9.81 * (cfd.gas.grid.n[2] as f64 * cfd.gas.grid.h[2]);
+    let h_gas = |cfd: &spoutlab::sim::Flow| rho_f * 9.81 * (cfd.gas.grid.n[2] as f64 * cfd.gas.grid.h[2]);
     let mut curve = Vec::new();
     for u in [0.5, 1.0, 1.5, 2.0, 2.5] {
         let (_c, mut s2, mut c2) = build(&fluid_bed_text(n), &[&format!("gas.background_velocity_m_s={u}")]);
@@ -450,7 +451,7 @@ fn crossing_frequency(x: &[f64], dt: f64, min_gap: usize) -> f64 {
 }
 
 /// Run `steps` flow steps and time-average the balance (B).
-fn balance_window(sim: &mut spoutlab::dem::DemSystem, cfd: &mut spoutlab::coupling::CfdDem, steps: usize, rho_p: f64) -> Balance {
+fn balance_window(sim: &mut spoutlab::dem::DemSystem, cfd: &mut spoutlab::sim::Flow, steps: usize, rho_p: f64) -> Balance {
     use spoutlab::dem::walls::Wall;
     let rho_f = rho_air();
     let g = &cfd.gas.grid;

@@ -256,7 +256,7 @@ eps_min = 0.3
     );
     let (_c, mut sim, mut cfd) = build(&text, &[]);
     let min_eps = cfd.gas.eps.iter().cloned().fold(1.0, f64::min);
-    let raw_min = cfd.solid_vol.iter().map(|v| 1.0 - v / cfd.gas.grid.cell_volume()).fold(1.0, f64::min);
+    let raw_min = cfd.coupling.solid_vol.iter().map(|v| 1.0 - v / cfd.gas.grid.cell_volume()).fold(1.0, f64::min);
     assert!(cfd.gas.eps.iter().any(|e| *e == 1.0), "an empty cell");
     eprintln!("densest mapped cell eps_f = {raw_min:.3} (clamped to {min_eps:.3})");
     assert!(min_eps >= 0.3 && min_eps < 0.6);

@@ -414,15 +414,16 @@ random_fraction = 0.05
     let out = dir.join("run");
     let opts = spoutlab::run::RunOptions { case_path: case.clone(), out: Some(out.clone()), threads: Some(2), quiet: true, ..Default::default() };
     let res = spoutlab::run::run(&opts).expect("run");
-    let m = &res.report.instruments["pept"].metrics;
+    let metrics = &res.report.instruments["pept"].metrics;
+    let m = |k: &str| metrics[k].as_f64().unwrap_or_else(|| panic!("metric {k} missing: {metrics:?}"));
     for f in ["lors.csv", "locations.csv", "truth_trajectory.csv", "velocities.csv", "map_xz.csv", "map_rz.csv", "meta.json"] {
         assert!(out.join("pept").join(f).is_file(), "{f} missing");
     }
     assert!(out.join("plots/pept_map_rz_vz.png").is_file());
-    assert!(m["lors"] > 1000.0 && m["locations"] > 10.0, "{m:?}");
+    assert!(m("lors") > 1000.0 && m("locations") > 10.0, "{metrics:?}");
     // 5 mm FWHM heads, 100-line samples: locations are good to about a millimetre
-    assert!(m["location_rms_3d_mm"] < 2.0, "{m:?}");
-    assert_eq!(m["segments"], 4.0);
+    assert!(m("location_rms_3d_mm") < 2.0, "{metrics:?}");
+    assert_eq!(m("segments"), 4.0);
     let meta = std::fs::read_to_string(out.join("pept/meta.json")).unwrap();
     assert!(meta.contains("\"chained\": true"));
     // a typo in the table is bad input

@@ -1,15 +1,18 @@
-//! `spoutlab check`: validate a case and print its derived quantities.
+//! `spoutlab check`: validate a case through the same code `run` uses
+//! (schema, then building every stage and instrument of the scene, placement
+//! included) and print its derived quantities.
 
-use crate::config::load_case;
-use crate::config::validate::{contact_times, diameter_bounds, domain_bounds, lightest_mass, warnings};
+use crate::config::{diameter_bounds, domain_bounds, load_case};
 use crate::dem::contact::LawConst;
+use crate::dem::timestep::{contact_times, lightest_mass, warnings};
+use crate::sim::Simulation;
 use std::path::Path;
 
 pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
     let case = load_case(path, set)?;
-    // Placement is part of validation: a region that cannot hold the
-    // particles is bad input.
-    let sys = crate::dem::build(path, &case)?;
+    let sim = Simulation::build(path, &case)?;
+    let instruments = crate::instruments::build_all(path, &case)?;
+    let sys = &sim.dem;
     let (lo, hi) = domain_bounds(&case.domain);
     println!("{}: valid case `{}`", path.display(), case.name);
     println!("  domain: bounding box {:?} .. {:?} m", lo, hi);
@@ -48,6 +51,9 @@ pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
     if let Some(g) = &case.gas {
         print_gas(&case, g);
     }
+    for inst in &instruments {
+        println!("  instrument {}: sampled every {:.4e} s", inst.name(), inst.sample_interval_s());
+    }
     for w in warnings(&case) {
         println!("  warning: {w}");
     }
@@ -56,7 +62,7 @@ pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
 
 /// Gas-derived quantities of a case with `[gas]` (physics.md 1, 5): grid,
 /// flow steps, inlet Courant numbers and the Wen-Yu u_mf of the first species.
-fn print_gas(case: &crate::config::case::Case, g: &crate::gas::config::GasCase) {
+fn print_gas(case: &crate::config::case::Case, g: &crate::config::gas::GasCase) {
     let (lo, hi) = domain_bounds(&case.domain);
     let h: Vec<f64> = (0..3).map(|d| (hi[d] - lo[d]) / g.cells[d] as f64).collect();
     println!(
@@ -71,7 +77,7 @@ fn print_gas(case: &crate::config::case::Case, g: &crate::gas::config::GasCase) 
         g.drag,
         g.wall
     );
-    let sub = crate::gas::config::substeps(g.dt_flow_s, case.time.dt_coll_s).unwrap_or(0);
+    let sub = crate::config::gas::substeps(g.dt_flow_s, case.time.dt_coll_s).unwrap_or(0);
     println!(
         "  gas time: dt_flow = {:.4e} s, {} collision steps per flow step, {} flow steps to t = {} s",
         g.dt_flow_s,
@@ -92,7 +98,7 @@ fn print_gas(case: &crate::config::case::Case, g: &crate::gas::config::GasCase) 
     if let Some(s) = case.species.first() {
         let (a, b) = diameter_bounds(s);
         let d = 0.5 * (a + b);
-        let rho_f = g.outlet_pressure_pa * g.molar_mass_kg_mol / (crate::gas::config::R_GAS * g.temperature_k);
+        let rho_f = g.outlet_pressure_pa * g.molar_mass_kg_mol / (crate::gas::R_GAS * g.temperature_k);
         let g_abs = (case.gravity_m_s2.iter().map(|x| x * x).sum::<f64>()).sqrt();
         let umf = crate::coupling::drag::wen_yu_umf(d, s.density_kg_m3, rho_f, g.viscosity_pa_s, g_abs);
         println!("  u_mf (Wen-Yu) for species {} (d = {:.4e} m): {:.3} m/s; gas density {:.4} kg/m3", s.name, d, umf, rho_f);

@@ -155,17 +155,17 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Check { case, set } => check::check(&case, &set),
-        Command::Bench { case, steps, gas_solvers: true, set, .. } => crate::bench::bench_gas_solvers(&case, &set, steps),
+        Command::Bench { case, steps, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps),
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
-            crate::bench::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
+            crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
         Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
         Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
         Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {
-            SweepCommand::DemStep { out, quick } => crate::sweep::dem_step(&out, quick),
-            SweepCommand::Fluidization { out, quick } => crate::coupling::sweep::fluidization(&out, quick),
+            SweepCommand::DemStep { out, quick } => crate::sweep::dem_step::dem_step(&out, quick),
+            SweepCommand::Fluidization { out, quick } => crate::sweep::fluidization::fluidization(&out, quick),
         },
     }
 }
@@ -204,12 +204,12 @@ fn print_run_summary(res: &crate::run::RunResult) {
 /// Up to six scores of one instrument for the terminal summary: the
 /// metrics whose names say they compare against the truth (rms, error,
 /// correlation), in the report's (alphabetical) order.
-fn headline_metrics(metrics: &std::collections::BTreeMap<String, f64>) -> Vec<String> {
+fn headline_metrics(metrics: &crate::report::Metrics) -> Vec<String> {
     metrics
         .iter()
         .filter(|(k, _)| k.contains("rms") || k.contains("error") || k.contains("correlation"))
+        .filter_map(|(k, v)| v.as_f64().map(|v| format!("{k} = {v:.4}")))
         .take(6)
-        .map(|(k, v)| format!("{k} = {v:.4}"))
         .collect()
 }
 

@@ -1,6 +1,8 @@
 //! The case file (TOML) as written by a user. Every struct rejects unknown
 //! fields; values are SI units, named in the field (`_m`, `_s`, `_kg_m3`).
-//! Validation of ranges and consistency lives in [`super::validate`].
+//! Validation of ranges and consistency lives in [`super::validate`]; the
+//! physics checks (contact time against the step, grid and kernel limits)
+//! live with the physics and run when a scene is built.
 
 use serde::{Deserialize, Serialize};
 
@@ -31,7 +33,7 @@ pub struct Case {
     pub output: Output,
     /// Gas phase and two-way coupling (physics.md 1, 2, 5); absent = pure DEM.
     #[serde(default)]
-    pub gas: Option<crate::gas::config::GasCase>,
+    pub gas: Option<super::gas::GasCase>,
     /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
     /// instrument (see `crate::instruments`).
     #[serde(default)]
@@ -262,5 +264,22 @@ pub struct Output {
 impl Default for Output {
     fn default() -> Self {
         Output { truth: true, plots: true }
+    }
+}
+
+/// Smallest and largest diameter of a species, m.
+pub fn diameter_bounds(s: &Species) -> (f64, f64) {
+    match (s.diameter_m, s.diameter_range_m) {
+        (Some(d), _) => (d, d),
+        (None, Some([a, b])) => (a, b),
+        _ => (f64::NAN, f64::NAN),
+    }
+}
+
+/// Lower corner and upper corner of the domain's bounding box, m.
+pub fn domain_bounds(d: &Domain) -> ([f64; 3], [f64; 3]) {
+    match d {
+        Domain::Box { size_m, .. } => ([0.0; 3], *size_m),
+        Domain::Cylinder { diameter_m, height_m, .. } => ([0.0; 3], [*diameter_m, *diameter_m, *height_m]),
     }
 }

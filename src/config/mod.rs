@@ -1,9 +1,12 @@
-//! Case files: the TOML schema ([`case`]), reading with overrides ([`load`])
-//! and validation with derived quantities ([`validate`]).
+//! Case files: the TOML schema ([`case`], [`gas`]), reading with overrides
+//! ([`load`]) and the schema's own validation ([`validate`]). Nothing here
+//! knows the physics: what needs a contact law, a grid or a kernel is checked
+//! by that module when the scene is built (`sim::Scene::build`).
 
 pub mod case;
+pub mod gas;
 pub mod load;
 pub mod validate;
 
-pub use case::Case;
+pub use case::{diameter_bounds, domain_bounds, Case};
 pub use load::{load_case, parse_case};

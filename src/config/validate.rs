@@ -1,10 +1,9 @@
-//! Range and consistency checks on a parsed [`Case`]; every failure is one
-//! [`InputError`] naming the field. Also the derived quantities `check` prints.
+//! Range and consistency checks on a parsed [`Case`] (the schema's own
+//! rules); every failure is one [`InputError`] naming the field.
 
-use super::case::{Case, Domain, PlacementMethod, TangentialStiffness};
-use crate::dem::contact::LawConst;
+use super::case::{domain_bounds, Case, Domain, PlacementMethod, TangentialStiffness};
+use super::gas::GasCase;
 use crate::error::InputError;
-use std::f64::consts::PI;
 use std::path::Path;
 
 type R = Result<(), InputError>;
@@ -30,23 +29,6 @@ fn unit_interval(path: &Path, field: &str, v: f64) -> R {
         Ok(())
     } else {
         Err(InputError::new(path, field, format!("must lie in [0, 1], got {v}")))
-    }
-}
-
-/// Smallest and largest diameter of a species, m.
-pub fn diameter_bounds(s: &super::case::Species) -> (f64, f64) {
-    match (s.diameter_m, s.diameter_range_m) {
-        (Some(d), _) => (d, d),
-        (None, Some([a, b])) => (a, b),
-        _ => (f64::NAN, f64::NAN),
-    }
-}
-
-/// Lower corner and upper corner of the domain's bounding box, m.
-pub fn domain_bounds(d: &Domain) -> ([f64; 3], [f64; 3]) {
-    match d {
-        Domain::Box { size_m, .. } => ([0.0; 3], *size_m),
-        Domain::Cylinder { diameter_m, height_m, .. } => ([0.0; 3], [*diameter_m, *diameter_m, *height_m]),
     }
 }
 
@@ -178,64 +160,82 @@ pub fn validate(path: &Path, case: &Case) -> R {
         return Err(InputError::new(path, "neighbor.skin_over_d", format!("must lie in (0, 2], got {s}")));
     }
 
-    // Collision step against the shortest contact time [physics.md 4].
-    let ct = contact_times(case);
-    let t_c = ct.pp.min(ct.pw);
-    if case.time.dt_coll_s > t_c / 10.0 {
-        return Err(InputError::new(
-            path,
-            "time.dt_coll_s",
-            format!(
-                "{:.4e} s exceeds t_c/10 = {:.4e} s (shortest contact time t_c = {:.4e} s); the contact would be resolved by only {:.1} steps",
-                case.time.dt_coll_s,
-                t_c / 10.0,
-                t_c,
-                t_c / case.time.dt_coll_s
-            ),
-        ));
-    }
     if let Some(g) = &case.gas {
-        crate::gas::config::validate(path, case, g)?;
+        validate_gas(path, case, g)?;
     }
     Ok(())
 }
 
-/// Shortest contact times for particle-particle and particle-wall contacts
-/// (lightest particles), s.
-#[derive(Debug, Clone, Copy)]
-pub struct ContactTimes {
-    pub pp: f64,
-    pub pw: f64,
-}
-
-/// Mass of the lightest particle in the case, kg.
-pub fn lightest_mass(case: &Case) -> f64 {
-    case.species
-        .iter()
-        .filter(|s| case.placement.iter().any(|p| p.species == s.name))
-        .map(|s| {
-            let (dmin, _) = diameter_bounds(s);
-            s.density_kg_m3 * PI * dmin.powi(3) / 6.0
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
-pub fn contact_times(case: &Case) -> ContactTimes {
-    let m = lightest_mass(case);
-    let pp = LawConst::from_law(&case.contact.pp);
-    let pw = LawConst::from_law(&case.contact.pw);
-    ContactTimes { pp: pp.contact_time(m / 2.0), pw: pw.contact_time(m) }
-}
-
-/// Warnings that do not stop a run.
-pub fn warnings(case: &Case) -> Vec<String> {
-    let mut w = Vec::new();
-    let ct = contact_times(case);
-    let steps = ct.pp.min(ct.pw) / case.time.dt_coll_s;
-    if steps < 20.0 {
-        w.push(format!(
-            "time.dt_coll_s: only {steps:.1} collision steps per contact (fewer than 20); restitution and energy errors grow, see `spoutlab sweep dem-step`"
+/// Range and consistency checks of `[gas]`.
+fn validate_gas(path: &Path, case: &Case, g: &GasCase) -> Result<(), InputError> {
+    for (k, &n) in g.cells.iter().enumerate() {
+        if n == 0 || n > 4096 {
+            return Err(InputError::new(path, format!("gas.cells[{k}]"), format!("must lie in 1..=4096, got {n}")));
+        }
+    }
+    positive(path, "gas.dt_flow_s", g.dt_flow_s)?;
+    positive(path, "gas.outlet_pressure_pa", g.outlet_pressure_pa)?;
+    positive(path, "gas.temperature_k", g.temperature_k)?;
+    positive(path, "gas.molar_mass_kg_mol", g.molar_mass_kg_mol)?;
+    positive(path, "gas.viscosity_pa_s", g.viscosity_pa_s)?;
+    positive(path, "gas.max_cfl", g.max_cfl)?;
+    positive(path, "gas.pressure_every_s", g.pressure_every_s)?;
+    if !(g.kernel_radii.is_finite() && g.kernel_radii >= 1.0 && g.kernel_radii <= 20.0) {
+        return Err(InputError::new(path, "gas.kernel_radii", format!("must lie in [1, 20], got {}", g.kernel_radii)));
+    }
+    if !(g.eps_min > 0.0 && g.eps_min < 1.0) {
+        return Err(InputError::new(path, "gas.eps_min", format!("must lie in (0, 1), got {}", g.eps_min)));
+    }
+    if !(g.pressure_tol > 0.0 && g.pressure_tol < 1.0) {
+        return Err(InputError::new(path, "gas.pressure_tol", format!("must lie in (0, 1), got {}", g.pressure_tol)));
+    }
+    if g.pressure_max_iter == 0 {
+        return Err(InputError::new(path, "gas.pressure_max_iter", "must be at least 1"));
+    }
+    if !(g.background_velocity_m_s.is_finite() && g.background_velocity_m_s >= 0.0) {
+        return Err(InputError::new(path, "gas.background_velocity_m_s", format!("must be >= 0, got {}", g.background_velocity_m_s)));
+    }
+    let dt_coll = case.time.dt_coll_s;
+    if super::gas::substeps(g.dt_flow_s, dt_coll).is_none() {
+        return Err(InputError::new(
+            path,
+            "gas.dt_flow_s",
+            format!(
+                "{:e} s is not a whole multiple of time.dt_coll_s = {:e} s (ratio {:.6}); the particles are sub-cycled dt_flow/dt_coll times per flow step",
+                g.dt_flow_s,
+                dt_coll,
+                g.dt_flow_s / dt_coll
+            ),
         ));
     }
-    w
+    let (lo, hi) = domain_bounds(&case.domain);
+    if let Domain::Box { walls, .. } = &case.domain {
+        for (a, b) in [("x-", "x+"), ("y-", "y+")] {
+            let ha = walls.iter().any(|w| w == a);
+            let hb = walls.iter().any(|w| w == b);
+            if ha != hb {
+                return Err(InputError::new(path, "domain.walls", format!("with [gas], faces {a} and {b} must both be walls or both be open (periodic gas)")));
+            }
+        }
+    }
+    for (i, s) in g.inlet.iter().enumerate() {
+        let f = format!("gas.inlet[{i}]");
+        for k in 0..2 {
+            if !(s.min_m[k].is_finite() && s.max_m[k].is_finite() && s.min_m[k] < s.max_m[k]) {
+                return Err(InputError::new(path, format!("{f}.min_m"), format!("component {k} must be finite and below max_m's")));
+            }
+            if s.max_m[k] <= lo[k] || s.min_m[k] >= hi[k] {
+                return Err(InputError::new(path, &f, format!("lies outside the bottom plate along axis {k}")));
+            }
+        }
+        if !(s.velocity_m_s.is_finite() && s.velocity_m_s >= 0.0) {
+            return Err(InputError::new(path, format!("{f}.velocity_m_s"), format!("must be >= 0, got {}", s.velocity_m_s)));
+        }
+    }
+    if let Some([a, b]) = g.pressure_drop_heights_m {
+        if !(a.is_finite() && b.is_finite() && a < b && a >= lo[2] && b <= hi[2]) {
+            return Err(InputError::new(path, "gas.pressure_drop_heights_m", format!("must be two increasing heights inside [0, {}] m", hi[2])));
+        }
+    }
+    Ok(())
 }

@@ -4,7 +4,7 @@
 //! ([2.4], [2.9]). Returning beta/eps_s directly keeps the dilute limit
 //! eps_s -> 0 finite (Stokes drag 3 pi mu d (u_f - v_p)), never 0/0.
 
-use crate::gas::config::DragChoice;
+use crate::config::gas::DragChoice;
 
 /// Koch & Hill (2001) F0 [2.7]; eps_s ln(eps_s) evaluated as 0 at eps_s = 0.
 pub fn koch_hill_f0(eps_s: f64) -> f64 {

@@ -9,10 +9,36 @@
 //! momentum to the grid and interpolate gas quantities back, so volume and
 //! momentum are conserved exactly.
 
+use crate::config::gas::GasCase;
+use crate::config::{diameter_bounds, domain_bounds, Case};
+use crate::error::InputError;
 use crate::gas::grid::Grid;
+use std::path::Path;
 
-/// Most cells one axis of the kernel may touch (checked by the case validation).
+/// Most cells one axis of the kernel may touch (checked by [`check_footprint`]).
 pub const MAX_1D: usize = 10;
+
+/// The mapping cube of the largest particle must fit in [`MAX_1D`] cells
+/// per axis of the `[gas]` grid.
+pub fn check_footprint(path: &Path, case: &Case, g: &GasCase) -> Result<(), InputError> {
+    let (lo, hi) = domain_bounds(&case.domain);
+    let d_max = case.species.iter().map(|s| diameter_bounds(s).1).fold(0.0, f64::max);
+    let half = g.kernel_radii * d_max / 2.0;
+    for k in 0..3 {
+        let h = (hi[k] - lo[k]) / g.cells[k] as f64;
+        if 2.0 * half / h + 2.0 > MAX_1D as f64 {
+            return Err(InputError::new(
+                path,
+                format!("gas.cells[{k}]"),
+                format!(
+                    "cell size {h:.3e} m is too small for the mapping cube of half-width {half:.3e} m (kernel_radii x r_p): at most {} cells per axis; use coarser cells",
+                    MAX_1D - 2
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
 
 /// One axis' weights: cell indices along the axis and their weights (sum 1).
 #[derive(Clone, Copy)]

@@ -20,10 +20,8 @@
 //!   without), e_t within 0.25% (5% without); see tests/dem_collision.rs.
 
 use crate::config::case::{PairLaw, TangentialRule, TangentialStiffness};
-use nalgebra::Vector3;
+pub use crate::V3;
 use std::f64::consts::PI;
-
-pub type V3 = Vector3<f64>;
 
 /// Constants of one pair type, with the mass dependence factored out:
 /// eta_n = c_n sqrt(m_ab k_n) [2.17], eta_t = c_t sqrt(m_ab k_t) [2.26].

@@ -18,56 +18,13 @@
 use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
+use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::rows::Worst;
 use crate::dem::split::{par_split, Pairs, Rows};
 use crate::dem::system::DemSystem;
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
-
-/// What every listed pair reads of a partner: position x (m), radius r (m).
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct KinX {
-    x: V3,
-    r: f64,
-}
-
-/// What a pair in contact reads of a partner: mass m (kg), stored velocity
-/// v and r w (m/s), and the half kicks of the last force dv = dt/2 F/m and
-/// dwr = r dt/2 T/I (m/s).
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct KinM {
-    m: f64,
-    v: V3,
-    wr: V3,
-    dv: V3,
-    dwr: V3,
-}
-
-/// A particle's weight plus the sum of its own pairs' forces (N) and of
-/// their n x F_t (N), from the pair loop.
-#[derive(Debug, Clone, Copy, Default)]
-pub(super) struct Own {
-    f: V3,
-    nct: V3,
-}
-
-/// Constants of a monodisperse system (all masses and radii equal):
-/// sqrt(m_ab) with m_ab = m m / (m + m) (sqrt(kg)), and the diameter (m).
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Mono {
-    pub sqrt_m_ab: f64,
-    pub d: f64,
-}
-
-impl Mono {
-    /// The constants when every particle has the same mass and radius.
-    pub fn of(mass: &[f64], radius: &[f64]) -> Option<Mono> {
-        let (m, r) = (*mass.first()?, *radius.first()?);
-        let same = mass.iter().all(|&x| x == m) && radius.iter().all(|&x| x == r);
-        same.then(|| Mono { sqrt_m_ab: (m * m / (m + m)).sqrt(), d: 2.0 * r })
-    }
-}
 
 /// Results of the gather: worst wall overlap, wall contacts, wall contacts
 /// begun, per-wall force (when tracked), largest squared displacement since

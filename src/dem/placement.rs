@@ -3,7 +3,7 @@
 //! Seeded (Xoshiro256++), so the same case and seed place the same bed.
 
 use crate::config::case::{Case, Placement, PlacementMethod};
-use crate::config::validate::{diameter_bounds, domain_bounds};
+use crate::config::{diameter_bounds, domain_bounds};
 use crate::dem::contact::V3;
 use crate::dem::particles::Particles;
 use crate::dem::walls::{inside_vessel, Wall};

@@ -40,7 +40,20 @@ pub struct Impact {
 /// relaxed to 0.5 d (probes deliberately go to large overlaps).
 #[allow(clippy::too_many_arguments)]
 pub fn system(p: Particles, walls: Vec<Wall>, pp: &PairLaw, pw: &PairLaw, g: V3, dt: f64, integ: Integrator, lo: V3, hi: V3) -> DemSystem {
-    DemSystem::new(p, walls, LawConst::from_law(pp), LawConst::from_law(pw), g, dt, integ, 0.5, (lo, hi), 0.2)
+    DemSystem::new(
+        p,
+        walls,
+        crate::dem::DemParams {
+            pp: LawConst::from_law(pp),
+            pw: LawConst::from_law(pw),
+            gravity: g,
+            dt,
+            integrator: integ,
+            max_overlap_over_d: 0.5,
+            bbox: (lo, hi),
+            skin_over_d: 0.2,
+        },
+    )
 }
 
 pub fn plane(point: [f64; 3], normal: [f64; 3]) -> Wall {

@@ -7,8 +7,9 @@
 //! order-independent, so results are bit-identical for any thread count.
 
 use crate::config::case::Integrator;
-use crate::dem::contact::{History, LawConst, V3};
-use crate::dem::forces::{KinM, KinX, Mono, Own};
+use crate::dem::contact::{History, LawConst};
+use crate::V3;
+use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::particles::Particles;
 use crate::dem::rows::{par_blocks3, Worst};
@@ -84,20 +85,28 @@ pub struct DemSystem {
     pub(super) forces_valid: bool,
 }
 
+/// Settings of a DEM system that are not particle or wall state.
+#[derive(Debug, Clone, Copy)]
+pub struct DemParams {
+    /// Particle-particle and particle-wall contact laws.
+    pub pp: LawConst,
+    pub pw: LawConst,
+    /// Gravitational acceleration, m/s^2.
+    pub gravity: V3,
+    /// Collision time step, s.
+    pub dt: f64,
+    pub integrator: Integrator,
+    /// Stop when an overlap exceeds this fraction of the smaller diameter.
+    pub max_overlap_over_d: f64,
+    /// Bounding box of the vessel (lower, upper corner), m.
+    pub bbox: (V3, V3),
+    /// Verlet skin over the largest diameter.
+    pub skin_over_d: f64,
+}
+
 impl DemSystem {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        p: Particles,
-        walls: Vec<Wall>,
-        pp: LawConst,
-        pw: LawConst,
-        gravity: V3,
-        dt: f64,
-        integrator: Integrator,
-        max_overlap_over_d: f64,
-        bbox: (V3, V3),
-        skin_over_d: f64,
-    ) -> Self {
+    pub fn new(p: Particles, walls: Vec<Wall>, par: DemParams) -> Self {
+        let DemParams { pp, pw, gravity, dt, integrator, max_overlap_over_d, bbox, skin_over_d } = par;
         let d_max = p.max_diameter().max(1e-12);
         let margin = V3::repeat(d_max);
         let nl = NeighborList::new(bbox.0 - margin, bbox.1 + margin, d_max, skin_over_d * d_max, p.len());
@@ -297,8 +306,7 @@ impl DemSystem {
             let b = w.b as usize;
             format!("particle {} at ({:.4e}, {:.4e}, {:.4e}) m", self.p.id[b], self.p.pos[b].x, self.p.pos[b].y, self.p.pos[b].z)
         };
-        NumericalError {
-            diagnosis: format!(
+        NumericalError::new(format!(
                 "t = {:.6e} s (step {}): overlap {:.3}% of d between particle {} at ({:.4e}, {:.4e}, {:.4e}) m, |v| = {:.3} m/s, and {}, exceeds guard.max_overlap_over_d = {}; reduce time.dt_coll_s or raise contact k_n",
                 self.time,
                 self.stats.steps,
@@ -310,18 +318,15 @@ impl DemSystem {
                 self.p.vel[a].norm(),
                 what,
                 self.max_overlap_over_d
-            ),
-        }
+        ))
     }
 
     fn diagnose_bad(&self, a: usize, kind: &str) -> NumericalError {
         let x = self.p.pos[a];
         let v = self.p.vel[a];
-        NumericalError {
-            diagnosis: format!(
+        NumericalError::new(format!(
                 "t = {:.6e} s (step {}): particle {} at ({:.4e}, {:.4e}, {:.4e}) m with velocity ({:.3e}, {:.3e}, {:.3e}) m/s has {}",
                 self.time, self.stats.steps, self.p.id[a], x.x, x.y, x.z, v.x, v.y, v.z, kind
-            ),
-        }
+        ))
     }
 }

@@ -6,8 +6,8 @@
 //! face `i` along d lies between cells `i - 1` and `i`.
 
 use crate::config::case::{Case, Domain};
-use crate::config::validate::domain_bounds;
-use crate::gas::config::{GasCase, WallSlip};
+use crate::config::domain_bounds;
+use crate::config::gas::{GasCase, WallSlip};
 
 /// What a face is, for the momentum and pressure equations.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,14 +1,19 @@
-//! The gas phase (physics.md 1): volume-averaged Navier-Stokes [2.1]-[2.3]
-//! on a staggered grid with ideal-gas density and an implicit pressure
-//! correction. [`config`] is the `[gas]` case section, [`grid`] the MAC grid
-//! with its boundary sections and blocked cells, [`solver`] one flow step,
-//! [`pressure`] the pressure system and its solvers, [`multigrid`] the
-//! multigrid preconditioner.
+//! The gas phase (`docs/model.md`, section Gas phase): volume-averaged
+//! Navier-Stokes [2.1]-[2.3] on a staggered grid with ideal-gas density and
+//! an implicit pressure correction. [`grid`] is the MAC grid with its
+//! boundary sections and blocked cells, [`solver`] one flow step,
+//! [`stencil`] the pressure matrix, [`pressure`] its solvers,
+//! [`multigrid`] the multigrid preconditioner and [`build`] the gas stage of
+//! a case with the checks that need the grid.
 
-pub mod config;
+pub mod build;
 pub mod grid;
 pub mod multigrid;
 pub mod pressure;
 pub mod solver;
+pub mod stencil;
 
 pub use solver::GasSystem;
+
+/// Universal gas constant, J/(mol K).
+pub const R_GAS: f64 = 8.314_462_618;

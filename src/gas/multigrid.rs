@@ -44,7 +44,7 @@
 //! more CG iterations than the lexicographic smoother for a ~15% cheaper
 //! V-cycle on one thread; its colour sweeps are the part that can use a
 //! second core.
-use super::pressure::Stencil;
+use super::stencil::Stencil;
 
 /// Stop coarsening at this many cells; the coarsest level is solved densely.
 pub const COARSEST: usize = 64;

@@ -22,69 +22,7 @@
 
 use crate::error::NumericalError;
 use crate::gas::multigrid::Multigrid;
-
-/// 7-point stencil in compact form: per cell a diagonal and six
-/// (neighbour, coefficient) pairs; an absent neighbour points to the cell
-/// itself with coefficient 0.
-#[derive(Debug, Clone, Default)]
-pub struct Stencil {
-    pub diag: Vec<f64>,
-    pub nbr: Vec<[u32; 6]>,
-    pub off: Vec<[f64; 6]>,
-}
-
-impl Stencil {
-    pub fn new(n: usize) -> Self {
-        Stencil { diag: vec![0.0; n], nbr: vec![[0; 6]; n], off: vec![[0.0; 6]; n] }
-    }
-    pub fn len(&self) -> usize {
-        self.diag.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.diag.is_empty()
-    }
-    /// y = A x, A = diag - sum off (off are the positive couplings G).
-    #[inline]
-    pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for c in 0..self.diag.len() {
-            y[c] = self.row(c, x);
-        }
-    }
-
-    /// (A x)_c: diag_c x_c minus the six couplings, in a fixed order.
-    #[inline(always)]
-    fn row(&self, c: usize, x: &[f64]) -> f64 {
-        let nb = &self.nbr[c];
-        let g = &self.off[c];
-        let mut s = self.diag[c] * x[c];
-        for k in 0..6 {
-            s -= g[k] * x[nb[k] as usize];
-        }
-        s
-    }
-
-    /// y = A x and the dot product x.y, with the four partial sums of
-    /// [`dot`] in its order (so bit-identical to `apply` then `dot`), in one
-    /// pass over the vectors.
-    #[inline]
-    pub fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
-        let n = self.diag.len();
-        let n4 = n / 4 * 4;
-        let mut p = [0.0f64; 4];
-        for c in 0..n {
-            let s = self.row(c, x);
-            y[c] = s;
-            if c < n4 {
-                p[c & 3] += x[c] * s;
-            }
-        }
-        let mut t = (p[0] + p[1]) + (p[2] + p[3]);
-        for c in n4..n {
-            t += x[c] * y[c];
-        }
-        t
-    }
-}
+pub use crate::gas::stencil::Stencil;
 
 /// Statistics of one pressure solve.
 #[derive(Debug, Clone, Copy, Default)]
@@ -162,10 +100,19 @@ impl Preconditioner for VCycle<'_> {
 }
 
 /// Jacobi-preconditioned conjugate gradients from the initial guess in `x`.
-/// Converged when ||r||_2 <= tol ||b||_2 or ||r||_2 <= abs_tol.
-pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_iter: usize, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+/// Stopping rule of the conjugate-gradient solvers: converged when
+/// ||r||_2 <= rel_tol ||b||_2 or ||r||_2 <= abs_tol; failing after max_iter.
+#[derive(Debug, Clone, Copy)]
+pub struct CgParams {
+    pub rel_tol: f64,
+    pub abs_tol: f64,
+    pub max_iter: usize,
+}
+
+/// Jacobi-preconditioned CG on the stencil.
+pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
     let mut inv_d = std::mem::take(&mut s.inv_d);
-    let res = cg(a, b, x, tol, abs_tol, max_iter, &mut Jacobi(&mut inv_d), s);
+    let res = cg(a, b, x, par, &mut Jacobi(&mut inv_d), s);
     s.inv_d = inv_d;
     res
 }
@@ -174,33 +121,16 @@ pub fn pcg(a: &Stencil, b: &[f64], x: &mut [f64], tol: f64, abs_tol: f64, max_it
 /// ([`super::multigrid`]), from the initial guess in `x`; same convergence
 /// test as [`pcg`]. The hierarchy `mg` is built once per grid; its coarse
 /// matrices are recomputed from `a` here.
-pub fn mgpcg(
-    a: &Stencil,
-    b: &[f64],
-    x: &mut [f64],
-    tol: f64,
-    abs_tol: f64,
-    max_iter: usize,
-    mg: &mut Multigrid,
-    s: &mut CgScratch,
-) -> Result<SolveStats, NumericalError> {
-    cg(a, b, x, tol, abs_tol, max_iter, &mut VCycle(mg), s)
+pub fn mgpcg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, mg: &mut Multigrid, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+    cg(a, b, x, par, &mut VCycle(mg), s)
 }
 
 /// Preconditioned conjugate gradients (fixed summation order, so
 /// deterministic); the preconditioner is prepared only when the initial
 /// residual is not already below the target.
 #[allow(clippy::too_many_arguments)]
-fn cg(
-    a: &Stencil,
-    b: &[f64],
-    x: &mut [f64],
-    tol: f64,
-    abs_tol: f64,
-    max_iter: usize,
-    m: &mut impl Preconditioner,
-    s: &mut CgScratch,
-) -> Result<SolveStats, NumericalError> {
+fn cg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, m: &mut impl Preconditioner, s: &mut CgScratch) -> Result<SolveStats, NumericalError> {
+    let CgParams { rel_tol: tol, abs_tol, max_iter } = par;
     let n = a.len();
     s.r.resize(n, 0.0);
     s.z.resize(n, 0.0);

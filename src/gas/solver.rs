@@ -18,7 +18,8 @@
 //! continuity equation holds for the face mass fluxes rho_f eps_f u A.
 
 use crate::error::NumericalError;
-use crate::gas::config::{GasCase, PressureSolverChoice, R_GAS};
+use crate::config::gas::{GasCase, PressureSolverChoice};
+use crate::gas::R_GAS;
 use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
 use crate::gas::multigrid::Multigrid;
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
@@ -339,14 +340,15 @@ impl GasSystem {
         let inflow = self.inflow_mass_rate();
         let t2 = std::time::Instant::now();
         let abs_tol = 1e-14 * (inflow + vol * self.rho.first().copied().unwrap_or(1.2) / dt * 1e-6);
+        let cg_par = pressure::CgParams { rel_tol: self.par.tol, abs_tol, max_iter: self.par.max_iter };
         // Warm start: the previous correction (the corrections of successive
         // steps are correlated); dp is zeroed only at the first step.
         let solve = match self.par.solver {
-            PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, &mut self.cg),
+            PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, cg_par, &mut self.cg),
             PressureSolverChoice::Mgpcg | PressureSolverChoice::MgpcgRb => {
                 let rb = self.par.solver == PressureSolverChoice::MgpcgRb;
                 let mg = self.mg.get_or_insert_with(|| Multigrid::new(g.n, &g.blocked).red_black(rb));
-                pressure::mgpcg(&self.stencil, &self.b, &mut self.dp, self.par.tol, abs_tol, self.par.max_iter, mg, &mut self.cg)
+                pressure::mgpcg(&self.stencil, &self.b, &mut self.dp, cg_par, mg, &mut self.cg)
             }
             PressureSolverChoice::Cholesky => {
                 if self.chol.as_ref().is_none_or(|c| !c.matches(&self.stencil)) {

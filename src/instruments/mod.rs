@@ -13,30 +13,33 @@ pub mod pept;
 pub mod piv;
 
 use crate::config::Case;
-use crate::dem::particles::Particles;
 use crate::error::InputError;
-use crate::io::report::InstrumentReport;
+use crate::report::Metrics;
 use anyhow::Result;
+use std::collections::BTreeMap;
 use std::path::Path;
 
-/// What the run loop gives an instrument at each of its samples.
-pub struct SampleContext<'a> {
-    /// Simulated time, s.
-    pub time_s: f64,
-    pub particles: &'a Particles,
+pub use crate::sim::{Observer, SampleContext};
+
+/// An emulator attached to a run: sampled during the run (its
+/// [`Observer`] half), then finished.
+pub trait Instrument: Observer {
+    /// Write raw data and analysis results under `dir` (= run dir/<name>),
+    /// plots under `plots`, and return the metrics for the report.
+    fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics>;
 }
 
-/// An emulator attached to a run.
-pub trait Instrument {
-    /// Name of its output folder and report entry.
-    fn name(&self) -> &str;
-    /// Simulated time between samples, s (it is sampled at multiples of it).
-    fn sample_interval_s(&self) -> f64;
-    /// Record the state at one sample time.
-    fn sample(&mut self, ctx: &SampleContext) -> Result<()>;
-    /// Write raw data and analysis results under `dir` (= run dir/<name>),
-    /// plots under `plots`, and fill the report entry.
-    fn finish(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()>;
+/// Metrics collected by name (transitional: each instrument moves to a
+/// typed metrics struct serialised with [`crate::report::metrics_of`]).
+#[derive(Debug, Clone, Default)]
+pub struct FloatMetrics {
+    pub metrics: BTreeMap<String, f64>,
+}
+
+impl FloatMetrics {
+    pub fn into_metrics(self) -> Metrics {
+        crate::report::metrics_of(&self.metrics)
+    }
 }
 
 /// Build every instrument the case lists, in name order.

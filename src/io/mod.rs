@@ -1,5 +1,9 @@
-//! File boundaries: atomic writes, the HDF5 ground truth, the JSON report.
+//! File boundaries: atomic writes ([`atomic`]), delimited tables ([`table`]),
+//! NumPy arrays ([`npy`]), instrument definition lookup ([`lookup`]), the
+//! HDF5 ground truth ([`truth`]).
 
 pub mod atomic;
-pub mod report;
+pub mod lookup;
+pub mod npy;
+pub mod table;
 pub mod truth;

@@ -22,19 +22,31 @@
 //! Every dataset carries a `units` attribute. The file is written under a
 //! temporary name and renamed by [`TruthWriter::finish`].
 
-use crate::dem::contact::V3;
-use crate::dem::particles::Particles;
-use crate::io::atomic::temp_path;
+use crate::io::atomic::TempTarget;
+use crate::V3;
 use anyhow::{Context, Result};
 use hdf5::types::VarLenUnicode;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+/// A truth file being written (under a temporary name until [`TruthWriter::finish`]).
 pub struct TruthWriter {
     file: hdf5::File,
-    tmp: PathBuf,
-    target: PathBuf,
+    temp: TempTarget,
     times: Vec<f64>,
     gas_times: Vec<f64>,
+}
+
+/// The per-particle arrays of one snapshot (SI units).
+pub struct ParticleFields<'a> {
+    pub id: &'a [u32],
+    /// m
+    pub radius: &'a [f64],
+    /// m
+    pub position: &'a [V3],
+    /// m/s
+    pub velocity: &'a [V3],
+    /// rad/s
+    pub angular_velocity: &'a [V3],
 }
 
 /// Attach a string attribute.
@@ -62,14 +74,14 @@ fn flatten(v: &[V3]) -> Vec<f64> {
 
 impl TruthWriter {
     pub fn create(path: &Path, case: &str, seed: u64) -> Result<Self> {
-        let tmp = temp_path(path);
-        let file = hdf5::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let temp = TempTarget::new(path)?;
+        let file = hdf5::File::create(temp.path()).with_context(|| format!("creating {}", temp.path().display()))?;
         set_str_attr(&file, "case", case)?;
         set_str_attr(&file, "version", env!("CARGO_PKG_VERSION"))?;
         file.new_attr::<u64>().create("seed")?.write_scalar(&seed)?;
         file.create_group("particles")?;
         file.create_group("series")?;
-        Ok(TruthWriter { file, tmp, target: path.to_path_buf(), times: Vec::new(), gas_times: Vec::new() })
+        Ok(TruthWriter { file, temp, times: Vec::new(), gas_times: Vec::new() })
     }
 
     pub fn file(&self) -> &hdf5::File {
@@ -77,17 +89,17 @@ impl TruthWriter {
     }
 
     /// Append a particle snapshot at time `t` (s).
-    pub fn write_particles(&mut self, t: f64, p: &Particles) -> Result<()> {
+    pub fn write_particles(&mut self, t: f64, p: &ParticleFields) -> Result<()> {
         let g = self.file.group("particles")?.create_group(&format!("snap_{:06}", self.times.len()))?;
         g.new_attr::<f64>().create("time_s")?.write_scalar(&t)?;
-        let n = p.len();
+        let n = p.id.len();
         let ids = g.new_dataset::<u32>().shape([n]).create("id")?;
-        ids.write_raw(&p.id[..])?;
+        ids.write_raw(p.id)?;
         set_str_attr(&ids, "units", "1")?;
-        write_f64(&g, "radius", &[n], &p.radius, "m")?;
-        write_f64(&g, "position", &[n, 3], &flatten(&p.pos), "m")?;
-        write_f64(&g, "velocity", &[n, 3], &flatten(&p.vel), "m/s")?;
-        write_f64(&g, "angular_velocity", &[n, 3], &flatten(&p.omega), "rad/s")?;
+        write_f64(&g, "radius", &[n], p.radius, "m")?;
+        write_f64(&g, "position", &[n, 3], &flatten(p.position), "m")?;
+        write_f64(&g, "velocity", &[n, 3], &flatten(p.velocity), "m/s")?;
+        write_f64(&g, "angular_velocity", &[n, 3], &flatten(p.angular_velocity), "rad/s")?;
         self.times.push(t);
         Ok(())
     }
@@ -133,17 +145,16 @@ impl TruthWriter {
         if !self.gas_times.is_empty() {
             write_f64(&self.file.group("gas")?, "time_s", &[self.gas_times.len()], &self.gas_times, "s")?;
         }
-        let TruthWriter { file, tmp, target, .. } = self;
+        let TruthWriter { file, temp, .. } = self;
         file.close()?;
-        std::fs::rename(&tmp, &target).with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;
-        Ok(())
+        temp.commit()
     }
 
-    /// Abandon the file (a failed run): remove the temporary.
+    /// Abandon the file (a failed run): close and remove the temporary.
     pub fn abandon(self) {
-        let TruthWriter { file, tmp, .. } = self;
+        let TruthWriter { file, temp, .. } = self;
         let _ = file.close();
-        let _ = std::fs::remove_file(&tmp);
+        drop(temp);
     }
 }
 

@@ -3,16 +3,16 @@
 #![allow(dead_code)]
 
 use spoutlab::config::{parse_case, Case};
-use spoutlab::coupling::CfdDem;
+use spoutlab::sim::Flow;
 use spoutlab::dem::{self, DemSystem};
 use std::path::Path;
 
-pub fn build(text: &str, set: &[&str]) -> (Case, DemSystem, CfdDem) {
+pub fn build(text: &str, set: &[&str]) -> (Case, DemSystem, Flow) {
     let path = Path::new("test.toml");
     let set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
     let case = parse_case(path, text, &set).unwrap_or_else(|e| panic!("{e}"));
     let sim = dem::build(path, &case).unwrap_or_else(|e| panic!("{e}"));
-    let cfd = CfdDem::build(path, &case, case.gas.as_ref().expect("[gas]"), &sim).unwrap_or_else(|e| panic!("{e}"));
+    let cfd = Flow::build(path, &case, case.gas.as_ref().expect("[gas]"), &sim).unwrap_or_else(|e| panic!("{e}"));
     (case, sim, cfd)
 }
 
@@ -46,6 +46,6 @@ k_n = {k_n:e}
 
 /// Gauge pressure at the bottom plate, Pa (the library's momentum-consistent
 /// extrapolation from the two lowest layers).
-pub fn plate_pressure(cfd: &CfdDem) -> f64 {
+pub fn plate_pressure(cfd: &Flow) -> f64 {
     cfd.gas.plate_pressure()
 }

@@ -298,11 +298,11 @@ pub fn run(cmd: Command) -> Result<()> {
             let nd = Normal::new(0.1, 0.1).unwrap();
             let lam = faer::Mat::<f64>::from_fn(model.n_pairs, frames, |_, _| nd.sample(&mut rng));
             let m = Method::Landweber { iterations, alpha: recon.default_alpha(), project: true };
-            let c0 = crate::bench::cpu_time_s();
+            let c0 = crate::runtime::clock::process_cpu_s();
             let t0 = std::time::Instant::now();
             let k = recon.reconstruct(lam.as_ref(), m, true).map_err(|e| anyhow::anyhow!("{e}"))?;
             let wall = t0.elapsed().as_secs_f64();
-            let cpu = crate::bench::cpu_time_s() - c0;
+            let cpu = crate::runtime::clock::process_cpu_s() - c0;
             println!(
                 "landweber {iterations} it, {frames} frames, {} threads: wall {:.3} s -> {:.0} frames/s; cpu {:.3} s -> {:.0} frames per cpu-s (checksum {:.6})",
                 rayon::current_num_threads(),

@@ -17,9 +17,10 @@ use super::series::{analyse, plot_map, write_image_csv, write_series};
 use crate::config::case::Domain;
 use crate::config::Case;
 use crate::error::InputError;
-use crate::instruments::{parse_table, Instrument, SampleContext};
+use crate::instruments::{parse_table, Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
-use crate::io::report::InstrumentReport;
+use crate::instruments::FloatMetrics;
+use crate::report::Metrics;
 use crate::score::{correlation, error_stats, relative_error};
 use anyhow::{anyhow, Result};
 use rand::SeedableRng;
@@ -290,7 +291,7 @@ fn truth_image(frac: &[f64], ng: usize, n: usize, r: f64, active: &[bool]) -> Ve
     img
 }
 
-impl Instrument for EctEmulator {
+impl Observer for EctEmulator {
     fn name(&self) -> &str {
         "ect"
     }
@@ -308,7 +309,18 @@ impl Instrument for EctEmulator {
         Ok(())
     }
 
-    fn finish(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
+}
+
+impl Instrument for EctEmulator {
+    fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics> {
+        let mut report = FloatMetrics::default();
+        self.finish_into(dir, plots, &mut report)?;
+        Ok(report.into_metrics())
+    }
+}
+
+impl EctEmulator {
+    fn finish_into(&mut self, dir: &Path, plots: &Path, report: &mut FloatMetrics) -> Result<()> {
         std::fs::create_dir_all(dir)?;
         std::fs::create_dir_all(plots)?;
         let sensor = &self.sensor;

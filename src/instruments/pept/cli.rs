@@ -228,8 +228,8 @@ pub fn run(cmd: Command) -> Result<()> {
             }
             let data = read_lors(&lors, time_unit)?;
             let truth = truth.map(|p| read_truth(&p, truth_time_unit)).transpose()?;
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(crate::run::thread_count(threads)).build()?;
-            let c0 = sweep::cpu_time_s();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(crate::runtime::threads::thread_count(threads)).build()?;
+            let c0 = crate::runtime::clock::process_cpu_s();
             let t0 = Instant::now();
             let (lines, res) = pool.install(|| {
                 let lines = prepare(&data);
@@ -237,7 +237,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 (lines, res)
             });
             let wall = t0.elapsed().as_secs_f64();
-            let cpu = sweep::cpu_time_s() - c0;
+            let cpu = crate::runtime::clock::process_cpu_s() - c0;
             drop(lines);
             locations::write_locations(&out, &res.locations)?;
             let nv = res.locations.iter().filter(|l| l.valid).count();

@@ -12,12 +12,13 @@ use super::post::{build_track, TrackOpts};
 use super::scoring::{location_metrics, score_locations, score_velocities};
 use super::track::Trajectory;
 use super::{locations, lor, plots};
-use crate::config::validate::domain_bounds;
+use crate::config::domain_bounds;
 use crate::config::{case::Domain, Case};
 use crate::error::InputError;
-use crate::instruments::{Instrument, SampleContext};
+use crate::instruments::{Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
-use crate::io::report::InstrumentReport;
+use crate::instruments::FloatMetrics;
+use crate::report::Metrics;
 use crate::plot::{chart, Axes, Series};
 use anyhow::Result;
 use rand::{RngExt, SeedableRng};
@@ -256,7 +257,7 @@ impl PeptInstrument {
     }
 }
 
-impl Instrument for PeptInstrument {
+impl Observer for PeptInstrument {
     fn name(&self) -> &str {
         "pept"
     }
@@ -290,7 +291,18 @@ impl Instrument for PeptInstrument {
         Ok(())
     }
 
-    fn finish(&mut self, dir: &Path, plots_dir: &Path, report: &mut InstrumentReport) -> Result<()> {
+}
+
+impl Instrument for PeptInstrument {
+    fn finish(&mut self, dir: &Path, plots_dir: &Path) -> Result<Metrics> {
+        let mut report = FloatMetrics::default();
+        self.finish_into(dir, plots_dir, &mut report)?;
+        Ok(report.into_metrics())
+    }
+}
+
+impl PeptInstrument {
+    fn finish_into(&mut self, dir: &Path, plots_dir: &Path, report: &mut FloatMetrics) -> Result<()> {
         std::fs::create_dir_all(dir)?;
         let m = &mut report.metrics;
         let (traj, seg_len) = self.chained();

@@ -15,28 +15,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-/// On-CPU time of every thread of this process, s, from
-/// /proc/self/task/*/schedstat (nanosecond resolution, unlike the 10 ms
-/// ticks of /proc/self/stat); falls back to [`crate::bench::cpu_time_s`].
-pub fn cpu_time_s() -> f64 {
-    let mut total = 0u64;
-    let mut any = false;
-    if let Ok(rd) = std::fs::read_dir("/proc/self/task") {
-        for e in rd.flatten() {
-            if let Ok(s) = std::fs::read_to_string(e.path().join("schedstat")) {
-                if let Some(v) = s.split_whitespace().next().and_then(|x| x.parse::<u64>().ok()) {
-                    total += v;
-                    any = true;
-                }
-            }
-        }
-    }
-    if any {
-        total as f64 * 1e-9
-    } else {
-        crate::bench::cpu_time_s()
-    }
-}
+use crate::runtime::clock::process_cpu_s as cpu_time_s;
 
 /// One timed locate: result, median wall seconds and mean CPU seconds per
 /// run. Runs are repeated at least `repeat` times and until 0.5 s of wall

@@ -216,7 +216,7 @@ pub enum Command {
 }
 
 fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new().num_threads(crate::run::thread_count(threads)).build()?)
+    Ok(rayon::ThreadPoolBuilder::new().num_threads(crate::runtime::threads::thread_count(threads)).build()?)
 }
 
 pub fn run(cmd: Command) -> Result<()> {
@@ -292,11 +292,11 @@ pub fn run(cmd: Command) -> Result<()> {
             let (mut times, mut cpus) = (Vec::new(), Vec::new());
             let mut vf = run_once()?;
             for _ in 0..repeat {
-                let c0 = crate::bench::cpu_time_s();
+                let c0 = crate::runtime::clock::process_cpu_s();
                 let t0 = Instant::now();
                 vf = run_once()?;
                 times.push(t0.elapsed().as_secs_f64());
-                cpus.push(crate::bench::cpu_time_s() - c0);
+                cpus.push(crate::runtime::clock::process_cpu_s() - c0);
             }
             crate::io::atomic::write_atomic(&out, vf.to_csv().as_bytes())?;
             let nvec = vf.x.len();
@@ -408,7 +408,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 use rayon::prelude::*;
                 let n = n.max(1);
                 let _ = generate(&p); // warm-up
-                let c0 = crate::bench::cpu_time_s();
+                let c0 = crate::runtime::clock::process_cpu_s();
                 let t0 = Instant::now();
                 let total: usize = (0..n)
                     .into_par_iter()
@@ -423,7 +423,7 @@ pub fn run(cmd: Command) -> Result<()> {
                     )
                     .sum();
                 let wall = t0.elapsed().as_secs_f64();
-                let cpu = crate::bench::cpu_time_s() - c0;
+                let cpu = crate::runtime::clock::process_cpu_s() - c0;
                 println!(
                     "synth bench (in memory): {n} pairs {width} x {height} ppp {ppp} noise {noise} on {} threads: {:.1} pairs/s wall, {:.2} ms CPU per pair ({} px)",
                     rayon::current_num_threads(),
@@ -433,7 +433,7 @@ pub fn run(cmd: Command) -> Result<()> {
                 );
                 if let Some(dir) = &bench_write {
                     std::fs::create_dir_all(dir)?;
-                    let c0 = crate::bench::cpu_time_s();
+                    let c0 = crate::runtime::clock::process_cpu_s();
                     let t0 = Instant::now();
                     (0..n).into_par_iter().try_for_each(|k| -> Result<()> {
                         let mut q = p.clone();
@@ -444,7 +444,7 @@ pub fn run(cmd: Command) -> Result<()> {
                         Ok(())
                     })?;
                     let wall = t0.elapsed().as_secs_f64();
-                    let cpu = crate::bench::cpu_time_s() - c0;
+                    let cpu = crate::runtime::clock::process_cpu_s() - c0;
                     println!(
                         "synth bench (generate + write 16-bit TIFF to {}): {:.1} pairs/s wall, {:.2} ms CPU per pair",
                         dir.display(),

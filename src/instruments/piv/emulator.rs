@@ -16,8 +16,9 @@ use crate::config::case::Domain;
 use crate::config::Case;
 use crate::error::InputError;
 use crate::instruments::dia::{self, Calibration};
-use crate::instruments::{Instrument, SampleContext};
-use crate::io::report::InstrumentReport;
+use crate::instruments::{Instrument, Observer, SampleContext};
+use crate::instruments::FloatMetrics;
+use crate::report::Metrics;
 use anyhow::{Context, Result};
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -222,7 +223,7 @@ impl PivEmulator {
         };
         self.pairs.push((snap(t_a, a), snap(t_b, b)));
     }
-    pub(super) fn finish_pairs(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
+    pub(super) fn finish_pairs(&mut self, dir: &Path, plots: &Path, report: &mut FloatMetrics) -> Result<()> {
         finish(self, dir, plots, report)
     }
 }
@@ -236,7 +237,7 @@ fn snapshot(t: f64, p: &crate::dem::particles::Particles) -> Snapshot {
     Snapshot { t, beads, ids: p.id.clone(), mass: p.mass.clone() }
 }
 
-impl Instrument for PivEmulator {
+impl Observer for PivEmulator {
     fn name(&self) -> &str {
         "piv"
     }
@@ -259,8 +260,13 @@ impl Instrument for PivEmulator {
         }
         Ok(())
     }
-    fn finish(&mut self, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
-        finish(self, dir, plots, report)
+}
+
+impl Instrument for PivEmulator {
+    fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics> {
+        let mut report = FloatMetrics::default();
+        finish(self, dir, plots, &mut report)?;
+        Ok(report.into_metrics())
     }
 }
 
@@ -345,7 +351,7 @@ fn process_pair(em: &PivEmulator, k: usize, a: &Snapshot, b: &Snapshot, flat: &I
     })
 }
 
-fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut InstrumentReport) -> Result<()> {
+fn finish(em: &mut PivEmulator, dir: &Path, plots: &Path, report: &mut FloatMetrics) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let met = &mut report.metrics;
     met.insert("pairs".into(), em.pairs.len() as f64);

@@ -26,7 +26,7 @@ use super::analyze::Grid;
 use super::camera::{render, Bead};
 use super::emulator::{build, PhantomBead};
 use crate::error::InputError;
-use crate::io::report::InstrumentReport;
+use crate::instruments::FloatMetrics;
 use anyhow::{Context, Result};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -76,7 +76,7 @@ fn centre_field(m: Motion, x: [f64; 2]) -> Option<[f64; 2]> {
 /// Run the phantom: snapshot nearest `time_s` of `truth_h5`, the case's
 /// `[instruments.piv]` emulator, outputs under `out` (out/piv, out/plots,
 /// out/report.json). Returns the report's PIV metrics.
-pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time_s: f64, motion: Motion, out: &Path) -> Result<InstrumentReport> {
+pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time_s: f64, motion: Motion, out: &Path) -> Result<FloatMetrics> {
     let case = crate::config::load::load_case(case_path, overrides)?;
     let table = case.instruments.get("piv").ok_or_else(|| InputError::new(case_path, "instruments.piv", "the case has no PIV instrument"))?;
     let mut em = build(case_path, &case, table, "instruments.piv")?;
@@ -146,7 +146,7 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
     let dir = out.join("piv");
     let plots = out.join("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
-    let mut rep = InstrumentReport::default();
+    let mut rep = FloatMetrics::default();
     em.finish_pairs(&dir, &plots, &mut rep)?;
     crate::io::atomic::write_atomic(&dir.join("phantom_truth.csv"), csv.as_bytes())?;
     let js = serde_json::json!({

@@ -31,11 +31,11 @@ pub fn sweep(out: &Path, quick: bool) -> Result<()> {
                 let (mut cpu, mut wall) = (f64::INFINITY, f64::INFINITY);
                 let mut vf = None;
                 for _ in 0..reps {
-                    let c0 = crate::bench::cpu_time_s();
+                    let c0 = crate::runtime::clock::process_cpu_s();
                     let t0 = Instant::now();
                     vf = Some(analyze(&pr.a, &pr.b, &set).map_err(|e| anyhow::anyhow!(e))?);
                     wall = wall.min(t0.elapsed().as_secs_f64());
-                    cpu = cpu.min(crate::bench::cpu_time_s() - c0);
+                    cpu = cpu.min(crate::runtime::clock::process_cpu_s() - c0);
                 }
                 let vf = vf.unwrap();
                 let (mut s2, mut su, mut n) = (0.0, 0.0, 0.0);

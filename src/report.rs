@@ -1,12 +1,26 @@
-//! `report.json` (schema in `interface.md`): metrics and stage timings of a
-//! run. Keys may be added, never renamed; a stage a scene does not need is
-//! absent, not zero.
+//! `report.json` (schema in `docs/interface.md`): metrics and stage timings
+//! of a run. Keys may be added, never renamed; a stage a scene does not need
+//! is absent, not zero.
 
 use crate::io::atomic::write_atomic;
+use crate::sim::GasReport;
 use anyhow::Result;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
+
+/// An instrument's metrics, serialised from its typed metrics struct (keys
+/// in alphabetical order).
+pub type Metrics = serde_json::Map<String, serde_json::Value>;
+
+/// The report form of typed metrics (a struct whose fields are the metric
+/// names, or a map of them).
+pub fn metrics_of<T: Serialize>(m: &T) -> Metrics {
+    match serde_json::to_value(m) {
+        Ok(serde_json::Value::Object(map)) => map,
+        _ => Metrics::new(),
+    }
+}
 
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct Report {
@@ -23,7 +37,7 @@ pub struct Report {
     /// Gas stage statistics (grid, pressure solver, mass balance); absent
     /// for a pure-DEM scene.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub gas: Option<serde_json::Value>,
+    pub gas: Option<GasReport>,
     /// Warnings the run printed (too few steps per contact, ...).
     pub warnings: Vec<String>,
 }
@@ -51,7 +65,7 @@ pub struct DemReport {
 #[derive(Debug, Clone, Serialize, Default)]
 pub struct InstrumentReport {
     pub runtime_s: f64,
-    pub metrics: BTreeMap<String, f64>,
+    pub metrics: Metrics,
 }
 
 impl Report {

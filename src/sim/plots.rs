@@ -1,33 +1,45 @@
-//! Gas output of a run: eps_f, u_f and p fields in truth.h5 at the particle
-//! snapshot rate, the pressure-drop series, and the plots
-//! (plots/pressure_drop.png, plots/eps_f.png, plots/gas_speed.png).
+//! The run's own figures: `plots/bed.png` (the final particle snapshot),
+//! `kinetic_energy.png`, `bed_height.png` and, with gas,
+//! `pressure_drop.png`, `eps_f.png` and `gas_speed.png`.
 
-use super::CfdDem;
-use crate::config::case::Case;
-use crate::io::truth::TruthWriter;
+use super::recorder::TimeSeries;
+use super::{Flow, Simulation};
+use crate::config::{domain_bounds, Case};
 use crate::plot::{self, Series};
 use anyhow::Result;
 use std::path::Path;
 
-/// One gas snapshot (when the case writes fields).
-pub fn write_snapshot(c: &mut CfdDem, t: &mut TruthWriter, time: f64) -> Result<()> {
-    if !c.write_fields {
-        return Ok(());
+/// Every plot of a finished run into `dir`.
+pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSeries) -> Result<()> {
+    let (lo, hi) = domain_bounds(&case.domain);
+    let p = &sim.dem.p;
+    let z_top = p.pos.iter().zip(&p.radius).map(|(x, r)| x.z + r).fold(0.0, f64::max);
+    let z_top = (z_top * 1.15).min(hi[2]).max(hi[2].min(0.05));
+    plot::bed::bed_snapshot(&dir.join("bed.png"), p, lo, hi, z_top, &format!("{} at t = {:.3} s", case.name, sim.dem.time))?;
+    plot::chart(
+        &dir.join("kinetic_energy.png"),
+        "Kinetic energy",
+        "t [s]",
+        "E_kin [J]",
+        &[Series::line("translational + rotational", series.t.iter().cloned().zip(series.ke.iter().cloned()).collect())],
+        plot::Axes { log_y: true, ..Default::default() },
+    )?;
+    plot::chart(
+        &dir.join("bed_height.png"),
+        "Mean particle height [4.19]",
+        "t [s]",
+        "<z> [m]",
+        &[Series::line("bed height", series.t.iter().cloned().zip(series.h.iter().cloned()).collect())],
+        plot::Axes::default(),
+    )?;
+    if let Some(f) = sim.flow.as_mut() {
+        gas_plots(f, dir, case)?;
     }
-    let (eps, u, p) = c.fields();
-    t.write_gas(time, c.gas.grid.n, c.gas.grid.h, &eps, &u, &p)
-}
-
-/// The final gas snapshot and the pressure-drop series.
-pub fn write_truth(c: &mut CfdDem, t: &mut TruthWriter, time: f64, _case: &Case) -> Result<()> {
-    write_snapshot(c, t, time)?;
-    t.write_series("pressure_time_s", &c.dp_t, "s")?;
-    t.write_series("pressure_drop_pa", &c.dp, "Pa")?;
     Ok(())
 }
 
 /// Average a cell field over y: an (nz x nx) map, row 0 at the bottom.
-pub fn y_average(c: &CfdDem, field: &[f64]) -> Vec<f64> {
+pub fn y_average(c: &Flow, field: &[f64]) -> Vec<f64> {
     let g = &c.gas.grid;
     let [nx, ny, nz] = g.n;
     let mut out = vec![f64::NAN; nx * nz];
@@ -50,7 +62,8 @@ pub fn y_average(c: &CfdDem, field: &[f64]) -> Vec<f64> {
     out
 }
 
-pub fn plots(c: &mut CfdDem, dir: &Path, case: &Case) -> Result<()> {
+/// Pressure-drop series, gas fraction and gas speed maps (y-averaged).
+pub fn gas_plots(c: &mut Flow, dir: &Path, case: &Case) -> Result<()> {
     let [a, b] = c.report.pressure_drop_heights_m;
     let [a, b] = if a == 0.0 && b == 0.0 { c.dp_heights } else { [a, b] };
     plot::chart(
@@ -67,7 +80,7 @@ pub fn plots(c: &mut CfdDem, dir: &Path, case: &Case) -> Result<()> {
     let nz_show = {
         let mut top = 0;
         for k in 0..g.n[2] {
-            if (0..g.n[0] * g.n[1]).any(|q| c.solid_vol[k * g.n[0] * g.n[1] + q] > 0.0) {
+            if (0..g.n[0] * g.n[1]).any(|q| c.coupling.solid_vol[k * g.n[0] * g.n[1] + q] > 0.0) {
                 top = k;
             }
         }

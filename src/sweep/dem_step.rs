@@ -16,7 +16,7 @@
 //! Writes `dem_step.csv` and plots `dem_step_restitution.png`,
 //! `dem_step_energy.png`, `dem_step_cost.png`.
 
-use crate::bench::cpu_time_s;
+use crate::runtime::clock::process_cpu_s as cpu_time_s;
 use crate::config::case::{Integrator, PairLaw, TangentialRule, TangentialStiffness};
 use crate::dem::contact::LawConst;
 use crate::dem::probe::{self, mass, D};

@@ -22,11 +22,11 @@
 //! dp_live_rms_pa, weight_pa), `fluidization.json` (u_mf, Wen-Yu, settings)
 //! and `fluidization_curve.png` into the output directory.
 
-use super::drag::wen_yu_umf;
-use super::CfdDem;
 use crate::config::parse_case;
+use crate::coupling::drag::wen_yu_umf;
 use crate::dem::{self, DemSystem};
-use crate::gas::config::R_GAS;
+use crate::gas::R_GAS;
+use crate::sim::Flow;
 use crate::plot::{self, Series};
 use anyhow::Result;
 use rayon::prelude::*;
@@ -76,17 +76,17 @@ background_velocity_m_s = {u:e}
     )
 }
 
-fn build(n: usize, u: f64) -> Result<(DemSystem, CfdDem)> {
+fn build(n: usize, u: f64) -> Result<(DemSystem, Flow)> {
     let path = Path::new("<fluidization sweep>");
     let case = parse_case(path, &bed_text(n, u), &[])?;
     let sim = dem::build(path, &case)?;
-    let cfd = CfdDem::build(path, &case, case.gas.as_ref().expect("gas"), &sim)?;
+    let cfd = Flow::build(path, &case, case.gas.as_ref().expect("gas"), &sim)?;
     Ok((sim, cfd))
 }
 
 /// Gauge pressure at the plate ([`crate::gas::solver::GasSystem::plate_pressure`])
 /// minus the gas column's own weight, Pa.
-pub fn bed_pressure_drop(cfd: &CfdDem) -> f64 {
+pub fn bed_pressure_drop(cfd: &Flow) -> f64 {
     let g = &cfd.gas.grid;
     let rho = cfd.gas.par.p_out * cfd.gas.par.psi;
     cfd.gas.plate_pressure() - rho * (-cfd.gas.par.gravity[2]) * g.n[2] as f64 * g.h[2]

@@ -1,0 +1,6 @@
+//! Benchmarks as code (`spoutlab bench ...`, release build): each stage's
+//! throughput on a case, measured per thread count, printed and optionally
+//! written as JSON. Speed lives here and in `benches/`, never in `cargo test`.
+
+pub mod dem;
+pub mod gas;

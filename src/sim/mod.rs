@@ -1,0 +1,101 @@
+//! The simulation: the stages a scene needs, assembled from its case, and
+//! advanced to its end time (`docs/model.md`, section Flow step).
+//!
+//! - [`Simulation`] owns the DEM system and, for a scene with `[gas]`, the
+//!   gas stage [`Flow`] (a pure-DEM scene builds no grid).
+//! - [`driver::run`] steps it to the end, calling the [`recorder::Recorder`]
+//!   (ground truth in `truth.h5`) and every [`Observer`] (the instruments'
+//!   emulators) at their own sample times.
+//! - [`plots`] draws the run's own figures.
+
+pub mod driver;
+pub mod flow;
+pub mod plots;
+pub mod recorder;
+pub mod stages;
+pub mod state;
+
+pub use flow::{Flow, GasReport};
+pub use recorder::Recorder;
+pub use stages::StageTimes;
+
+use crate::config::Case;
+use crate::dem::particles::Particles;
+use crate::dem::{self, DemSystem};
+use crate::error::{InputError, NumericalError};
+use anyhow::Result;
+use std::path::Path;
+
+/// What the time loop gives an observer at each of its samples.
+pub struct SampleContext<'a> {
+    /// Simulated time, s.
+    pub time_s: f64,
+    pub particles: &'a Particles,
+}
+
+/// Something sampled during the run (an instrument's emulator).
+pub trait Observer {
+    /// Name of its output folder and report entry.
+    fn name(&self) -> &str;
+    /// Simulated time between samples, s (it is sampled at multiples of it).
+    fn sample_interval_s(&self) -> f64;
+    /// Record the state at one sample time.
+    fn sample(&mut self, ctx: &SampleContext) -> Result<()>;
+}
+
+/// The stages of one scene.
+pub struct Simulation {
+    pub dem: DemSystem,
+    /// The gas phase and its coupling; `None` for a pure-DEM scene.
+    pub flow: Option<Flow>,
+}
+
+impl Simulation {
+    /// Build the stages of a validated case; each stage checks what it needs
+    /// (contact time against the step, grid, kernel footprint, placement).
+    pub fn build(path: &Path, case: &Case) -> Result<Self, InputError> {
+        let dem = dem::build(path, case)?;
+        let flow = match &case.gas {
+            Some(g) => Some(Flow::build(path, case, g, &dem)?),
+            None => None,
+        };
+        Ok(Simulation { dem, flow })
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.dem.time
+    }
+
+    /// Collision steps of one indivisible advance: a flow step with gas, else one.
+    pub fn granularity(&self) -> u64 {
+        self.flow.as_ref().map_or(1, |f| f.substeps)
+    }
+
+    /// Advance by `steps` collision steps (a multiple of [`Self::granularity`]).
+    pub fn advance(&mut self, steps: u64) -> Result<(), NumericalError> {
+        match self.flow.as_mut() {
+            Some(f) => {
+                let mut q = 0;
+                while q < steps {
+                    f.flow_step(&mut self.dem)?;
+                    q += f.substeps;
+                }
+            }
+            None => {
+                for _ in 0..steps {
+                    self.dem.step()?;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Mean particle height [4.19], m (0 without particles).
+pub fn bed_height(d: &DemSystem) -> f64 {
+    if d.p.is_empty() {
+        return 0.0;
+    }
+    d.p.pos.iter().map(|x| x.z).sum::<f64>() / d.p.len() as f64
+}

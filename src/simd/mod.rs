@@ -1,0 +1,178 @@
+//! The one home of SIMD: CPU-feature detection (once per process), the one
+//! switch that turns every SIMD path off, and thin vector types over the
+//! x86-64 intrinsics that the numerical kernels use instead of raw
+//! intrinsics.
+//!
+//! - [`level`] says which instruction set the kernels may use: AVX2 with FMA
+//!   where the CPU has both and SIMD is not switched off, else scalar code.
+//!   Switch it off with the environment variable `SPOUTLAB_NO_SIMD=1` (read
+//!   once, at the first query) or [`set_enabled`]`(false)` (tests, the CLI).
+//! - [`Avx2`] is a zero-sized token that exists only when [`level`] allows
+//!   AVX2 + FMA: the safe vector types ([`F32x8`], [`F64x4`], [`I32x8`],
+//!   [`F32x4`]) can only be made through it, so holding one proves the CPU
+//!   runs it.
+//! - [`Lanes`] abstracts "one f32" and "eight f32" so a kernel is written
+//!   once, generic over the lane type, and instantiated for [`Scalar`] and
+//!   for [`Avx2`] inside a function compiled with `#[target_feature(enable =
+//!   "avx2,fma")]` (see [`Avx2::run`]).
+//!
+//! Contract: every SIMD kernel performs the same correctly rounded
+//! operations in the same order as its scalar counterpart (fused
+//! multiply-adds are `f32::mul_add` / `f64::mul_add` on the scalar path), so
+//! results are bit-identical with SIMD on or off; tests compare both.
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+#[cfg(target_arch = "x86_64")]
+mod x86;
+#[cfg(target_arch = "x86_64")]
+pub use x86::{F32x4, F32x8, F64x4, I32x8};
+
+/// Instruction set the kernels may use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// Portable scalar code.
+    Scalar,
+    /// AVX2 and FMA (x86-64).
+    Avx2Fma,
+}
+
+const UNKNOWN: u8 = 0;
+const OFF: u8 = 1;
+const ON: u8 = 2;
+static STATE: AtomicU8 = AtomicU8::new(UNKNOWN);
+
+fn cpu_has_avx2_fma() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The instruction set in use now.
+pub fn level() -> Level {
+    let mut s = STATE.load(Ordering::Relaxed);
+    if s == UNKNOWN {
+        let off = std::env::var_os("SPOUTLAB_NO_SIMD").is_some_and(|v| !v.is_empty() && v != "0");
+        s = if off || !cpu_has_avx2_fma() { OFF } else { ON };
+        STATE.store(s, Ordering::Relaxed);
+    }
+    if s == ON {
+        Level::Avx2Fma
+    } else {
+        Level::Scalar
+    }
+}
+
+/// Turn SIMD on (where the CPU supports it) or off for the whole process.
+/// Results do not change (the bit-identity contract); speed does.
+pub fn set_enabled(on: bool) {
+    STATE.store(if on && cpu_has_avx2_fma() { ON } else { OFF }, Ordering::Relaxed);
+}
+
+/// Whether SIMD kernels run.
+pub fn enabled() -> bool {
+    level() == Level::Avx2Fma
+}
+
+/// Run `f` with SIMD set to `on`, then restore the previous setting (tests
+/// comparing both paths; not for concurrent use with other settings).
+pub fn with_enabled<T>(on: bool, f: impl FnOnce() -> T) -> T {
+    let before = enabled();
+    set_enabled(on);
+    let out = f();
+    set_enabled(before);
+    out
+}
+
+/// The scalar "lane set": one value per operation.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Scalar;
+
+/// Proof that AVX2 + FMA may be used (only [`Avx2::get`] makes one).
+#[derive(Debug, Clone, Copy)]
+pub struct Avx2 {
+    _private: (),
+}
+
+impl Avx2 {
+    /// The token, when [`level`] is [`Level::Avx2Fma`].
+    #[inline]
+    pub fn get() -> Option<Avx2> {
+        (level() == Level::Avx2Fma).then_some(Avx2 { _private: () })
+    }
+}
+
+/// Operations on a set of f32 lanes, so one generic kernel serves the scalar
+/// path and the 8-lane AVX2 path with the same operations in the same order.
+pub trait Lanes: Copy {
+    /// One vector of lanes.
+    type F32: Copy;
+    /// Lanes per vector.
+    const N: usize;
+    fn splat(self, x: f32) -> Self::F32;
+    fn add(self, a: Self::F32, b: Self::F32) -> Self::F32;
+    fn sub(self, a: Self::F32, b: Self::F32) -> Self::F32;
+    fn mul(self, a: Self::F32, b: Self::F32) -> Self::F32;
+    /// a b + c rounded once.
+    fn mul_add(self, a: Self::F32, b: Self::F32, c: Self::F32) -> Self::F32;
+}
+
+impl Lanes for Scalar {
+    type F32 = f32;
+    const N: usize = 1;
+    #[inline(always)]
+    fn splat(self, x: f32) -> f32 {
+        x
+    }
+    #[inline(always)]
+    fn add(self, a: f32, b: f32) -> f32 {
+        a + b
+    }
+    #[inline(always)]
+    fn sub(self, a: f32, b: f32) -> f32 {
+        a - b
+    }
+    #[inline(always)]
+    fn mul(self, a: f32, b: f32) -> f32 {
+        a * b
+    }
+    #[inline(always)]
+    fn mul_add(self, a: f32, b: f32, c: f32) -> f32 {
+        a.mul_add(b, c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A generic kernel: Horner evaluation of a polynomial on lanes.
+    #[inline(always)]
+    fn horner<L: Lanes>(l: L, x: L::F32) -> L::F32 {
+        let q = l.mul_add(x, l.splat(1.0 / 24.0), l.splat(-1.0 / 6.0));
+        let q = l.mul_add(x, q, l.splat(1.0 / 6.0));
+        l.sub(l.mul(q, x), l.splat(0.1))
+    }
+
+    #[test]
+    fn switch_and_lanes_agree_bit_for_bit() {
+        let xs: Vec<f32> = (0..16).map(|i| 0.013 + i as f32 * 0.0617).collect();
+        let scalar: Vec<f32> = xs.iter().map(|&x| horner(Scalar, x)).collect();
+        with_enabled(false, || assert_eq!(level(), Level::Scalar));
+        #[cfg(target_arch = "x86_64")]
+        if let Some(t) = Avx2::get() {
+            let mut out = vec![0f32; 16];
+            t.run(|| {
+                for (o, x) in out.chunks_exact_mut(8).zip(xs.chunks_exact(8)) {
+                    horner(t, t.load(x)).store(o);
+                }
+            });
+            assert_eq!(out, scalar, "AVX2 lanes must match the scalar path bit for bit");
+        }
+    }
+}
