@@ -38,7 +38,7 @@ pub fn read_f64(path: &Path) -> Result<Array, InputError> {
     }
     let shape: Vec<usize> = npy.shape().iter().map(|&n| n as usize).collect();
     let descr = npy.dtype().descr();
-    let data: Vec<f64> = match descr.trim_start_matches(['<', '>', '=', '|']) {
+    let data: Vec<f64> = match descr.trim_matches(['\'', '"']).trim_start_matches(['<', '>', '=', '|']) {
         "f8" => npy.into_vec::<f64>().map_err(|e| bad(format!("reading the data: {e}")))?,
         "f4" => npy.into_vec::<f32>().map_err(|e| bad(format!("reading the data: {e}")))?.into_iter().map(f64::from).collect(),
         _ => return Err(bad(format!("dtype must be float64 or float32, got {descr}"))),

@@ -195,6 +195,17 @@ pub fn for_each_row_in(path: &Path, text: &str, spec: ReadSpec, mut f: impl FnMu
         return Ok(header);
     }
     let mut rdr = csv::ReaderBuilder::new().has_headers(false).flexible(true).comment(Some(b'#')).trim(csv::Trim::All).from_reader(text.as_bytes());
+    // Line numbers from byte offsets: a record's position is where the reader
+    // started looking for it, before any blank or comment lines it skipped.
+    let lines: Vec<&str> = text.split('\n').collect();
+    let line_starts: Vec<usize> = std::iter::once(0).chain(text.match_indices('\n').map(|(i, _)| i + 1)).collect();
+    let line_of = |byte: u64| {
+        let mut k = line_starts.partition_point(|&s| s as u64 <= byte).max(1) - 1;
+        while k + 1 < lines.len() && (lines[k].trim().is_empty() || lines[k].trim_start().starts_with('#')) {
+            k += 1;
+        }
+        k as u64 + 1
+    };
     let mut rec = csv::StringRecord::new();
     loop {
         match rdr.read_record(&mut rec) {
@@ -203,11 +214,11 @@ pub fn for_each_row_in(path: &Path, text: &str, spec: ReadSpec, mut f: impl FnMu
                 if rec.len() == 1 && rec.get(0).is_some_and(str::is_empty) {
                     continue;
                 }
-                let line = rec.position().map(|p| p.line()).unwrap_or(0);
+                let line = rec.position().map(|p| line_of(p.byte())).unwrap_or(0);
                 handle(line, &rec, &mut header)?;
             }
             Err(e) => {
-                let line = e.position().map(|p| format!("line {}", p.line())).unwrap_or_default();
+                let line = e.position().map(|p| format!("line {}", line_of(p.byte()))).unwrap_or_default();
                 return Err(InputError::new(path, line, format!("not a valid CSV line: {e}")));
             }
         }
