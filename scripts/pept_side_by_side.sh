@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Side-by-side: pept 0.5.1 (the peer) and `spoutlab pept` on the SAME LoR
 # files from the peer's generator (circle + line, 20 000 LoRs/s, 5 mm FWHM).
-# Usage: bash docs/pept_side_by_side.sh [OUTDIR]   (from the repository root,
+# Usage: bash scripts/pept_side_by_side.sh [OUTDIR]   (from the repository root,
 # after `cargo build --release` and ../shared/peers/setup.sh)
 set -euo pipefail
 V=${PEERS_ENV:-$HOME/.cache/spoutlab-peers}/venv/bin/python

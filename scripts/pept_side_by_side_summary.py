@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Markdown tables from docs/pept_side_by_side.sh output (peer.jsonl, ours.jsonl)."""
+"""Markdown tables from scripts/pept_side_by_side.sh output (peer.jsonl, ours.jsonl)."""
 import json, os, sys
 D = sys.argv[1] if len(sys.argv) > 1 else "runs/pept_side_by_side"
 peer = [json.loads(l) for l in open(os.path.join(D, "peer.jsonl"))]
