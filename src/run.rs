@@ -66,7 +66,8 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(1000);
             b.set_style(
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {msg} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {msg} (eta {eta})")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
             );
             b
         });
@@ -95,6 +96,10 @@ impl Progress {
 fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult> {
     let t_wall = Instant::now();
     let path = &opts.case_path;
+    let t0 = Instant::now();
+    let mut sim = Simulation::build(path, case)?;
+    let mut insts = crate::instruments::build_all(path, case)?;
+    let setup_s = t0.elapsed().as_secs_f64();
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let mut report = Report { case: case.name.clone(), version: env!("CARGO_PKG_VERSION").to_string(), threads, seed: case.seed, ..Default::default() };
@@ -104,11 +109,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
         }
         report.warnings.push(w);
     }
-
-    let t0 = Instant::now();
-    let mut sim = Simulation::build(path, case)?;
-    let mut insts = crate::instruments::build_all(path, case)?;
-    report.add_stage("setup", t0.elapsed().as_secs_f64());
+    report.add_stage("setup", setup_s);
 
     let truth_path = out_dir.join("truth.h5");
     let mut recorder = Recorder::create(case.output.truth.then_some(truth_path.as_path()), &case.name, case.seed)?;

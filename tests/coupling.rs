@@ -10,9 +10,9 @@
 mod common_gas;
 
 use common_gas::{build, glass_header, plate_pressure};
+use spoutlab::config::gas::DragChoice;
 use spoutlab::coupling::drag::{beta_over_eps_s, koch_hill_f0, koch_hill_f3, wen_yu_umf};
 use spoutlab::coupling::kernel::for_each_weight;
-use spoutlab::config::gas::DragChoice;
 use spoutlab::gas::R_GAS;
 use std::f64::consts::PI;
 

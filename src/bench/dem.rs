@@ -27,7 +27,6 @@ pub struct BenchRow {
     pub max_overlap_over_d: f64,
 }
 
-
 #[allow(clippy::too_many_arguments)]
 pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize, from: Option<&Path>, save: Option<&Path>) -> Result<BenchRow> {
     let case = load_case(path, set)?;

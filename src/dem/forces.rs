@@ -17,8 +17,8 @@
 
 use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
 use crate::dem::neighbor::NeighborList;
-use crate::dem::particles::Particles;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
+use crate::dem::particles::Particles;
 use crate::dem::rows::Worst;
 use crate::dem::split::{par_split, Pairs, Rows};
 use crate::dem::system::DemSystem;

@@ -47,4 +47,3 @@ impl Mono {
         same.then(|| Mono { sqrt_m_ab: (m * m / (m + m)).sqrt(), d: 2.0 * r })
     }
 }
-

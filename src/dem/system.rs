@@ -8,13 +8,13 @@
 
 use crate::config::case::Integrator;
 use crate::dem::contact::{History, LawConst};
-use crate::V3;
-use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::neighbor::NeighborList;
+use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
 use crate::dem::rows::{par_blocks3, Worst};
 use crate::dem::walls::Wall;
 use crate::error::NumericalError;
+use crate::V3;
 use rayon::prelude::*;
 
 /// Running statistics of a DEM run.
@@ -325,8 +325,8 @@ impl DemSystem {
         let x = self.p.pos[a];
         let v = self.p.vel[a];
         NumericalError::new(format!(
-                "t = {:.6e} s (step {}): particle {} at ({:.4e}, {:.4e}, {:.4e}) m with velocity ({:.3e}, {:.3e}, {:.3e}) m/s has {}",
-                self.time, self.stats.steps, self.p.id[a], x.x, x.y, x.z, v.x, v.y, v.z, kind
+            "t = {:.6e} s (step {}): particle {} at ({:.4e}, {:.4e}, {:.4e}) m with velocity ({:.3e}, {:.3e}, {:.3e}) m/s has {}",
+            self.time, self.stats.steps, self.p.id[a], x.x, x.y, x.z, v.x, v.y, v.z, kind
         ))
     }
 }

@@ -17,12 +17,12 @@
 //! Mass is conserved to the pressure-solve tolerance: the discrete
 //! continuity equation holds for the face mass fluxes rho_f eps_f u A.
 
-use crate::error::NumericalError;
 use crate::config::gas::{GasCase, PressureSolverChoice};
-use crate::gas::R_GAS;
+use crate::error::NumericalError;
 use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
 use crate::gas::multigrid::Multigrid;
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
+use crate::gas::R_GAS;
 
 /// Gas properties and numerical settings.
 #[derive(Debug, Clone)]

@@ -23,7 +23,11 @@ fn ensure_parent(path: &Path) -> Result<PathBuf> {
 fn sibling_temp(path: &Path) -> Result<NamedTempFile> {
     let dir = ensure_parent(path)?;
     let name = path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    tempfile::Builder::new().prefix(&format!(".{name}.")).suffix(".tmp").tempfile_in(&dir).with_context(|| format!("creating a temporary file in {}", dir.display()))
+    tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .with_context(|| format!("creating a temporary file in {}", dir.display()))
 }
 
 /// A file being written under a temporary name; [`AtomicFile::commit`]

@@ -14,7 +14,8 @@ pub fn write_f64(path: &Path, shape: &[usize], data: &[f64]) -> Result<()> {
     let mut file = AtomicFile::create(path)?;
     let dims: Vec<u64> = shape.iter().map(|&n| n as u64).collect();
     {
-        let mut w = npyz::WriteOptions::new().default_dtype().shape(&dims).writer(&mut file).begin_nd().with_context(|| format!("writing {}", path.display()))?;
+        let mut w =
+            npyz::WriteOptions::new().default_dtype().shape(&dims).writer(&mut file).begin_nd().with_context(|| format!("writing {}", path.display()))?;
         w.extend(data.iter().copied()).with_context(|| format!("writing {}", path.display()))?;
         w.finish().with_context(|| format!("writing {}", path.display()))?;
     }

@@ -48,4 +48,3 @@ pub fn load_state(path: &Path, sim: &mut DemSystem) -> Result<()> {
     }
     Ok(())
 }
-

@@ -16,12 +16,12 @@
 //! Writes `dem_step.csv` and plots `dem_step_restitution.png`,
 //! `dem_step_energy.png`, `dem_step_cost.png`.
 
-use crate::runtime::clock::process_cpu_s as cpu_time_s;
 use crate::config::case::{Integrator, PairLaw, TangentialRule, TangentialStiffness};
 use crate::dem::contact::LawConst;
 use crate::dem::probe::{self, mass, D};
 use crate::io::atomic::write_atomic;
 use crate::plot::{chart, Axes, Series};
+use crate::runtime::clock::process_cpu_s as cpu_time_s;
 use anyhow::Result;
 use std::fmt::Write;
 use std::path::Path;

@@ -3,8 +3,8 @@
 #![allow(dead_code)]
 
 use spoutlab::config::{parse_case, Case};
-use spoutlab::sim::Flow;
 use spoutlab::dem::{self, DemSystem};
+use spoutlab::sim::Flow;
 use std::path::Path;
 
 pub fn build(text: &str, set: &[&str]) -> (Case, DemSystem, Flow) {

@@ -17,9 +17,9 @@ use super::series::{analyse, plot_map, write_image_csv, write_series};
 use crate::config::case::Domain;
 use crate::config::Case;
 use crate::error::InputError;
+use crate::instruments::FloatMetrics;
 use crate::instruments::{parse_table, Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
-use crate::instruments::FloatMetrics;
 use crate::report::Metrics;
 use crate::score::{correlation, error_stats, relative_error};
 use anyhow::{anyhow, Result};
@@ -308,7 +308,6 @@ impl Observer for EctEmulator {
         }
         Ok(())
     }
-
 }
 
 impl Instrument for EctEmulator {

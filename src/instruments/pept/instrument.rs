@@ -15,11 +15,11 @@ use super::{locations, lor, plots};
 use crate::config::domain_bounds;
 use crate::config::{case::Domain, Case};
 use crate::error::InputError;
+use crate::instruments::FloatMetrics;
 use crate::instruments::{Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
-use crate::instruments::FloatMetrics;
-use crate::report::Metrics;
 use crate::plot::{chart, Axes, Series};
+use crate::report::Metrics;
 use anyhow::Result;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -290,7 +290,6 @@ impl Observer for PeptInstrument {
         }
         Ok(())
     }
-
 }
 
 impl Instrument for PeptInstrument {
