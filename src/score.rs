@@ -1,5 +1,5 @@
 //! One metrics library for every instrument, so the numbers mean the same
-//! everywhere (`instruments.md`, Scoring). Pairs (measured, true) with a
+//! everywhere (`docs/instruments.md`, Scoring). Pairs (measured, true) with a
 //! non-finite member are skipped and counted as invalid.
 
 /// Summary of the error of `measured` against `truth`.

@@ -60,7 +60,7 @@ pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Gas-derived quantities of a case with `[gas]` (physics.md 1, 5): grid,
+/// Gas-derived quantities of a case with `[gas]` (`docs/model.md`, Gas phase, Flow step): grid,
 /// flow steps, inlet Courant numbers and the Wen-Yu u_mf of the first species.
 fn print_gas(case: &crate::config::case::Case, g: &crate::config::gas::GasCase) {
     let (lo, hi) = domain_bounds(&case.domain);

@@ -1,4 +1,4 @@
-//! The `spoutlab` command line (`interface.md`). Exit status: 0 success,
+//! The `spoutlab` command line (`docs/interface.md`). Exit status: 0 success,
 //! 2 bad input (one line on stderr: file, field, problem), 1 failure.
 
 use crate::error::exit_code;

@@ -31,7 +31,7 @@ pub struct Case {
     pub neighbor: Neighbor,
     #[serde(default)]
     pub output: Output,
-    /// Gas phase and two-way coupling (physics.md 1, 2, 5); absent = pure DEM.
+    /// Gas phase and two-way coupling (`docs/model.md`, Gas phase, Coupling, Flow step); absent = pure DEM.
     #[serde(default)]
     pub gas: Option<super::gas::GasCase>,
     /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
@@ -126,7 +126,7 @@ pub struct PairLaw {
     /// Normal spring stiffness, N/m.
     pub k_n: f64,
     /// Tangential spring stiffness: a number in N/m, or "two_sevenths"
-    /// (k_t = 2/7 k_n, the default of physics.md), or "matched" (the Deen et
+    /// (k_t = 2/7 k_n, the default), or "matched" (the Deen et
     /// al. 2007 choice k_t = 2/7 k_n (pi^2 + ln^2 e_t)/(pi^2 + ln^2 e_n),
     /// which makes a sticking contact return exactly e_t).
     #[serde(default)]

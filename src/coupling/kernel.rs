@@ -66,7 +66,7 @@ pub fn axis_weights(x: f64, half: f64, lo: f64, h: f64, n: usize, periodic: bool
 #[inline]
 ///
 /// The weight of cell k is (n - |x_k - x|)/n^2 normalised over the axis;
-/// the n^2 cancels in the normalisation, so (session 4) the raw weights
+/// the n^2 cancels in the normalisation, so the raw weights
 /// n - |x_k - x| are normalised with one reciprocal per axis instead of two
 /// divisions per cell (the same weights up to rounding).
 pub fn fill_axis(a: &mut Axis, x: f64, half: f64, lo: f64, h: f64, n: usize, periodic: bool) {

@@ -1,17 +1,16 @@
-//! Deterministic parallel particle-to-grid scatter (physics.md 2, the sums
+//! Deterministic parallel particle-to-grid scatter (`docs/model.md`, Coupling: the sums
 //! of [2.32] and [2.4]): the particles are split into [`CHUNKS`] fixed
 //! chunks, each chunk scatters into its own grid, and the grids are summed
 //! per cell in chunk order, so the result is the same for any thread count.
 //!
-//! Session 4: the per-chunk pass is a closure that may do per-particle work
+//! The per-chunk pass is a closure that may do per-particle work
 //! before scattering (build the kernel, interpolate the gas and evaluate the
 //! drag law), so each flow step reads the particle kernels once per stage
 //! instead of once for the per-particle work and again for the scatter. The
 //! chunk grids are kept between steps and kept all-zero outside the cell
 //! range written last (that range is re-zeroed at the start of the next
-//! pass), so no pass clears or allocates a whole grid. The per-cell sums are
-//! those of session 3 (cells outside a chunk's range would add +0.0 to a
-//! sum that starts at +0.0), so the bits are unchanged.
+//! pass), so no pass clears or allocates a whole grid (cells outside a
+//! chunk's range would only add +0.0 to a sum that starts at +0.0).
 
 use rayon::prelude::*;
 

@@ -1,8 +1,8 @@
-//! The soft-sphere contact law, `physics.md` section 4, [2.14]-[2.31]:
+//! The soft-sphere contact law, `docs/model.md` section Contacts, [2.14]-[2.31]:
 //! linear spring / dash-pot in the normal direction, a tangential spring with
 //! history that is rotated with the contact plane, and a Coulomb slider.
 //!
-//! Choices (documented in the README):
+//! Choices (`docs/model.md`, Contacts):
 //! - The normal force is **not** clipped at zero: a damped linear contact ends
 //!   when the overlap returns to zero, so the restitution of [2.17] is exact
 //!   (and the force may be slightly attractive just before separation, as in
@@ -15,9 +15,8 @@
 //!   half a step (symplectic Euler is leapfrog), so the dash-pots see the
 //!   velocity extrapolated by half a kick of the last force, and the
 //!   tangential spring is integrated with the stored (drift) velocity, from
-//!   the estimated instant the contact began. Measured effect at 50 steps per
-//!   contact: e_n within 0.2% for e_n = 0.2 (7% phase-dependent error
-//!   without), e_t within 0.25% (5% without); see tests/dem_collision.rs.
+//!   the estimated instant the contact began (tests/dem_collision.rs
+//!   measures the restitution this returns).
 
 use crate::config::case::{PairLaw, TangentialRule, TangentialStiffness};
 pub use crate::V3;

@@ -114,16 +114,7 @@ impl DemSystem {
             mono: self.mono,
             dt: self.dt,
         };
-        let avx2 = has_avx2();
-        let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) {
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: AVX2 support was detected at run time.
-                return unsafe { pair_leaf_avx2(&c, lo, hi, pieces) };
-            }
-            let _ = avx2;
-            pair_leaf(&c, lo, hi, pieces)
-        };
+        let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf(&c, lo, hi, pieces) };
         let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
         par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &|a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1))
     }
@@ -157,16 +148,7 @@ impl DemSystem {
             track: self.track_wall_force,
             kick,
         };
-        let avx2 = has_avx2();
-        let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut {
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: AVX2 support was detected at run time.
-                return unsafe { gather_leaf_avx2(&c, lo, hi, pieces) };
-            }
-            let _ = avx2;
-            gather_leaf(&c, lo, hi, pieces)
-        };
+        let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut { gather_leaf(&c, lo, hi, pieces) };
         let pieces = (
             Rows(&mut force[..], 1),
             Rows(&mut torque[..], 1),
@@ -208,7 +190,7 @@ struct PairIn<'a> {
 
 /// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`).
 #[inline(always)]
-fn pair_leaf(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
+fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
     let PairIn { kx, km, partner, start, pp, g, mono, dt } = *c;
     let base = start[lo] as usize;
     let mut worst = Worst::NONE;
@@ -278,29 +260,11 @@ fn pair_leaf(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(a
     (worst, started)
 }
 
-/// [`pair_leaf`] compiled for AVX2 (wider registers, three-operand
-/// instructions; no FMA, so the arithmetic and its bits are the same).
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn pair_leaf_avx2(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) {
-    pair_leaf(c, lo, hi, pieces)
-}
-
-/// Whether the CPU supports AVX2 (detected once, cached by std).
-#[inline]
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
+crate::simd_multiversion!(
+    /// [`pair_leaf_body`], compiled for AVX2 where available (wider registers,
+    /// three-operand instructions; the same arithmetic and bits).
+    fn pair_leaf(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body
+);
 
 /// Pieces of the per-particle arrays one gather task owns: force, torque,
 /// wall histories, position, velocity, angular velocity.
@@ -329,7 +293,7 @@ struct GatherIn<'a> {
 /// The gather (and fused kick-drift) on particles `lo..hi` (see
 /// `DemSystem::gather`).
 #[inline(always)]
-fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces) -> GatherOut {
+fn gather_leaf_body(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces) -> GatherOut {
     let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick } = *c;
     let mut worst = Worst::NONE;
     let mut contacts = 0usize;
@@ -408,12 +372,7 @@ fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows
     (worst, contacts, started, wall_f, max_sq)
 }
 
-/// [`gather_leaf`] compiled for AVX2 (no FMA: the same bits).
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn gather_leaf_avx2(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut {
-    gather_leaf(c, lo, hi, pieces)
-}
+crate::simd_multiversion!(
+    /// [`gather_leaf_body`], compiled for AVX2 where available (the same bits).
+    fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut => gather_leaf_body
+);

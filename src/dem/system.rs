@@ -1,5 +1,5 @@
 //! The DEM system: particles, walls, neighbour list, contact laws and the
-//! collision-step integrator [2.35] (physics.md sections 3-4).
+//! collision-step integrator [2.35] (`docs/model.md`, Particle motion and Contacts).
 //!
 //! One step (symplectic Euler): pair forces (parallel over CSR rows) ->
 //! per-particle gather of pair, wall, gravity and external forces in a fixed
@@ -53,7 +53,7 @@ pub struct DemSystem {
     /// with drag_coef = V_p beta / (1 - eps_f) in kg/s [2.9] and the gas
     /// velocity interpolated at the particle, m/s; both set once per flow
     /// step by the coupling, used with the particle's current velocity in
-    /// every collision sub-step (physics.md 5). Empty when unused.
+    /// every collision sub-step (`docs/model.md`, Flow step). Empty when unused.
     pub drag_coef: Vec<f64>,
     pub drag_gas_vel: Vec<V3>,
     /// Bounding box of the vessel; a particle outside it by more than its

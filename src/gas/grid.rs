@@ -1,5 +1,5 @@
 //! The staggered (MAC) grid: pressure, density and eps_f at cell centres,
-//! velocity component d on the faces normal to axis d (physics.md 1).
+//! velocity component d on the faces normal to axis d (`docs/model.md`, Gas phase).
 //!
 //! Cell index `c = (k ny + j) nx + i`. Faces of component d have the cell
 //! counts with one more along d: `(k m1 + j) m0 + i` with `m = n`, `m[d] += 1`;

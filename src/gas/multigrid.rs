@@ -29,7 +29,7 @@
 //! definite (CG checks r.z > 0 and stops with a diagnosis otherwise).
 //! Setup and cycles allocate nothing after the first solve.
 //!
-//! Red-black option (session 3, `gas.pressure_solver = "mgpcg_rb"`): the cells of a level are coloured greedily in
+//! Red-black option (`gas.pressure_solver = "mgpcg_rb"`): the cells of a level are coloured greedily in
 //! index order on the graph of the nonzero couplings, so no two coupled
 //! cells share a colour; on the 7-point grid this is the red-black (i+j+k
 //! parity) colouring, an odd periodic axis gets a third colour. Within a
@@ -38,23 +38,21 @@
 //! cell's update reads only cells of other colours, in its fixed stencil
 //! order). For both smoothers the residual and the restriction are fused
 //! into one gather per aggregate (members in ascending order: the
-//! summation order of the former scatter, so "mgpcg" is bit-identical to
-//! session 2) and the prolongation is per cell, both parallel on the large
-//! levels. Measured (docs/gas.md "Speed, session 3"): red-black needs ~20%
-//! more CG iterations than the lexicographic smoother for a ~15% cheaper
-//! V-cycle on one thread; its colour sweeps are the part that can use a
-//! second core.
+//! summation order of a scatter over the members) and the prolongation is
+//! per cell, both parallel on the large levels. Red-black needs more CG
+//! iterations than the lexicographic smoother for a cheaper V-cycle; its
+//! colour sweeps are the part that can use a second core (`spoutlab bench
+//! CASE --gas-solvers` compares them).
 use super::stencil::Stencil;
 
 /// Stop coarsening at this many cells; the coarsest level is solved densely.
 pub const COARSEST: usize = 64;
-/// Scale of the prolonged coarse correction. Measured on the pseudo-2D
-/// case (`spoutlab bench cases/pseudo2d_single_spout.toml --gas-solvers`):
-/// 0.7 -> 13.5, 0.85 -> 10.9, 1.0 -> 9.3, 1.3 -> 11.3, 1.6 -> 14.1,
-/// 1.9 -> 17.2 CG iterations; so plain Galerkin (1) is kept.
+/// Scale of the prolonged coarse correction: plain Galerkin (1) needs the
+/// fewest CG iterations on the pseudo-2D case (`spoutlab bench
+/// cases/pseudo2d_single_spout.toml --gas-solvers` with other values).
 pub const OVER_CORRECTION: f64 = 1.0;
 /// Gauss-Seidel sweeps before (forward) and after (backward) the coarse
-/// correction, on every level (2 sweeps: 11.8 iterations, more CPU).
+/// correction, on every level (more sweeps cut iterations but cost more).
 pub const SWEEPS: usize = 1;
 
 const NONE: u32 = u32::MAX;
@@ -464,8 +462,8 @@ fn residual(a: &Stencil, b: &[f64], x: &[f64], r: &mut [f64]) {
 /// the coupling `last` (the neighbour updated just before, -x in a forward
 /// and +x in a backward sweep) added last: the sweep is a chain of
 /// dependent updates through that neighbour, and adding it last keeps only
-/// one multiply, one add and the scaling on the chain (session 4: the other
-/// five products and b_c are summed while the previous cell is computed).
+/// one multiply, one add and the scaling on the chain (the other five
+/// products and b_c are summed while the previous cell is computed).
 /// Same equations as [`row_sum`]; only the rounding order differs.
 #[inline(always)]
 fn gs_update(a: &Stencil, inv_d: &[f64], b: &[f64], x: &[f64], c: usize, last: usize) -> f64 {

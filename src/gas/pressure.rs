@@ -1,6 +1,6 @@
 //! The pressure-correction system of one flow step and its solvers.
 //!
-//! For every fluid cell c (physics.md 1, [2.1] linearised in p'):
+//! For every fluid cell c (`docs/model.md`, Gas phase: [2.1] linearised in p'):
 //!
 //! ```text
 //! (V eps_c psi / dt) p'_c + sum_f G_f (p'_c - p'_nb) = b_c
@@ -137,7 +137,7 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, m: &mut impl Precond
     s.p.resize(n, 0.0);
     s.q.resize(n, 0.0);
     a.apply(x, &mut s.q);
-    // Start from the best multiple of the given guess (session 4): alpha
+    // Start from the best multiple of the given guess: alpha
     // minimises ||b - alpha A x||_2, so the initial residual is never above
     // that of the guess itself (alpha = 1) or of a zero start (alpha = 0).
     let qq = dot(&s.q, &s.q);

@@ -1,5 +1,5 @@
 //! One flow step of the volume-averaged gas equations [2.1]-[2.3] on the
-//! staggered grid (physics.md 1), pressure-correction form:
+//! staggered grid (`docs/model.md`, Gas phase), pressure-correction form:
 //!
 //! 1. Predictor for the interstitial face velocity u* of each component,
 //!    per unit gas mass (the momentum equation [2.2] divided by eps rho):
@@ -255,39 +255,79 @@ impl GasSystem {
     }
 
     /// Advance the gas by one flow step with the current porosity and sink.
+    /// One flow step of dt: inlet velocities, momentum predictor, pressure
+    /// correction (assemble, solve, correct), Courant and finiteness checks.
     pub fn step(&mut self) -> Result<StepStats, NumericalError> {
-        let dt = self.par.dt;
-        let nu_mu = self.par.mu;
-        // Inlet faces: interstitial velocity from the superficial one.
+        self.set_inlet_velocities();
+        let t0 = std::time::Instant::now();
+        self.update_centre_velocities();
+        let sweeps = self.momentum_predictor();
+        let t1 = std::time::Instant::now();
+        self.assemble_pressure();
+        let inflow = self.inflow_mass_rate();
+        let t2 = std::time::Instant::now();
+        let solve = self.solve_pressure(inflow)?;
+        let t3 = std::time::Instant::now();
+        let (mass_out, mass) = self.correct();
+        let (cfl, worst) = self.courant();
+        if !self.p.iter().all(|x| x.is_finite()) || !cfl.is_finite() {
+            return Err(NumericalError::new(format!(
+                "t = {:.6e} s (flow step {}): the gas field became non-finite (pressure or velocity NaN/inf); reduce gas.dt_flow_s",
+                self.time, self.steps
+            )));
+        }
+        self.time += self.par.dt;
+        self.steps += 1;
+        let t4 = std::time::Instant::now();
+        let phase_s = [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64()];
+        let st = StepStats { solve, sweeps, cfl, mass_in: inflow, mass_out, mass, phase_s };
+        self.last = st;
+        if cfl > self.par.max_cfl {
+            return Err(self.courant_error(cfl, worst));
+        }
+        Ok(st)
+    }
+
+    /// Inlet faces: the interstitial velocity from the superficial one.
+    fn set_inlet_velocities(&mut self) {
         for d in 0..3 {
             for &(f, c) in &self.fixed[d] {
                 let us = self.grid.inflow[d][f as usize];
                 self.vel[d][f as usize] = if us != 0.0 { us / self.eps[c as usize] } else { 0.0 };
             }
         }
-        let t0 = std::time::Instant::now();
-        self.update_centre_velocities();
-        let g = &self.grid;
-        // 1. Momentum predictor, per component.
-        let sweeps_max = {
-            use rayon::prelude::*;
-            let m = MomentumInputs { g, p: &self.p, rho: &self.rho, eps: &self.eps, centre_vel: &self.centre_vel, gravity: self.par.gravity, dt, mu: nu_mu };
-            let (sb, sbv) = (&self.sink_b, &self.sink_bv);
-            let sweeps: Vec<usize> =
-                ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
-                    .into_par_iter()
-                    .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
-                    .collect();
-            sweeps.into_iter().max().unwrap_or(0)
+    }
+
+    /// 1. Momentum predictor, the three components in parallel; returns the
+    /// largest number of Gauss-Seidel sweeps.
+    fn momentum_predictor(&mut self) -> usize {
+        use rayon::prelude::*;
+        let m = MomentumInputs {
+            g: &self.grid,
+            p: &self.p,
+            rho: &self.rho,
+            eps: &self.eps,
+            centre_vel: &self.centre_vel,
+            gravity: self.par.gravity,
+            dt: self.par.dt,
+            mu: self.par.mu,
         };
-        let t1 = std::time::Instant::now();
-        // 2. Pressure correction.
+        let (sb, sbv) = (&self.sink_b, &self.sink_bv);
+        let sweeps: Vec<usize> = ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
+            .into_par_iter()
+            .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
+            .collect();
+        sweeps.into_iter().max().unwrap_or(0)
+    }
+
+    /// 2a. The pressure-correction system: per face (once, not from both
+    /// cells) the mass flux after the predictor and the coupling G_f, then
+    /// per cell the stencil row and minus the mass imbalance.
+    fn assemble_pressure(&mut self) {
+        let g = &self.grid;
+        let dt = self.par.dt;
         let vol = g.cell_volume();
         let psi = self.par.psi;
-        let nc = g.ncell();
-        // Per face (once, not from both cells): the mass flux after the
-        // predictor and the pressure coupling G_f (0 where none); the same
-        // expressions as before, so the assembled system is bit-identical.
         let mut flux = std::mem::take(&mut self.face_flux);
         let mut gf = std::mem::take(&mut self.face_g);
         for d in 0..3 {
@@ -307,7 +347,7 @@ impl GasSystem {
                 });
             }
         }
-        for c in 0..nc {
+        for c in 0..g.ncell() {
             self.stencil.nbr[c] = [c as u32; 6];
             self.stencil.off[c] = [0.0; 6];
             if g.blocked[c] {
@@ -337,13 +377,19 @@ impl GasSystem {
         }
         self.face_flux = flux;
         self.face_g = gf;
-        let inflow = self.inflow_mass_rate();
-        let t2 = std::time::Instant::now();
+    }
+
+    /// 2b. Solve for the pressure correction dp with the case's solver,
+    /// warm-started from the previous correction (the corrections of
+    /// successive steps are correlated; dp is zero only at the first step).
+    fn solve_pressure(&mut self, inflow: f64) -> Result<SolveStats, NumericalError> {
+        let g = &self.grid;
+        let dt = self.par.dt;
+        let vol = g.cell_volume();
         let abs_tol = 1e-14 * (inflow + vol * self.rho.first().copied().unwrap_or(1.2) / dt * 1e-6);
         let cg_par = pressure::CgParams { rel_tol: self.par.tol, abs_tol, max_iter: self.par.max_iter };
-        // Warm start: the previous correction (the corrections of successive
-        // steps are correlated); dp is zeroed only at the first step.
-        let solve = match self.par.solver {
+        let at = |e: NumericalError, time: f64, steps: u64| NumericalError::new(format!("t = {time:.6e} s (flow step {steps}): {}", e.diagnosis));
+        match self.par.solver {
             PressureSolverChoice::Pcg => pressure::pcg(&self.stencil, &self.b, &mut self.dp, cg_par, &mut self.cg),
             PressureSolverChoice::Mgpcg | PressureSolverChoice::MgpcgRb => {
                 let rb = self.par.solver == PressureSolverChoice::MgpcgRb;
@@ -352,10 +398,7 @@ impl GasSystem {
             }
             PressureSolverChoice::Cholesky => {
                 if self.chol.as_ref().is_none_or(|c| !c.matches(&self.stencil)) {
-                    self.chol = Some(
-                        CholeskyCache::new(&self.stencil)
-                            .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?,
-                    );
+                    self.chol = Some(CholeskyCache::new(&self.stencil).map_err(|e| at(e, self.time, self.steps))?);
                 }
                 self.chol
                     .as_mut()
@@ -363,9 +406,14 @@ impl GasSystem {
                     .unwrap_or_else(|| pressure::cholesky(&self.stencil, &self.b, &mut self.dp))
             }
         }
-        .map_err(|e| NumericalError { diagnosis: format!("t = {:.6e} s (flow step {}): {}", self.time, self.steps, e.diagnosis) })?;
-        let t3 = std::time::Instant::now();
-        // Correct velocities with the old density (as in the flux), then p, rho.
+        .map_err(|e| at(e, self.time, self.steps))
+    }
+
+    /// 3. Correct the velocities with the old density (as in the flux), then
+    /// p and rho; returns the outflow mass rate (kg/s, corrected velocities,
+    /// old density) and the stored gas mass (kg).
+    fn correct(&mut self) -> (f64, f64) {
+        let g = &self.grid;
         for d in 0..3 {
             for f in 0..g.nface(d) {
                 let (lo, hi, dist, dphi) = match g.kind[d][f] {
@@ -378,61 +426,54 @@ impl GasSystem {
             }
             copy_aliases(g, d, &mut self.vel[d]);
         }
-        // Mass flows with the corrected velocities and the old density.
         let mass_out = self.outflow_mass_rate();
-        for c in 0..nc {
+        let psi = self.par.psi;
+        for c in 0..g.ncell() {
             self.p[c] += self.dp[c];
             self.rho[c] = (self.par.p_out + self.p[c]) * psi;
         }
-        let mass: f64 = (0..nc).filter(|&c| !g.blocked[c]).map(|c| vol * self.eps[c] * self.rho[c]).sum();
-        // CFL and finiteness.
+        let vol = g.cell_volume();
+        let mass: f64 = (0..g.ncell()).filter(|&c| !g.blocked[c]).map(|c| vol * self.eps[c] * self.rho[c]).sum();
+        (mass_out, mass)
+    }
+
+    /// Largest Courant number |u| dt / h over all faces (infinite on a NaN)
+    /// and the (axis, face) where it occurs.
+    fn courant(&self) -> (f64, (usize, usize)) {
         let mut cfl = 0.0f64;
         let mut worst = (0usize, 0usize);
         for d in 0..3 {
             for (f, v) in self.vel[d].iter().enumerate() {
-                let c = v.abs() * dt / g.h[d];
+                let c = v.abs() * self.par.dt / self.grid.h[d];
                 if !(c <= cfl) {
                     cfl = if c.is_nan() { f64::INFINITY } else { c };
                     worst = (d, f);
                 }
             }
         }
-        if !self.p.iter().all(|x| x.is_finite()) || !cfl.is_finite() {
-            return Err(NumericalError {
-                diagnosis: format!(
-                    "t = {:.6e} s (flow step {}): the gas field became non-finite (pressure or velocity NaN/inf); reduce gas.dt_flow_s",
-                    self.time, self.steps
-                ),
-            });
-        }
-        self.time += dt;
-        self.steps += 1;
-        let t4 = std::time::Instant::now();
-        let phase_s = [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64()];
-        let st = StepStats { solve, sweeps: sweeps_max, cfl, mass_in: inflow, mass_out, mass, phase_s };
-        self.last = st;
-        if cfl > self.par.max_cfl {
-            let (d, f) = worst;
-            let ijk = g.face_ijk(d, f);
-            let axis = ["x", "y", "z"][d];
-            return Err(NumericalError {
-                diagnosis: format!(
-                    "t = {:.6e} s (flow step {}): Courant number {:.3} above gas.max_cfl = {} at the {axis}-face ({}, {}, {}) (u_{axis} = {:.3} m/s, h = {:.3e} m, dt_flow = {:e} s); reduce gas.dt_flow_s to below {:.3e} s",
-                    self.time,
-                    self.steps,
-                    cfl,
-                    self.par.max_cfl,
-                    ijk[0],
-                    ijk[1],
-                    ijk[2],
-                    self.vel[d][f],
-                    g.h[d],
-                    dt,
-                    dt * self.par.max_cfl / cfl
-                ),
-            });
-        }
-        Ok(st)
+        (cfl, worst)
+    }
+
+    /// The diagnosis of a Courant number above `gas.max_cfl`.
+    fn courant_error(&self, cfl: f64, (d, f): (usize, usize)) -> NumericalError {
+        let g = &self.grid;
+        let dt = self.par.dt;
+        let ijk = g.face_ijk(d, f);
+        let axis = ["x", "y", "z"][d];
+        NumericalError::new(format!(
+            "t = {:.6e} s (flow step {}): Courant number {:.3} above gas.max_cfl = {} at the {axis}-face ({}, {}, {}) (u_{axis} = {:.3} m/s, h = {:.3e} m, dt_flow = {:e} s); reduce gas.dt_flow_s to below {:.3e} s",
+            self.time,
+            self.steps,
+            cfl,
+            self.par.max_cfl,
+            ijk[0],
+            ijk[1],
+            ijk[2],
+            self.vel[d][f],
+            g.h[d],
+            dt,
+            dt * self.par.max_cfl / cfl
+        ))
     }
 
     /// Mass flux rho_f eps_f u A through a face along +d, kg/s (density of
@@ -477,8 +518,8 @@ impl GasSystem {
     /// whole drag of the bottom cell on its upper face (the plate face has
     /// no gas control volume) and the one-sided gradient gp_0 = gp_1/2 on its
     /// particles, A (p_plate - p_top) = gas force on the particles + gas
-    /// weight - the inflow's momentum flux, for a steady gas (docs/gas.md
-    /// "Fluidization: momentum balance"). An empty bottom cell gives p_0.
+    /// weight - the inflow's momentum flux, for a steady gas (`docs/model.md`,
+    /// Gas phase). An empty bottom cell gives p_0.
     pub fn plate_pressure(&self) -> f64 {
         let g = &self.grid;
         let (mut s, mut n) = (0.0, 0usize);
@@ -563,13 +604,12 @@ struct SweepRow {
 /// arrays, so the three components can run concurrently with results
 /// independent of the thread count.
 ///
-/// Session 4: the solved faces' equations are stored once per step as
+/// The solved faces' equations are stored once per step as
 /// contiguous rows in sweep order, pre-divided by the diagonal, and the
 /// x-neighbour (the face updated just before in either sweep direction,
 /// faces being numbered x fastest) is added last, so the chain of
 /// dependent updates carries one multiply-add per face instead of three
-/// adds and a multiply. Same equations and convergence test as before;
-/// only the rounding order differs. The sweeps start from u^n plus the
+/// adds and a multiply. The sweeps start from u^n plus the
 /// previous step's predictor increment u* - u^n (`inc`, updated here)
 /// instead of u^n: successive steps' increments are close, so the start is
 /// nearer the solution; the converged u* satisfies the same test.
@@ -589,8 +629,7 @@ fn momentum_component(
     let nu_mu = m.mu;
     let nf = g.nface(d);
     let hd = g.h[d];
-    // Reciprocals once (session 4: multiplications instead of about ten
-    // divisions per face; the same expressions up to rounding).
+    // Reciprocals once: multiplications instead of divisions per face.
     let inv_dt = 1.0 / dt;
     let inv_h = g.h.map(|h| 1.0 / h);
     let inv_h2 = g.h.map(|h| 1.0 / (h * h));

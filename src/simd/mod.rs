@@ -89,6 +89,36 @@ pub fn with_enabled<T>(on: bool, f: impl FnOnce() -> T) -> T {
     out
 }
 
+/// Define `fn NAME(args) -> R` that runs the `#[inline(always)]` function
+/// `BODY(args)` compiled for AVX2 + FMA when [`enabled`], else compiled for
+/// the baseline CPU: one body, two instruction sets, chosen at run time.
+/// Because Rust never fuses a multiply and an add on its own, plain scalar
+/// code gives the same bits either way.
+///
+/// ```ignore
+/// spoutlab::simd_multiversion!(fn leaf(c: &In, lo: usize) -> f64 => leaf_body);
+/// ```
+#[macro_export]
+macro_rules! simd_multiversion {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty => $body:path) => {
+        $(#[$m])*
+        $vis fn $name($($arg: $ty),*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2,fma")]
+                fn avx2($($arg: $ty),*) -> $ret {
+                    $body($($arg),*)
+                }
+                if $crate::simd::enabled() {
+                    // SAFETY: `enabled()` is true only on a CPU with AVX2 and FMA.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            $body($($arg),*)
+        }
+    };
+}
+
 /// The scalar "lane set": one value per operation.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Scalar;
