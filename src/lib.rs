@@ -4,16 +4,16 @@
 //! emulators of the instruments used on them (`docs/instruments.md`). Data
 //! flows one way, each layer using only those above it in this list:
 //!
-//! - [`error`], [`runtime`], [`simd`], [`score`]: plumbing with no model in it;
-//! - [`config`]: the case file's schema and its own validation;
-//! - [`io`]: file formats (tables, arrays, the HDF5 truth, atomic writes);
-//! - [`dem`], [`gas`], [`coupling`]: the physics, each checking what it
-//!   needs when the scene is built;
-//! - [`plot`]: figures;
-//! - [`sim`]: the simulation of a scene, its time loop and its recorder;
-//! - [`instruments`]: emulators (truth -> raw data), analyses (raw data ->
-//!   measurement, also on outside files) and scores;
-//! - [`report`], [`run`], [`bench`], [`sweep`], [`cli`]: what the commands do.
+//! - plumbing with no model in it: [`error`], [`runtime`], [`simd`], [`score`];
+//! - the case file's schema and its own validation: [`config`];
+//! - file formats (tables, arrays, the HDF5 truth, atomic writes): [`io`];
+//! - the physics, each checking what it needs when the scene is built:
+//!   [`dem`], [`gas`], [`coupling`];
+//! - figures: [`plot`];
+//! - the simulation of a scene, its time loop and its recorder: [`sim`];
+//! - emulators (truth -> raw data), analyses (raw data -> measurement, also
+//!   on outside files) and scores: [`instruments`];
+//! - what the commands do: [`report`], [`run`], [`bench`], [`sweep`], [`cli`].
 
 /// A 3-vector of f64 (positions m, velocities m/s, forces N).
 pub type V3 = nalgebra::Vector3<f64>;

@@ -257,9 +257,9 @@ eps_min = 0.3
     let (_c, mut sim, mut cfd) = build(&text, &[]);
     let min_eps = cfd.gas.eps.iter().cloned().fold(1.0, f64::min);
     let raw_min = cfd.coupling.solid_vol.iter().map(|v| 1.0 - v / cfd.gas.grid.cell_volume()).fold(1.0, f64::min);
-    assert!(cfd.gas.eps.iter().any(|e| *e == 1.0), "an empty cell");
+    assert!(cfd.gas.eps.contains(&1.0), "an empty cell");
     eprintln!("densest mapped cell eps_f = {raw_min:.3} (clamped to {min_eps:.3})");
-    assert!(min_eps >= 0.3 && min_eps < 0.6);
+    assert!((0.3..0.6).contains(&min_eps));
     // One more particle exactly on a cell face and on the wall.
     sim.p.pos[26] = spoutlab::dem::contact::V3::new(0.015, 0.0015, 0.0015);
     for _ in 0..200 {
@@ -415,7 +415,7 @@ background_velocity_m_s = 1.0
             }
         }
         let open = (0..g.n[0] * g.n[1]).filter(|&c| !g.blocked[c]).count() as f64 * g.area(2);
-        let u_bg = if text.contains("cylinder") { 1.0 } else { 1.0 };
+        let u_bg = 1.0;
         let sp = if text.contains("cylinder") { 0.0 } else { (20.0 - u_bg) * 0.005 * 0.02 };
         let expect = gas.rho[g.cell(g.n[0] - 1, g.n[1] / 2, 0)] * (u_bg * open + sp);
         assert!((gas.last.mass_in / expect - 1.0).abs() < 1e-3, "{} vs {expect}", gas.last.mass_in);

@@ -139,18 +139,30 @@ fn rotate_spring(spring: V3, n0: V3, n: V3) -> V3 {
     s
 }
 
-/// Contact force on `a` for overlap `delta` > 0 along unit normal `n`
-/// (from a to b), relative contact-point velocity `v_ab` [2.20] at the time
-/// of the positions, square root of the reduced mass `sqrt_m` = sqrt(m_ab)
-/// [2.18] (sqrt(kg); precomputed per pair type when monodisperse),
-/// collision step `dt`.
-/// `v_drift` is the relative contact-point velocity that moved the
-/// particles over the last step (the integrator's stored velocities): the
-/// tangential spring is integrated with it, as the positions are, so that
-/// normal and tangential springs see the same history. Updates the pair's
-/// history.
+/// The geometry and relative motion of one contact (a with b; a wall is b).
+#[derive(Debug, Clone, Copy)]
+pub struct Contact {
+    /// Unit normal from a to b [2.14].
+    pub n: V3,
+    /// Overlap delta_n > 0 [2.16], m.
+    pub delta: f64,
+    /// Relative contact-point velocity [2.20] at the time of the positions, m/s.
+    pub v_ab: V3,
+    /// The relative contact-point velocity that moved the particles over the
+    /// last step (the integrator's stored velocities), m/s: the tangential
+    /// spring is integrated with it, as the positions are, so that normal and
+    /// tangential springs see the same history.
+    pub v_drift: V3,
+    /// Square root of the reduced mass m_ab [2.18], sqrt(kg) (precomputed
+    /// per pair type when monodisperse).
+    pub sqrt_m: f64,
+}
+
+/// Contact force on `a` for the contact `c` over a collision step `dt` (s);
+/// updates the pair's history.
 #[inline(always)]
-pub fn contact_force(law: &LawConst, sqrt_m: f64, n: V3, delta: f64, v_ab: V3, v_drift: V3, hist: &mut History, dt: f64) -> PairForce {
+pub fn contact_force(law: &LawConst, c: &Contact, hist: &mut History, dt: f64) -> PairForce {
+    let Contact { n, delta, v_ab, v_drift, sqrt_m } = *c;
     let vn = v_ab.dot(&n);
     let v_t = v_ab - n * vn; // [2.21]-[2.22]
                              // Normal force [2.15].

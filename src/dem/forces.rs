@@ -15,7 +15,7 @@
 //! ascending, external, drag, walls) and every reduction is combined in a
 //! fixed tree, so results are bit-identical for any thread count.
 
-use crate::dem::contact::{contact_force, History, LawConst, PairForce, V3};
+use crate::dem::contact::{contact_force, Contact, History, LawConst, PairForce, V3};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
@@ -234,7 +234,7 @@ fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pa
             let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
             let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
             started += (!h.is_active()) as u64;
-            let pf = contact_force(&pp, sqrt_m, nrm, delta, v_ab, v_drift, h, dt);
+            let pf = contact_force(&pp, &Contact { n: nrm, delta, v_ab, v_drift, sqrt_m }, h, dt);
             *o = pf;
             fs += pf.force;
             nct += pf.n_cross_ft;
@@ -293,7 +293,12 @@ struct GatherIn<'a> {
 /// The gather (and fused kick-drift) on particles `lo..hi` (see
 /// `DemSystem::gather`).
 #[inline(always)]
-fn gather_leaf_body(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces) -> GatherOut {
+fn gather_leaf_body(
+    c: &GatherIn,
+    lo: usize,
+    hi: usize,
+    (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces,
+) -> GatherOut {
     let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick } = *c;
     let mut worst = Worst::NONE;
     let mut contacts = 0usize;
@@ -335,7 +340,7 @@ fn gather_leaf_body(c: &GatherIn, lo: usize, hi: usize, (Rows(f, _), Rows(t, _),
                     let v_ab = v_i + (w_i * ri).cross(&gap.normal);
                     let v_drift = v + (w * ri).cross(&gap.normal);
                     started += (!slot.is_active()) as u64;
-                    let pf = contact_force(&pw, p.mass[i].sqrt(), gap.normal, delta, v_ab, v_drift, slot, dt);
+                    let pf = contact_force(&pw, &Contact { n: gap.normal, delta, v_ab, v_drift, sqrt_m: p.mass[i].sqrt() }, slot, dt);
                     fs += pf.force;
                     ts += pf.n_cross_ft * ri;
                     if track {

@@ -38,6 +38,7 @@ impl Worst {
 /// Run `f(i, row_a, row_b)` for every row `i` in `lo..hi`, where `a` and `b`
 /// are the slices of two per-pair arrays holding exactly rows `lo..hi`; row
 /// results are combined with `combine` in a fixed tree.
+#[allow(clippy::too_many_arguments)] // the slices must be separate borrows
 pub fn par_rows2<A: Send, B: Send, R: Send + Sync + Copy, F, G>(
     start: &[u32],
     lo: usize,
@@ -130,6 +131,7 @@ where
 /// where `a` and `b` hold one entry per particle and `c` holds `cs` entries
 /// per particle, and combine the block results with `combine` in a fixed
 /// tree (left, right) that depends only on the particle count.
+#[allow(clippy::too_many_arguments)] // the slices must be separate borrows
 pub fn par_blocks3<A, B, C, R, F, G>(lo: usize, hi: usize, a: &mut [A], b: &mut [B], c: &mut [C], cs: usize, f: &F, combine: &G) -> R
 where
     A: Send,

@@ -219,10 +219,8 @@ impl Grid {
                             let mut q = ijk;
                             q[e] = w;
                             self.face(d, q[0], q[1], q[2]) as i32
-                        } else if e == d {
-                            GHOST_SYM
-                        } else if e == 2 && step > 0 {
-                            GHOST_SYM // outlet: zero gradient
+                        } else if e == d || (e == 2 && step > 0) {
+                            GHOST_SYM // along its own axis, or the outlet: zero gradient
                         } else {
                             wall_code
                         };

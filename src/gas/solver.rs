@@ -3,8 +3,8 @@
 //!
 //! 1. Predictor for the interstitial face velocity u* of each component,
 //!    per unit gas mass (the momentum equation [2.2] divided by eps rho):
-//!    `(u* - u^n)/dt + (u.grad) u* = -grad p^n / rho - (B/(eps rho)) (u* - v_s)
-//!    + g + nu lap u^n`, with implicit first-order upwind convection (lagged
+//!    `(u* - u^n)/dt + (u.grad) u* = -grad p^n / rho - (B/(eps rho)) (u* - v_s) + g + nu lap u^n`,
+//!    with implicit first-order upwind convection (lagged
 //!    advecting velocity, symmetric Gauss-Seidel sweeps), the drag sink
 //!    [2.4] implicit (B = sum V_i beta_i/(1-eps_f) W / V_cell, kg/(m^3 s),
 //!    v_s its weighted particle velocity) and explicit viscosity (mu_f
@@ -298,7 +298,7 @@ impl GasSystem {
         }
     }
 
-    /// 1. Momentum predictor, the three components in parallel; returns the
+    /// Step 1, the momentum predictor: the three components in parallel; returns the
     /// largest number of Gauss-Seidel sweeps.
     fn momentum_predictor(&mut self) -> usize {
         use rayon::prelude::*;
@@ -313,14 +313,15 @@ impl GasSystem {
             mu: self.par.mu,
         };
         let (sb, sbv) = (&self.sink_b, &self.sink_bv);
-        let sweeps: Vec<usize> = ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
-            .into_par_iter()
-            .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
-            .collect();
+        let sweeps: Vec<usize> =
+            ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
+                .into_par_iter()
+                .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
+                .collect();
         sweeps.into_iter().max().unwrap_or(0)
     }
 
-    /// 2a. The pressure-correction system: per face (once, not from both
+    /// Step 2a, the pressure-correction system: per face (once, not from both
     /// cells) the mass flux after the predictor and the coupling G_f, then
     /// per cell the stencil row and minus the mass imbalance.
     fn assemble_pressure(&mut self) {
@@ -379,7 +380,7 @@ impl GasSystem {
         self.face_g = gf;
     }
 
-    /// 2b. Solve for the pressure correction dp with the case's solver,
+    /// Step 2b: solve for the pressure correction dp with the case's solver,
     /// warm-started from the previous correction (the corrections of
     /// successive steps are correlated; dp is zero only at the first step).
     fn solve_pressure(&mut self, inflow: f64) -> Result<SolveStats, NumericalError> {
@@ -409,7 +410,7 @@ impl GasSystem {
         .map_err(|e| at(e, self.time, self.steps))
     }
 
-    /// 3. Correct the velocities with the old density (as in the flux), then
+    /// Step 3: correct the velocities with the old density (as in the flux), then
     /// p and rho; returns the outflow mass rate (kg/s, corrected velocities,
     /// old density) and the stored gas mass (kg).
     fn correct(&mut self) -> (f64, f64) {
@@ -619,7 +620,7 @@ fn momentum_component(
     d: usize,
     sink_b: &[f64],
     sink_bv: &[f64],
-    vel: &mut Vec<f64>,
+    vel: &mut [f64],
     diag: &mut [f64],
     rows: &mut Vec<SweepRow>,
     inc: &mut [f64],

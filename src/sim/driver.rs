@@ -21,10 +21,10 @@ pub struct LoopTimes {
     pub observers_s: Vec<f64>,
 }
 
-/// Step `sim` to `end_s` (s): a snapshot at the start when `snapshot_every_s`
-/// > 0 and every `snapshot_every_s` after it, series points, and each
-/// observer at multiples of its interval (also at t = 0). `progress` gets
-/// the simulated time after every block.
+/// Step `sim` to `end_s` (s): a snapshot at the start and every
+/// `snapshot_every_s` after it (when that is positive), series points, and
+/// each observer at multiples of its interval (also at t = 0). `progress`
+/// gets the simulated time after every block.
 pub fn run(
     sim: &mut Simulation,
     end_s: f64,
@@ -39,7 +39,7 @@ pub fn run(
     let total = up((end_s / dt).round() as u64);
     let snap_every = up(if snapshot_every_s > 0.0 { ((snapshot_every_s / dt).round() as u64).max(1) } else { 0 });
     let series_every = up((total / SERIES_POINTS).max(1));
-    let next_multiple = |s: u64, every: u64| if every == 0 { u64::MAX } else { (s / every + 1) * every };
+    let next_multiple = |s: u64, every: u64| s.checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
     let obs_every: Vec<u64> = observers.iter().map(|o| up(((o.sample_interval_s() / dt).round() as u64).max(1))).collect();
     let mut times = LoopTimes { advance_s: 0.0, observers_s: vec![0.0; observers.len()] };
 
@@ -58,10 +58,10 @@ pub fn run(
         sim.advance(next - s)?;
         times.advance_s += t0.elapsed().as_secs_f64();
         s = next;
-        if s % series_every == 0 {
+        if s.is_multiple_of(series_every) {
             recorder.sample_series(sim);
         }
-        if snap_every > 0 && s % snap_every == 0 && s < total {
+        if snap_every > 0 && s.is_multiple_of(snap_every) && s < total {
             recorder.snapshot(sim)?;
         }
         sample_due(observers, &obs_every, &mut times.observers_s, s, sim)?;
@@ -73,7 +73,7 @@ pub fn run(
 /// Sample every observer whose interval divides step `s`.
 fn sample_due(observers: &mut [&mut dyn Observer], every: &[u64], spent: &mut [f64], s: u64, sim: &Simulation) -> Result<()> {
     for (k, o) in observers.iter_mut().enumerate() {
-        if s % every[k] == 0 {
+        if s.is_multiple_of(every[k]) {
             let t = Instant::now();
             o.sample(&SampleContext { time_s: sim.dem.time, particles: &sim.dem.p })?;
             spent[k] += t.elapsed().as_secs_f64();

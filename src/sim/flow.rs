@@ -215,7 +215,7 @@ impl Flow {
         r.mass_out_kg += st.mass_out * dt;
         r.mass_stored_change_kg = st.mass - self.mass0;
         r.mass_balance_error = if r.mass_in_kg > 0.0 { (r.mass_out_kg - r.mass_in_kg + r.mass_stored_change_kg) / r.mass_in_kg } else { 0.0 };
-        if self.gas.steps % self.dp_every == 0 {
+        if self.gas.steps.is_multiple_of(self.dp_every) {
             self.dp_t.push(self.gas.time);
             self.dp.push(self.pressure_drop());
         }

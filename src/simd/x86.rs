@@ -102,6 +102,9 @@ impl Avx2 {
     }
 }
 
+// The named methods equal the operators below (`a.add(b)` is `a + b`);
+// both spellings are kept so kernels read like the scalar code they mirror.
+#[allow(clippy::should_implement_trait)]
 impl F32x8 {
     /// Store into the first 8 values of `s`.
     #[inline(always)]
@@ -214,6 +217,7 @@ impl F64x4 {
     }
 }
 
+#[allow(clippy::should_implement_trait)]
 impl I32x8 {
     #[inline(always)]
     pub fn store(self, s: &mut [i32]) {
@@ -274,3 +278,17 @@ impl Lanes for Avx2 {
         a.mul_add(b, c)
     }
 }
+
+macro_rules! operators {
+    ($t:ty: $($tr:ident $m:ident),*) => {$(
+        impl std::ops::$tr for $t {
+            type Output = $t;
+            #[inline(always)]
+            fn $m(self, b: $t) -> $t {
+                <$t>::$m(self, b)
+            }
+        }
+    )*};
+}
+operators!(F32x8: Add add, Sub sub, Mul mul);
+operators!(I32x8: Add add);
