@@ -1,11 +1,21 @@
 #!/usr/bin/env bash
-# Side-by-side: pept 0.5.1 (the peer) and `spoutlab pept` on the SAME LoR
-# files from the peer's generator (circle + line, 20 000 LoRs/s, 5 mm FWHM).
-# Usage: bash scripts/pept_side_by_side.sh [OUTDIR]   (from the repository root,
-# after `cargo build --release` and ../shared/peers/setup.sh)
+# Side by side: pept 0.5.1 (PyPI) and `spoutlab pept` on the SAME LoR files,
+# made by the peer's generator (a tracer on a circle, then a straight
+# segment; 20 000 LoRs/s, 5 mm FWHM heads), 3 seeds x (0, 20 %) randoms.
+#
+#   bash scripts/pept_side_by_side.sh [OUTDIR]        # from the repository root, after cargo build --release
+#   python3 scripts/pept_side_by_side_summary.py [OUTDIR]
+#
+# Needs the peer's drivers and a Python environment with pept 0.5.1:
+#   PEPT_PEER_DIR   folder holding gen_lors.py (LoR generator) and run_pept.py
+#                   (pept.tracking.BirminghamMethod, timed and scored); required
+#   PEPT_PYTHON     python with pept 0.5.1 installed
+#                   (default $PEERS_ENV/venv/bin/python, PEERS_ENV default ~/.cache/spoutlab-peers)
+#   SPOUTLAB        our binary (default target/release/spoutlab)
 set -euo pipefail
-V=${PEERS_ENV:-$HOME/.cache/spoutlab-peers}/venv/bin/python
-P=${PEPT_PEER_DIR:-/work/shared/peers/pept}
+: "${PEPT_PEER_DIR:?set PEPT_PEER_DIR to the folder with the peer drivers gen_lors.py and run_pept.py}"
+P=$PEPT_PEER_DIR
+V=${PEPT_PYTHON:-${PEERS_ENV:-$HOME/.cache/spoutlab-peers}/venv/bin/python}
 D=${1:-runs/pept_side_by_side}
 B=${SPOUTLAB:-target/release/spoutlab}
 mkdir -p "$D"
@@ -25,7 +35,7 @@ for seed in 1 2 3; do
        --truth "$D/${pre}_truth.csv" --truth-time-unit s
   done
 done
-# peer with 2 joblib workers (its parallel executor) on seed 1
+# the peer with 2 joblib workers (its parallel executor) on seed 1
 for rf in 0 0.2; do
   $V "$P/run_pept.py" "$D/rf${rf}_seed1" --sample-size 200 --fopt 0.5 --executors joblib --workers 2 --repeat 3 \
      --json "$D/peer_joblib.jsonl" --label "rf${rf}_seed1 joblib2" --out "$D/rf${rf}_seed1_peer_joblib.csv"

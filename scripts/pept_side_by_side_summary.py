@@ -1,5 +1,9 @@
 #!/usr/bin/env python3
-"""Markdown tables from scripts/pept_side_by_side.sh output (peer.jsonl, ours.jsonl)."""
+"""Markdown tables from the output of scripts/pept_side_by_side.sh (peer.jsonl:
+pept 0.5.1 (PyPI); ours.jsonl: `spoutlab pept bench`).
+
+    python3 scripts/pept_side_by_side_summary.py [OUTDIR]
+"""
 import json, os, sys
 D = sys.argv[1] if len(sys.argv) > 1 else "runs/pept_side_by_side"
 peer = [json.loads(l) for l in open(os.path.join(D, "peer.jsonl"))]

@@ -1,7 +1,8 @@
-//! PEPT instrument tests (issue 5): analytic location error of a static
-//! tracer, robustness to random coincidences with the automatic f_opt,
-//! 6-point regression velocity on a circle, occupancy [6.7], flagging of
-//! random-only samples, malformed LoR files, smoothing spline.
+//! PEPT instrument tests (docs/pept.md, Validation): analytic location
+//! error of a static tracer, robustness to random coincidences with the
+//! automatic f_opt, 6-point regression velocity on a circle, occupancy
+//! [6.7], flagging of random-only samples, malformed LoR files, smoothing
+//! spline, emulator fractions, the run instrument and the CLI chain.
 
 use spoutlab::instruments::pept::birmingham::{locate_all, prepare, Fopt, LocateOpts, Location};
 use spoutlab::instruments::pept::camera::{load_camera, Camera};
@@ -9,13 +10,13 @@ use spoutlab::instruments::pept::emulate::{activity_for_rate, emulate, EmuParams
 use spoutlab::instruments::pept::lor::Lor;
 use spoutlab::instruments::pept::maps::{occupancy, Grid, Plane};
 use spoutlab::instruments::pept::post::{build_track, TrackOpts};
-use spoutlab::instruments::pept::scoring::{score_locations, score_velocities};
+use spoutlab::instruments::pept::score::{score_locations, score_velocities};
 use spoutlab::instruments::pept::spline;
 use spoutlab::instruments::pept::track::AnalyticPath;
 use std::process::Command;
 
 fn camera() -> Camera {
-    let (def, _) = load_camera("pept_forte", None).expect("built-in camera");
+    let def = load_camera("pept_forte", None, "camera").expect("built-in camera");
     Camera::centred(def, [0.0; 3])
 }
 
@@ -91,7 +92,7 @@ fn static_tracer_rms_matches_analytic_expectation() {
     let cam = camera();
     let n = 200;
     // 1,000 samples: the RMS of each axis is then known to 1/sqrt(2 x 1000) = 2.2 %,
-    // well inside the 10 % the issue asks; the finite-N corrections (E[A^-1]
+    // well inside the 10 % bound; the finite-N corrections (E[A^-1]
     // vs E[A]^-1, blur of the directions) are O(1/N) = 0.5 %.
     let act = activity_for_rate(&cam, [0.0; 3], 20_000.0);
     let lors = lors_of(&AnalyticPath::Static { at: [0.0; 3] }, 10.2, &ideal(11, act), &cam);
@@ -144,7 +145,7 @@ fn static_rms(rf: f64, fopt: Fopt, seed: u64) -> (f64, f64) {
 
 #[test]
 fn random_coincidences_at_auto_fopt_stay_within_1_5x_of_clean() {
-    // 300 locations each: RMS known to ~4 %; the issue's bound is 1.5x.
+    // 300 locations each: RMS known to ~4 %; the bound is 1.5x.
     let (clean, f0) = static_rms(0.0, Fopt::Auto, 21);
     let (dirty, f20) = static_rms(0.2, Fopt::Auto, 22);
     println!("auto f_opt: clean {clean:.3} mm (f {f0:.3}), 20 % randoms {dirty:.3} mm (f {f20:.3})");
@@ -430,7 +431,8 @@ random_fraction = 0.05
     let bad = std::fs::read_to_string(&case).unwrap().replace("tracers = 4", "tracerz = 4");
     std::fs::write(dir.join("bad.toml"), bad).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("check").arg(dir.join("bad.toml")).output().unwrap();
-    let _ = o; // `check` may not build instruments; `run` must reject it
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("instruments.pept"));
     let o = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("run").arg(dir.join("bad.toml")).arg("--out").arg(dir.join("bad_run")).output().unwrap();
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("instruments.pept"));

@@ -73,7 +73,7 @@ enum Command {
     /// PEPT: synthetic LoRs, Birmingham-method tracking, tracks, maps, sweeps.
     Pept {
         #[command(subcommand)]
-        cmd: crate::instruments::pept::cli::Command,
+        cmd: PeptCommand,
     },
     /// ECT: sensitivity matrix, reconstruction, field-model checks.
     Ect {
@@ -95,6 +95,15 @@ enum Command {
         #[command(subcommand)]
         what: SweepCommand,
     },
+}
+
+/// `spoutlab pept`: the instrument's subcommands, then its sweep and bench.
+#[derive(Subcommand)]
+enum PeptCommand {
+    #[command(flatten)]
+    Instrument(crate::instruments::pept::cli::Command),
+    #[command(flatten)]
+    Timing(crate::instruments::pept::cli::TimingCommand),
 }
 
 #[derive(Subcommand)]
@@ -159,7 +168,11 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
-        Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
+        Command::Pept { cmd } => match cmd {
+            PeptCommand::Instrument(c) => crate::instruments::pept::cli::run(c),
+            PeptCommand::Timing(crate::instruments::pept::cli::TimingCommand::Sweep(a)) => crate::sweep::pept::run(&a),
+            PeptCommand::Timing(crate::instruments::pept::cli::TimingCommand::Bench(a)) => crate::bench::pept::run(&a),
+        },
         Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
         Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
         Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),

@@ -1,4 +1,5 @@
-//! The Birmingham method (Parker et al. 1993) for locating a PEPT tracer:
+//! The Birmingham method (Parker et al. 1993; docs/pept.md, Birmingham
+//! method) for locating a PEPT tracer:
 //! split the LoRs into samples of N lines (with an overlap), find the point
 //! of least summed squared distance to the lines of a sample, discard the
 //! furthest lines and refit until a fraction f_opt of them remains; the
@@ -194,17 +195,43 @@ pub enum Fopt {
     Auto,
 }
 
+/// An f_opt that is neither a fraction in (0, 1] nor `auto`.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FoptError {
+    #[error("`{0}` is neither a number nor `auto`")]
+    NotANumber(String),
+    #[error("f_opt must lie in (0, 1], got {0}")]
+    OutOfRange(f64),
+}
+
+impl Fopt {
+    /// A fixed fraction of lines kept, in (0, 1].
+    pub fn fixed(v: f64) -> Result<Fopt, FoptError> {
+        if v > 0.0 && v <= 1.0 {
+            Ok(Fopt::Fixed(v))
+        } else {
+            Err(FoptError::OutOfRange(v))
+        }
+    }
+}
+
 impl std::str::FromStr for Fopt {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = FoptError;
+    fn from_str(s: &str) -> Result<Self, FoptError> {
         if s.eq_ignore_ascii_case("auto") {
             return Ok(Fopt::Auto);
         }
-        let v: f64 = s.parse().map_err(|_| format!("`{s}` is neither a number nor `auto`"))?;
-        if !(v > 0.0 && v <= 1.0) {
-            return Err(format!("f_opt must lie in (0, 1], got {v}"));
+        Fopt::fixed(s.parse().map_err(|_| FoptError::NotANumber(s.to_string()))?)
+    }
+}
+
+/// `auto` or the fraction as given (`0.5`).
+impl std::fmt::Display for Fopt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Fopt::Auto => f.write_str("auto"),
+            Fopt::Fixed(v) => write!(f, "{v}"),
         }
-        Ok(Fopt::Fixed(v))
     }
 }
 
@@ -355,4 +382,169 @@ pub fn locate_all(lines: &[Line], o: &LocateOpts) -> Located {
         l.valid = l.valid && l.error <= max_error;
     }
     Located { locations: locs, fopt, auto, max_error_m: max_error }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::StandardNormal;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// A unit vector of isotropic direction.
+    fn direction(rng: &mut Xoshiro256PlusPlus) -> [f64; 3] {
+        let z: f64 = 2.0 * rng.random::<f64>() - 1.0;
+        let phi = std::f64::consts::TAU * rng.random::<f64>();
+        let r = (1.0 - z * z).sqrt();
+        [r * phi.cos(), r * phi.sin(), z]
+    }
+
+    fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    }
+
+    fn unit(v: [f64; 3]) -> [f64; 3] {
+        let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / n, v[1] / n, v[2] / n]
+    }
+
+    /// A line whose closest point to `x0` is `x0 + offset`, the offset made
+    /// of `g1, g2` along two unit vectors perpendicular to its direction
+    /// (so its distance to `x0` is sqrt(g1^2 + g2^2)), built from two end
+    /// points 0.3 m either side as a LoR.
+    fn line_near(rng: &mut Xoshiro256PlusPlus, x0: [f64; 3], g1: f64, g2: f64, t: f64) -> Line {
+        let u = direction(rng);
+        let e1 = unit(cross(u, if u[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] }));
+        let e2 = cross(u, e1);
+        let c: Vec<f64> = (0..3).map(|a| x0[a] + g1 * e1[a] + g2 * e2[a]).collect();
+        let p1 = [c[0] - 0.3 * u[0], c[1] - 0.3 * u[1], c[2] - 0.3 * u[2]];
+        let p2 = [c[0] + 0.3 * u[0], c[1] + 0.3 * u[1], c[2] + 0.3 * u[2]];
+        Line::from_lor(&Lor { t, p1, p2 })
+    }
+
+    fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
+        rng.sample::<f64, _>(StandardNormal)
+    }
+
+    #[test]
+    fn lines_through_a_point_with_outliers_give_the_point() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let x0 = [0.012, -0.034, 0.056];
+        // 90 exact lines and 10 that miss the point by 20-60 mm, shuffled in time
+        let mut lines: Vec<Line> = (0..100)
+            .map(|k| {
+                let miss = if k % 10 == 3 { 0.02 + 0.04 * rng.random::<f64>() } else { 0.0 };
+                line_near(&mut rng, x0, miss, 0.0, k as f64 * 1e-4)
+            })
+            .collect();
+        let (loc, d2) = locate_sample(&lines, 90, 1.0, true).unwrap();
+        for (p, x) in loc.pos.iter().zip(x0) {
+            assert!((p - x).abs() < 1e-12, "{:?} vs {x0:?}", loc.pos);
+        }
+        assert_eq!(loc.n_used, 90);
+        assert!(loc.error < 1e-12, "exact lines: error estimate {}", loc.error);
+        assert_eq!(d2.iter().filter(|d| **d > 1e-6).count(), 10, "the outliers are the far lines");
+        assert!((loc.t - (0..100).filter(|k| k % 10 != 3).map(|k| k as f64 * 1e-4).sum::<f64>() / 90.0).abs() < 1e-15, "time of the kept lines");
+        // without trimming the outliers pull the fit away
+        let (all, _) = locate_sample(&lines, 100, 1.0, false).unwrap();
+        assert!((0..3).map(|a| (all.pos[a] - x0[a]).powi(2)).sum::<f64>().sqrt() > 1e-4);
+        // the result does not depend on the order of the lines
+        lines.reverse();
+        let (rev, _) = locate_sample(&lines, 90, 1.0, false).unwrap();
+        for a in 0..3 {
+            assert!((rev.pos[a] - loc.pos[a]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn discard_iteration_keeps_the_fopt_fraction_nearest_the_point() {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+        let x0 = [0.0, 0.01, -0.02];
+        let sigma = 1e-3;
+        let lines: Vec<Line> = (0..2000)
+            .map(|k| {
+                let (g1, g2) = if k % 5 == 0 {
+                    (0.03 * (2.0 * rng.random::<f64>() - 1.0), 0.03 * (2.0 * rng.random::<f64>() - 1.0))
+                } else {
+                    (sigma * normal(&mut rng), sigma * normal(&mut rng))
+                };
+                line_near(&mut rng, x0, g1, g2, k as f64 * 1e-4)
+            })
+            .collect();
+        for f in [0.3, 0.6, 0.75] {
+            let res = locate_all(&lines, &LocateOpts { sample: 200, overlap: 50, fopt: Fopt::Fixed(f), max_error: None });
+            assert_eq!(res.locations.len(), sample_starts(2000, 200, 50).len());
+            let h = (f * 200.0f64).round() as usize;
+            for (l, s) in res.locations.iter().zip(sample_starts(2000, 200, 50)) {
+                assert_eq!(l.n_used as usize, h, "f_opt {f}");
+                // a least-trimmed-squares fixed point: the fit of the h lines nearest to it is itself
+                let sample = &lines[s..s + 200];
+                let mut near: Vec<(f64, u32)> = sample.iter().enumerate().map(|(i, ln)| (ln.dist2(&l.pos), i as u32)).collect();
+                near.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (x, _) = solve(sample, &near[..h]).unwrap();
+                for (a, b) in x.iter().zip(l.pos) {
+                    assert!((a - b).abs() < 1e-12, "f_opt {f}: refit of the nearest lines moves the point");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn error_estimate_matches_the_spread_of_the_lines() {
+        // Lines offset from x0 by a 2-D Gaussian of sigma per transverse
+        // axis: the location covariance is sigma^2 (sum P_i)^-1, and the
+        // estimate s^2 = sum d^2 / (2N - 3) recovers sigma^2.
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(9);
+        let x0 = [0.02, 0.0, 0.01];
+        let sigma = 1.5e-3;
+        let n = 200;
+        let samples = 500;
+        let lines: Vec<Line> = (0..n * samples)
+            .map(|k| {
+                let (g1, g2) = (sigma * normal(&mut rng), sigma * normal(&mut rng));
+                line_near(&mut rng, x0, g1, g2, k as f64 * 1e-5)
+            })
+            .collect();
+        let res = locate_all(&lines, &LocateOpts { sample: n, overlap: 0, fopt: Fopt::Fixed(1.0), max_error: None });
+        assert_eq!(res.locations.len(), samples);
+        let mut ratio = 0.0;
+        let mut err2 = 0.0;
+        let mut est2 = 0.0;
+        for (l, s) in res.locations.iter().zip(sample_starts(lines.len(), n, 0)) {
+            let (a, _, _) = accumulate(&lines[s..s + n], 0..n as u32);
+            let m = inv3(&a).unwrap();
+            let expected = sigma * sigma * (m[0] + m[3] + m[5]);
+            ratio += l.error * l.error / expected;
+            est2 += l.error * l.error;
+            err2 += (0..3).map(|a| (l.pos[a] - x0[a]).powi(2)).sum::<f64>();
+        }
+        ratio /= samples as f64;
+        // s^2 / sigma^2 is chi-square(2N - 3) / (2N - 3): mean 1, sd 0.05 per sample, 0.002 for 500
+        assert!((ratio - 1.0).abs() < 0.015, "estimated / true variance {ratio}");
+        // calibrated: the mean squared error over 500 samples (sd 4 %) matches the estimate
+        assert!((err2 / est2 - 1.0).abs() < 0.15, "squared error {err2} vs estimate {est2}");
+    }
+
+    #[test]
+    fn trim_factor_is_the_trimmed_rayleigh_second_moment() {
+        // distances of lines with a 2-D Gaussian offset are Rayleigh; the
+        // mean d^2 of the nearest fraction q is 2 sigma^2 c(q)
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
+        let mut d2: Vec<f64> = (0..400_000).map(|_| normal(&mut rng).powi(2) + normal(&mut rng).powi(2)).collect();
+        d2.sort_by(|a, b| a.total_cmp(b));
+        for q in [0.3, 0.5, 0.8, 0.95, 1.0] {
+            let k = ((q * d2.len() as f64) as usize).min(d2.len());
+            let m = d2[..k].iter().sum::<f64>() / k as f64 / 2.0;
+            assert!((m / trim_factor(q) - 1.0).abs() < 0.01, "q {q}: {m} vs {}", trim_factor(q));
+        }
+    }
+
+    #[test]
+    fn fopt_parses_fractions_and_auto() {
+        assert_eq!("auto".parse::<Fopt>(), Ok(Fopt::Auto));
+        assert_eq!("0.25".parse::<Fopt>(), Ok(Fopt::Fixed(0.25)));
+        assert_eq!("x".parse::<Fopt>().unwrap_err().to_string(), "`x` is neither a number nor `auto`");
+        assert_eq!("1.5".parse::<Fopt>().unwrap_err().to_string(), "f_opt must lie in (0, 1], got 1.5");
+        assert_eq!(Fopt::Fixed(0.5).to_string(), "0.5");
+    }
 }

@@ -1,14 +1,15 @@
-//! The PEPT camera: two parallel planar detector heads facing each other
-//! across the bed (`instruments.md`, PEPT), as defined in
+//! The PEPT camera (docs/pept.md, Emulator): two parallel planar detector
+//! heads facing each other across the bed, as defined in
 //! `instruments/pept_*.toml`. Frame: y is the axis between the heads, x the
 //! head width, z the head height (vertical).
 
 use crate::error::InputError;
+use crate::io::lookup;
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-/// The default camera (the seed's ADAC Forte style heads), built in so the
-/// emulator works from any working directory.
+/// The default camera (ADAC Forte style heads), built in so the emulator
+/// works from any working directory.
 pub const DEFAULT_CAMERA_NAME: &str = "pept_forte";
 const DEFAULT_CAMERA_TOML: &str = include_str!("../../../instruments/pept_forte.toml");
 
@@ -34,7 +35,7 @@ pub struct CameraDef {
     pub energy_window_kev: [f64; 2],
     /// Probability that a 511 keV photon reaching a head face is recorded inside the window.
     pub photon_efficiency: f64,
-    /// Height of the bed bottom above the heads' lower edge, m (0.10 in the seed).
+    /// Height of the bed bottom above the heads' lower edge, m (0.10 for `pept_forte`).
     pub bed_bottom_above_lower_edge_m: f64,
 }
 
@@ -68,39 +69,21 @@ impl CameraDef {
     }
 }
 
-/// Resolve a camera by name (`instruments/<name>.toml` next to the working
-/// directory or one level above the case file) or by path. The built-in
-/// default is used when `pept_forte` is not found on disk.
-pub fn load_camera(name: &str, case_path: Option<&Path>) -> Result<(CameraDef, PathBuf), InputError> {
-    let mut candidates: Vec<PathBuf> = Vec::new();
-    if name.ends_with(".toml") || name.contains('/') {
-        candidates.push(PathBuf::from(name));
-        if let Some(dir) = case_path.and_then(|p| p.parent()) {
-            candidates.push(dir.join(name));
+/// Resolve a camera by name or path with the crate's one lookup rule
+/// ([`crate::io::lookup`]: `instruments/<name>.toml` beside or above the case
+/// file, then in the working directory). The built-in default is used when
+/// `pept_forte` is not found on disk. A camera that is not found is an error
+/// about `field` of the case file (or of the command line without one).
+pub fn load_camera(reference: &str, case_path: Option<&Path>, field: &str) -> Result<CameraDef, InputError> {
+    let origin = case_path.unwrap_or(Path::new(crate::error::COMMAND_LINE));
+    match lookup::require(reference, case_path, origin, field, "PEPT camera") {
+        Ok(file) => {
+            let text = std::fs::read_to_string(&file).map_err(|e| InputError::new(&file, "", format!("cannot read: {e}")))?;
+            parse_camera(&file, &text)
         }
-    } else {
-        candidates.push(Path::new("instruments").join(format!("{name}.toml")));
-        if let Some(dir) = case_path.and_then(|p| p.parent()) {
-            candidates.push(dir.join("..").join("instruments").join(format!("{name}.toml")));
-            candidates.push(dir.join("instruments").join(format!("{name}.toml")));
-        }
+        Err(_) if reference == DEFAULT_CAMERA_NAME => parse_camera(Path::new("<built-in instruments/pept_forte.toml>"), DEFAULT_CAMERA_TOML),
+        Err(e) => Err(e),
     }
-    for c in &candidates {
-        if c.is_file() {
-            let text = std::fs::read_to_string(c).map_err(|e| InputError::new(c, "", format!("cannot read: {e}")))?;
-            let def = parse_camera(c, &text)?;
-            return Ok((def, c.clone()));
-        }
-    }
-    if name == DEFAULT_CAMERA_NAME {
-        let p = PathBuf::from("<built-in instruments/pept_forte.toml>");
-        return Ok((parse_camera(&p, DEFAULT_CAMERA_TOML)?, p));
-    }
-    Err(InputError::new(
-        case_path.unwrap_or(Path::new(name)),
-        "camera",
-        format!("PEPT camera `{name}` not found (looked for {})", candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", ")),
-    ))
 }
 
 pub fn parse_camera(path: &Path, text: &str) -> Result<CameraDef, InputError> {

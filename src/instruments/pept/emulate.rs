@@ -1,7 +1,7 @@
 //! The PEPT emulator: 18F decays of a tracer moving along a trajectory,
 //! positron range, back-to-back 511 keV photons with acollinearity,
 //! acceptance by both heads, hit blur, scattered and random coincidences,
-//! time stamps (`instruments.md`, PEPT, Emulator).
+//! time stamps (docs/pept.md, Emulator).
 //!
 //! Decays form a Poisson process in continuous time with rate
 //! R(t) = A0 exp(-ln2 t / T_half) b eps^2, A0 the activity at t = 0 (Bq),
@@ -15,11 +15,14 @@
 use super::camera::Camera;
 use super::lor::Lor;
 use super::track::Trajectory;
+use crate::io::table::TableWriter;
+use anyhow::Result;
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::Serialize;
+use std::path::Path;
 
 /// 18F half-life, s (109.8 min).
 pub const F18_HALF_LIFE_S: f64 = 109.8 * 60.0;
@@ -203,6 +206,24 @@ pub struct Emulated {
     pub kind: Vec<LorKind>,
     /// Decays generated (before acceptance).
     pub decays: u64,
+}
+
+impl Emulated {
+    /// Number of recorded lines of kind `k`.
+    pub fn count(&self, k: LorKind) -> usize {
+        self.kind.iter().filter(|x| **x == k).count()
+    }
+
+    /// Write the kind of each line, in the LoR file's order: a `kind` column
+    /// of codes 0 true, 1 scattered, 2 random.
+    pub fn write_kinds(&self, path: &Path) -> Result<()> {
+        let mut w = TableWriter::create(path)?;
+        w.header(["kind"])?;
+        for k in &self.kind {
+            w.row(&[*k as u8])?;
+        }
+        w.finish()
+    }
 }
 
 /// Emulate the LoRs of a tracer following `traj` over its whole time span.

@@ -1,31 +1,36 @@
-//! The PEPT instrument inside `spoutlab run`: record the chosen tracer
-//! particles every `record_interval_s`, then (in `finish`) chain their
-//! trajectories into one long measurement, emulate the LoRs, locate, track,
-//! map and score against the truth, including the all-particle Eulerian
-//! velocity map accumulated during the run.
+//! The PEPT instrument inside `spoutlab run` (docs/pept.md, Ground truth):
+//! record the chosen tracer particles every `record_interval_s` and feed
+//! all particles into the Eulerian truth maps every `truth_map_interval_s`;
+//! then (in `finish`) chain the tracers' trajectories into one long
+//! measurement, emulate its LoRs, analyse them like a camera's file, and
+//! score locations, velocities and maps against the truth.
 
-use super::birmingham::{locate_all, prepare, Fopt, LocateOpts};
+use super::analyse::{analyse, AnalyseOpts, Analysis};
+use super::birmingham::{Fopt, LocateOpts};
 use super::camera::{load_camera, Camera};
-use super::emulate::{emulate, EmuParams, LorKind};
-use super::maps::{map_error, occupancy, Grid, Plane, VelocityMap};
-use super::post::{build_track, TrackOpts};
-use super::scoring::{location_metrics, score_locations, score_velocities};
+use super::emulate::{emulate, EmuParams, Emulated};
+use super::lor::write_lors;
+use super::maps::{bed_grids, occupancy, Grid, VelocityMap};
+use super::plots;
+use super::post::TrackOpts;
+use super::score::{
+    map_convergence, map_error, score_locations, score_velocities, write_convergence, ConvergencePoint, EmulationMetrics, LocateMetrics, LocationMetrics,
+    MapMetrics, NothingRecorded, PeptMetrics, TrackMetrics, MAP_MIN_SAMPLES,
+};
 use super::track::Trajectory;
-use super::{locations, lor, plots};
 use crate::config::domain_bounds;
 use crate::config::{case::Domain, Case};
 use crate::error::InputError;
-use crate::instruments::FloatMetrics;
 use crate::instruments::{Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
 use crate::plot::{chart, Axes, Series};
-use crate::report::Metrics;
+use crate::report::{metrics_of, Metrics};
+use crate::runtime::clock::Stopwatch;
 use anyhow::Result;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Deserialize;
 use std::path::Path;
-use std::time::Instant;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
@@ -90,17 +95,22 @@ pub struct PeptConfig {
     /// Simulated time before which nothing is recorded (skip a transient), s.
     #[serde(default)]
     pub start_s: f64,
+    /// Positron range, rms per axis, mm.
     #[serde(default = "d_pr")]
     pub positron_range_rms_mm: f64,
+    /// Acollinearity of the photon pair, FWHM, degrees.
     #[serde(default = "d_acol")]
     pub acollinearity_fwhm_deg: f64,
+    /// Fractions of the recorded lines that are random and scattered coincidences.
     #[serde(default)]
     pub random_fraction: f64,
     #[serde(default)]
     pub scatter_fraction: f64,
+    /// Mean photon path before a scatter, mm.
     #[serde(default = "d_scd")]
     pub scatter_distance_mm: f64,
-    /// Birmingham method: LoRs per sample, overlap, f_opt (number or "auto").
+    /// Birmingham method: LoRs per sample, LoRs shared by consecutive
+    /// samples, f_opt (a fraction or "auto").
     #[serde(default = "d_sample")]
     pub sample_size: usize,
     #[serde(default)]
@@ -115,6 +125,7 @@ pub struct PeptConfig {
     pub truth_map_interval_s: f64,
 }
 
+/// The tracers' samples: times (s), and per tracer positions (m) and velocities (m/s).
 struct Recorded {
     t: Vec<f64>,
     pos: Vec<Vec<[f64; 3]>>,
@@ -136,9 +147,36 @@ pub struct PeptInstrument {
     next_truth: f64,
 }
 
+/// Check the case's `[instruments.pept]` table (`field`) and place the camera and the map grids on the bed.
 pub fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Result<PeptInstrument, InputError> {
     let cfg: PeptConfig = crate::instruments::parse_table(path, table, field)?;
-    let bad = |f: &str, m: String| InputError::new(path, format!("{field}.{f}"), m);
+    let fopt = check(&cfg, |f, m| InputError::new(path, format!("{field}.{f}"), m))?;
+    let def = load_camera(&cfg.camera, Some(path), &format!("{field}.camera"))?;
+    let (lo, hi) = domain_bounds(&case.domain);
+    let camera = Camera::on_bed(def, 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]));
+    let column = match case.domain {
+        Domain::Cylinder { diameter_m, .. } => Some(diameter_m),
+        _ => None,
+    };
+    let (grid_xz, grid_rz) = bed_grids(lo, hi, hi[2].min(camera.z_range[1]), cfg.cell_mm * 1e-3, column);
+    Ok(PeptInstrument {
+        fopt,
+        camera,
+        seed: case.seed ^ 0x005E_ED0F_9E97,
+        tracer_idx: Vec::new(),
+        tracer_ids: cfg.tracer_ids.clone(),
+        rec: Recorded { t: Vec::new(), pos: Vec::new(), vel: Vec::new() },
+        truth_xz: VelocityMap::new(grid_xz),
+        truth_rz: grid_rz.map(VelocityMap::new),
+        grid_xz,
+        grid_rz,
+        next_truth: cfg.start_s,
+        cfg,
+    })
+}
+
+/// The table's own checks; returns its f_opt. `bad(field, problem)` makes the error.
+fn check(cfg: &PeptConfig, bad: impl Fn(&str, String) -> InputError) -> Result<Fopt, InputError> {
     let pos = |f: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(bad(f, format!("must be a positive finite number, got {v}"))) };
     pos("activity_mbq", cfg.activity_mbq)?;
     pos("record_interval_s", cfg.record_interval_s)?;
@@ -165,45 +203,11 @@ pub fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) -> Resu
     if cfg.tracer_ids.is_empty() && cfg.tracers == 0 {
         return Err(bad("tracers", "must be at least 1".into()));
     }
-    let fopt = match &cfg.fopt {
-        FoptValue::Num(v) => format!("{v}").parse::<Fopt>(),
+    match &cfg.fopt {
+        FoptValue::Num(v) => Fopt::fixed(*v),
         FoptValue::Text(s) => s.parse::<Fopt>(),
     }
-    .map_err(|e| bad("fopt", e))?;
-    let (def, _) = load_camera(&cfg.camera, Some(path)).map_err(|e| if e.field.is_empty() { bad("camera", e.to_string()) } else { e })?;
-    let (lo, hi) = domain_bounds(&case.domain);
-    let camera = Camera::on_bed(def, 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]));
-    let c = cfg.cell_mm * 1e-3;
-    let ztop = hi[2].min(camera.z_range[1]);
-    let nx = ((hi[0] - lo[0]) / c).ceil().max(1.0) as usize;
-    let nz = ((ztop - lo[2]) / c).ceil().max(1.0) as usize;
-    let grid_xz = Grid { plane: Plane::Xz, lo: [lo[0], lo[2]], cell: [(hi[0] - lo[0]) / nx as f64, c], n: [nx, nz] };
-    let grid_rz = match case.domain {
-        Domain::Cylinder { diameter_m, .. } => {
-            let nr = ((0.5 * diameter_m) / c).ceil().max(1.0) as usize;
-            Some(Grid {
-                plane: Plane::Rz { xc: 0.5 * diameter_m, yc: 0.5 * diameter_m },
-                lo: [0.0, lo[2]],
-                cell: [0.5 * diameter_m / nr as f64, c],
-                n: [nr, nz],
-            })
-        }
-        _ => None,
-    };
-    Ok(PeptInstrument {
-        fopt,
-        camera,
-        seed: case.seed ^ 0x005E_ED0F_9E97,
-        tracer_idx: Vec::new(),
-        tracer_ids: cfg.tracer_ids.clone(),
-        rec: Recorded { t: Vec::new(), pos: Vec::new(), vel: Vec::new() },
-        truth_xz: VelocityMap::new(grid_xz),
-        truth_rz: grid_rz.map(VelocityMap::new),
-        grid_xz,
-        grid_rz,
-        next_truth: cfg.start_s,
-        cfg,
-    })
+    .map_err(|e| bad("fopt", e.to_string()))
 }
 
 impl PeptInstrument {
@@ -237,7 +241,8 @@ impl PeptInstrument {
         Ok(())
     }
 
-    /// The chained measurement: tracer k's recorded trajectory shifted to start where tracer k-1's ended.
+    /// The chained measurement: tracer k's recorded trajectory shifted to
+    /// start where tracer k-1's ended; and the length of one segment, s.
     fn chained(&self) -> (Trajectory, f64) {
         let mut tr = Trajectory::default();
         let n = self.rec.t.len();
@@ -254,6 +259,95 @@ impl PeptInstrument {
             }
         }
         (tr, seg_len)
+    }
+
+    fn emu_params(&self) -> EmuParams {
+        EmuParams {
+            activity_mbq: self.cfg.activity_mbq,
+            positron_range_rms_mm: self.cfg.positron_range_rms_mm,
+            acollinearity_fwhm_deg: self.cfg.acollinearity_fwhm_deg,
+            random_fraction: self.cfg.random_fraction,
+            scatter_fraction: self.cfg.scatter_fraction,
+            scatter_distance_mm: self.cfg.scatter_distance_mm,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+
+    /// The raw data and the truth: `lors.csv`, `lors_kind.csv`,
+    /// `truth_trajectory.csv` and `meta.json` (camera placement, emulator
+    /// settings, chaining).
+    fn write_raw(&self, dir: &Path, traj: &Trajectory, seg_len: f64, em: &Emulated, ep: &EmuParams) -> Result<()> {
+        write_lors(&dir.join("lors.csv"), &em.lors)?;
+        em.write_kinds(&dir.join("lors_kind.csv"))?;
+        traj.write_csv(&dir.join("truth_trajectory.csv"))?;
+        let join_times_ms: Vec<f64> = traj.joins().iter().map(|j| j.1 * 1e3).collect();
+        let c = &self.camera;
+        let meta = serde_json::json!({
+            "camera": c.def.name,
+            "frame": "bed (domain) coordinates in mm, lower corner at the origin; y is the axis between the heads",
+            "head_planes_y_mm": [c.y1 * 1e3, c.y2 * 1e3],
+            "head_x_mm": [c.x_range[0] * 1e3, c.x_range[1] * 1e3],
+            "head_z_mm": [c.z_range[0] * 1e3, c.z_range[1] * 1e3],
+            "emulator": ep,
+            "chained": self.tracer_ids.len() > 1,
+            "note": "long measurement emulated by concatenating the trajectories of several simulated particles (ergodic equivalent); segment k of truth_trajectory.csv is particle particle_id, and the position jumps at each join",
+            "tracer_ids": self.tracer_ids,
+            "segment_length_s": seg_len,
+            "join_times_ms": join_times_ms,
+            "lors": em.lors.len(),
+            "decays": em.decays,
+            "kind_codes": {"0": "true", "1": "scattered", "2": "random"},
+        });
+        write_atomic(&dir.join("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())
+    }
+
+    /// Velocity maps of the track against the truth maps: CSVs, plots, scores.
+    fn maps(&self, dir: &Path, plots_dir: &Path, an: &Analysis) -> Result<MapMetrics> {
+        let track = &an.track;
+        let pept_xz = VelocityMap::from_velocities(self.grid_xz, &track.velocities);
+        let occ_xz = occupancy(&self.grid_xz, &track.points);
+        pept_xz.write_csv(&dir.join("map_xz.csv"), Some(&occ_xz), 1)?;
+        self.truth_xz.write_csv(&dir.join("truth_map_xz.csv"), None, 1)?;
+        let xz = map_error(&pept_xz, &self.truth_xz, MAP_MIN_SAMPLES);
+        std::fs::create_dir_all(plots_dir)?;
+        plots::maps(plots_dir, "pept_map_xz", "PEPT", &pept_xz, Some(&occ_xz), MAP_MIN_SAMPLES)?;
+        plots::maps(plots_dir, "pept_truth_map_xz", "All-particle truth:", &self.truth_xz, None, 1)?;
+        let rz = match (self.grid_rz, &self.truth_rz) {
+            (Some(g), Some(t)) => {
+                let pept_rz = VelocityMap::from_velocities(g, &track.velocities);
+                let occ_rz = occupancy(&g, &track.points);
+                pept_rz.write_csv(&dir.join("map_rz.csv"), Some(&occ_rz), 1)?;
+                t.write_csv(&dir.join("truth_map_rz.csv"), None, 1)?;
+                plots::maps(plots_dir, "pept_map_rz", "PEPT", &pept_rz, Some(&occ_rz), MAP_MIN_SAMPLES)?;
+                plots::maps(plots_dir, "pept_truth_map_rz", "All-particle truth:", t, None, 1)?;
+                Some(map_error(&pept_rz, t, MAP_MIN_SAMPLES))
+            }
+            _ => None,
+        };
+        Ok(MapMetrics::new(xz, rz))
+    }
+
+    /// Map error against measurement duration: `map_convergence.csv` and its plot.
+    fn convergence(&self, dir: &Path, plots_dir: &Path, an: &Analysis, seg_len: f64) -> Result<()> {
+        let rz = match (self.grid_rz, &self.truth_rz) {
+            (Some(g), Some(t)) => Some((g, t)),
+            _ => None,
+        };
+        let conv: Vec<ConvergencePoint> = map_convergence(&an.track.velocities, seg_len, self.tracer_ids.len(), (self.grid_xz, &self.truth_xz), rz);
+        write_convergence(&dir.join("map_convergence.csv"), &conv)?;
+        let mut series = vec![Series::line("(x, z) map", conv.iter().map(|c| (c.measurement_s, c.xz_rel_error)).collect())];
+        if self.grid_rz.is_some() {
+            series.push(Series::line("(r, z) map", conv.iter().map(|c| (c.measurement_s, c.rz_rel_error)).collect()));
+        }
+        chart(
+            &plots_dir.join("pept_map_convergence.png"),
+            "PEPT velocity map vs all-particle Eulerian truth",
+            "measurement duration [s]",
+            "relative error",
+            &series,
+            Axes { log_x: true, log_y: true },
+        )
     }
 }
 
@@ -293,145 +387,33 @@ impl Observer for PeptInstrument {
 }
 
 impl Instrument for PeptInstrument {
+    /// Emulate the chained measurement, analyse it, and score it against
+    /// the truth (docs/pept.md, Metrics).
     fn finish(&mut self, dir: &Path, plots_dir: &Path) -> Result<Metrics> {
-        let mut report = FloatMetrics::default();
-        self.finish_into(dir, plots_dir, &mut report)?;
-        Ok(report.into_metrics())
-    }
-}
-
-impl PeptInstrument {
-    fn finish_into(&mut self, dir: &Path, plots_dir: &Path, report: &mut FloatMetrics) -> Result<()> {
         std::fs::create_dir_all(dir)?;
-        let m = &mut report.metrics;
         let (traj, seg_len) = self.chained();
         if traj.len() < 2 {
-            m.insert("lors".into(), 0.0);
-            return Ok(());
+            return Ok(metrics_of(&NothingRecorded { lors: 0 }));
         }
-        let ep = EmuParams {
-            activity_mbq: self.cfg.activity_mbq,
-            positron_range_rms_mm: self.cfg.positron_range_rms_mm,
-            acollinearity_fwhm_deg: self.cfg.acollinearity_fwhm_deg,
-            random_fraction: self.cfg.random_fraction,
-            scatter_fraction: self.cfg.scatter_fraction,
-            scatter_distance_mm: self.cfg.scatter_distance_mm,
-            seed: self.seed,
-            ..Default::default()
-        };
-        let t_emu = Instant::now();
+        let segments = self.tracer_ids.len();
+        let ep = self.emu_params();
+        let sw = Stopwatch::start();
         let em = emulate(&traj, &self.camera, &ep);
-        m.insert("emulate_s".into(), t_emu.elapsed().as_secs_f64());
-        lor::write_lors(&dir.join("lors.csv"), &em.lors)?;
-        let kinds: String = std::iter::once("kind\n".to_string()).chain(em.kind.iter().map(|k| format!("{}\n", *k as u8))).collect();
-        write_atomic(&dir.join("lors_kind.csv"), kinds.as_bytes())?;
-        traj.write_csv(&dir.join("truth_trajectory.csv"))?;
+        let emulation = EmulationMetrics::new(&em, &traj, segments, seg_len, sw.elapsed().wall_s);
+        self.write_raw(dir, &traj, seg_len, &em, &ep)?;
         let joins: Vec<f64> = traj.joins().iter().map(|j| j.1).collect();
-        let meta = serde_json::json!({
-            "camera": self.camera.def.name,
-            "frame": "bed (domain) coordinates in mm, lower corner at the origin; y is the axis between the heads",
-            "head_planes_y_mm": [self.camera.y1 * 1e3, self.camera.y2 * 1e3],
-            "head_x_mm": [self.camera.x_range[0] * 1e3, self.camera.x_range[1] * 1e3],
-            "head_z_mm": [self.camera.z_range[0] * 1e3, self.camera.z_range[1] * 1e3],
-            "emulator": ep,
-            "chained": self.tracer_ids.len() > 1,
-            "note": "long measurement emulated by concatenating the trajectories of several simulated particles (ergodic equivalent); segment k of truth_trajectory.csv is particle particle_id, and the position jumps at each join",
-            "tracer_ids": self.tracer_ids,
-            "segment_length_s": seg_len,
-            "join_times_ms": joins.iter().map(|j| j * 1e3).collect::<Vec<_>>(),
-            "lors": em.lors.len(),
-            "decays": em.decays,
-            "kind_codes": {"0": "true", "1": "scattered", "2": "random"},
-        });
-        write_atomic(&dir.join("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
-        let ntrue = em.kind.iter().filter(|k| **k == LorKind::True).count();
-        m.insert("lors".into(), em.lors.len() as f64);
-        m.insert("decays".into(), em.decays as f64);
-        m.insert("lor_rate_per_s".into(), em.lors.len() as f64 / (traj.t[traj.len() - 1] - traj.t[0]).max(1e-12));
-        m.insert("true_lor_fraction".into(), ntrue as f64 / em.lors.len().max(1) as f64);
-        m.insert("measurement_s".into(), seg_len * self.tracer_ids.len() as f64);
-        m.insert("segments".into(), self.tracer_ids.len() as f64);
-        // locate
-        let lines = prepare(&em.lors);
-        let o = LocateOpts { sample: self.cfg.sample_size, overlap: self.cfg.overlap, fopt: self.fopt, max_error: None };
-        let t_loc = Instant::now();
-        let res = locate_all(&lines, &o);
-        let dt_loc = t_loc.elapsed().as_secs_f64();
-        locations::write_locations(&dir.join("locations.csv"), &res.locations)?;
-        m.insert("locate_s".into(), dt_loc);
-        m.insert("locations".into(), res.locations.len() as f64);
-        m.insert("locations_per_s".into(), res.locations.len() as f64 / dt_loc.max(1e-9));
-        m.insert("locations_valid".into(), res.locations.iter().filter(|l| l.valid).count() as f64);
-        m.insert("fopt_used".into(), res.fopt);
-        if let Some(a) = res.auto {
-            m.insert("good_fraction_estimated".into(), a.good_fraction);
-        }
-        let sc = score_locations(&res.locations, &traj, true);
-        location_metrics("location_", &sc, m);
-        // track, velocity
-        let track = build_track(&res.locations, &TrackOpts { joins: joins.clone(), ..Default::default() });
-        locations::write_track(&dir.join("track.csv"), &track)?;
-        locations::write_velocities(&dir.join("velocities.csv"), &track.velocities)?;
-        let vs = score_velocities(&track.velocities, &traj);
-        m.insert("velocity_samples".into(), vs.n as f64);
-        m.insert("velocity_rms_3d_mm_s".into(), vs.rms_3d_mm_s);
-        m.insert("velocity_mean_speed_rel_error".into(), vs.mean_speed_rel_error);
-        m.insert("track_removed_fov".into(), track.removed_fov as f64);
-        m.insert("track_exits".into(), track.exits as f64);
-        // maps
-        let pept_xz = VelocityMap::from_velocities(self.grid_xz, &track.velocities);
-        let occ_xz = occupancy(&self.grid_xz, &track.points);
-        pept_xz.write_csv(&dir.join("map_xz.csv"), Some(&occ_xz), 1)?;
-        self.truth_xz.write_csv(&dir.join("truth_map_xz.csv"), None, 1)?;
-        let (e_xz, cov_xz) = map_error(&pept_xz, &self.truth_xz, 3);
-        m.insert("map_xz_rel_error".into(), e_xz);
-        m.insert("map_xz_coverage".into(), cov_xz);
-        std::fs::create_dir_all(plots_dir)?;
-        plots::maps(plots_dir, "pept_map_xz", "PEPT", &pept_xz, Some(&occ_xz), 3)?;
-        plots::maps(plots_dir, "pept_truth_map_xz", "All-particle truth:", &self.truth_xz, None, 1)?;
-        let mut conv: Vec<(f64, f64, f64)> = Vec::new();
-        let nseg = self.tracer_ids.len();
-        let mut ks: Vec<usize> = std::iter::successors(Some(1usize), |k| Some(k * 2)).take_while(|k| *k < nseg).collect();
-        ks.push(nseg);
-        for &k in &ks {
-            let tmax = k as f64 * seg_len;
-            let sub: Vec<_> = track.velocities.iter().filter(|v| v.t < tmax).cloned().collect();
-            let (e, _) = map_error(&VelocityMap::from_velocities(self.grid_xz, &sub), &self.truth_xz, 3);
-            let e_rz = match (self.grid_rz, &self.truth_rz) {
-                (Some(g), Some(t)) => map_error(&VelocityMap::from_velocities(g, &sub), t, 3).0,
-                _ => f64::NAN,
-            };
-            conv.push((tmax, e, e_rz));
-        }
-        if let (Some(g), Some(t)) = (self.grid_rz, &self.truth_rz) {
-            let pept_rz = VelocityMap::from_velocities(g, &track.velocities);
-            let occ_rz = occupancy(&g, &track.points);
-            pept_rz.write_csv(&dir.join("map_rz.csv"), Some(&occ_rz), 1)?;
-            t.write_csv(&dir.join("truth_map_rz.csv"), None, 1)?;
-            let (e, c) = map_error(&pept_rz, t, 3);
-            m.insert("map_rz_rel_error".into(), e);
-            m.insert("map_rz_coverage".into(), c);
-            plots::maps(plots_dir, "pept_map_rz", "PEPT", &pept_rz, Some(&occ_rz), 3)?;
-            plots::maps(plots_dir, "pept_truth_map_rz", "All-particle truth:", t, None, 1)?;
-        }
-        let mut s = String::from("measurement_s,map_xz_rel_error,map_rz_rel_error\n");
-        for c in &conv {
-            s.push_str(&format!("{:.4},{:.5},{:.5}\n", c.0, c.1, c.2));
-        }
-        write_atomic(&dir.join("map_convergence.csv"), s.as_bytes())?;
-        let mut series = vec![Series::line("(x, z) map", conv.iter().map(|c| (c.0, c.1)).collect())];
-        if self.grid_rz.is_some() {
-            series.push(Series::line("(r, z) map", conv.iter().map(|c| (c.0, c.2)).collect()));
-        }
-        chart(
-            &plots_dir.join("pept_map_convergence.png"),
-            "PEPT velocity map vs all-particle Eulerian truth",
-            "measurement duration [s]",
-            "relative error",
-            &series,
-            Axes { log_x: true, log_y: true },
-        )?;
-        plots::positions(plots_dir, "pept_positions", &res.locations, Some(&track), Some(&traj), Some(2.0 * seg_len))?;
-        Ok(())
+        let opts = AnalyseOpts {
+            locate: LocateOpts { sample: self.cfg.sample_size, overlap: self.cfg.overlap, fopt: self.fopt, max_error: None },
+            track: TrackOpts { joins, ..Default::default() },
+        };
+        let an = analyse(&em.lors, &opts);
+        an.write(dir)?;
+        let locate = LocateMetrics::new(&an.located, an.locate_time.wall_s);
+        let location = LocationMetrics::from(&score_locations(&an.located.locations, &traj, true));
+        let track = TrackMetrics::new(&an.track, &score_velocities(&an.track.velocities, &traj));
+        let maps = self.maps(dir, plots_dir, &an)?;
+        self.convergence(dir, plots_dir, &an, seg_len)?;
+        plots::positions(plots_dir, "pept_positions", &an.located.locations, Some(&an.track), Some(&traj), Some(2.0 * seg_len))?;
+        Ok(metrics_of(&PeptMetrics { emulation, locate, location, track, maps }))
     }
 }

@@ -1,15 +1,15 @@
-//! Lines of response (LoRs): the raw data of a PEPT camera, and their CSV
-//! form (`interface.md`): `t,x1,y1,z1,x2,y2,z2` per line, t in ms and
-//! positions in mm, comma or white-space separated, optional header line.
-//! This is the layout the public `pept` Python library reads
+//! Lines of response (LoRs): the raw data of a PEPT camera, and their file
+//! form (docs/pept.md, Files): `t,x1,y1,z1,x2,y2,z2` per line, t in ms (or
+//! s, named by a `t_s` header or chosen with `--time-unit s`) and positions
+//! in mm, comma or white-space separated, optional header line. This is the
+//! layout the `pept` Python library reads
 //! (`pept.LineData(np.loadtxt(..., delimiter=",", skiprows=1))`).
 //!
 //! Inside the crate a LoR is SI (s, m); conversion happens only here.
 
 use crate::error::InputError;
-use crate::io::atomic::write_atomic;
+use crate::io::table::{self, fmt::Fixed, Delimiter, Header, ReadSpec, TableWriter};
 use anyhow::Result;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// One line of response: time stamp (s) and the two detector hits (m).
@@ -26,7 +26,7 @@ pub enum TimeUnit {
     /// milliseconds (the interface default)
     #[default]
     Ms,
-    /// seconds (the `pept` library's and the peer generator's convention)
+    /// seconds (the `pept` library's convention)
     S,
 }
 
@@ -38,76 +38,19 @@ impl TimeUnit {
             TimeUnit::S => 1.0,
         }
     }
-}
 
-/// Split a data line on commas (when it has any) or white space.
-pub fn split_fields(line: &str) -> Vec<&str> {
-    if line.contains(',') {
-        line.split(',').map(|s| s.trim()).collect()
-    } else {
-        line.split_whitespace().collect()
+    /// Name of the time column of a LoR file in this unit.
+    pub fn column(self) -> &'static str {
+        match self {
+            TimeUnit::Ms => "t_ms",
+            TimeUnit::S => "t_s",
+        }
     }
 }
 
-/// A numeric table read from a CSV / white-space file: rows of finite
-/// numbers, with the header's names (empty when there was none) and the
-/// 1-based file line of each row.
-pub struct Table {
-    pub header: Vec<String>,
-    pub rows: Vec<Vec<f64>>,
-    pub lines: Vec<usize>,
-}
-
-/// Read a numeric table with at least `min_cols` columns (exactly
-/// `exact_cols` when given). A first non-empty line that does not parse as
-/// numbers is the header; `#` lines and blank lines are skipped. Any short
-/// row, text in a number or non-finite value is an [`InputError`] naming the
-/// line and column.
-pub fn read_table(path: &Path, min_cols: usize, exact_cols: Option<usize>) -> Result<Table, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
-    parse_table_text(path, &text, min_cols, exact_cols)
-}
-
-pub fn parse_table_text(path: &Path, text: &str, min_cols: usize, exact_cols: Option<usize>) -> Result<Table, InputError> {
-    let mut header = Vec::new();
-    let mut rows = Vec::new();
-    let mut lines = Vec::new();
-    let mut first = true;
-    for (k, raw) in text.lines().enumerate() {
-        let lineno = k + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let f = split_fields(line);
-        if first {
-            first = false;
-            if f.iter().any(|s| s.parse::<f64>().is_err()) && f.iter().any(|s| s.chars().next().is_some_and(|c| c.is_alphabetic() || c == '_')) {
-                header = f.iter().map(|s| s.trim_matches('"').to_string()).collect();
-                continue;
-            }
-        }
-        if f.len() < min_cols {
-            return Err(InputError::new(path, format!("line {lineno}"), format!("expected {min_cols} columns, found {}", f.len())));
-        }
-        if let Some(n) = exact_cols {
-            if f.len() != n {
-                return Err(InputError::new(path, format!("line {lineno}"), format!("expected {n} columns, found {}", f.len())));
-            }
-        }
-        let mut row = Vec::with_capacity(f.len());
-        for (c, s) in f.iter().enumerate() {
-            let v: f64 = s.parse().map_err(|_| InputError::new(path, format!("line {lineno}, column {}", c + 1), format!("`{s}` is not a number")))?;
-            if !v.is_finite() {
-                return Err(InputError::new(path, format!("line {lineno}, column {}", c + 1), format!("`{s}` is not a finite number")));
-            }
-            row.push(v);
-        }
-        rows.push(row);
-        lines.push(lineno);
-    }
-    Ok(Table { header, rows, lines })
-}
+/// How every PEPT table is read: comma or white-space separated, header
+/// detected (a first line that is not all numbers).
+pub const READ_SPEC: ReadSpec = ReadSpec::new(Delimiter::Auto, Header::Detect);
 
 /// Time unit named by a header's first column (`t_ms`, `t_s`), else `default`.
 pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
@@ -119,48 +62,96 @@ pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
 }
 
 /// Read a LoR file. The time unit comes from the header (`t_ms` / `t_s`)
-/// when it names one, else `unit`. Times must not decrease.
+/// when it names one, else `unit`. Every row has exactly 7 finite numbers;
+/// times must not decrease; the two hits of a line must differ. Errors name
+/// the line and column.
 pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
-    let tab = read_table(path, 7, Some(7))?;
-    let unit = header_time_unit(&tab.header, unit);
-    let ts = unit.to_s();
-    let mut out = Vec::with_capacity(tab.rows.len());
+    // Rows are collected in file units (the header, and so the unit, is
+    // known only at the end) and converted after.
+    let mut out: Vec<Lor> = Vec::new();
     let mut last = f64::NEG_INFINITY;
-    for (r, &ln) in tab.rows.iter().zip(&tab.lines) {
-        let t = r[0] * ts;
+    let header = table::for_each_row(path, READ_SPEC, |row| {
+        row.expect_at_least(7)?;
+        row.expect_len(7)?;
+        let t = row.f64(0)?;
+        let mut v = [0.0; 6];
+        for (c, x) in v.iter_mut().enumerate() {
+            *x = row.f64(c + 1)?;
+        }
         if t < last {
-            return Err(InputError::new(path, format!("line {ln}, column 1"), format!("time {} goes backwards (previous {})", r[0], last / ts)));
+            return Err(row.field_error(0, format!("time {t} goes backwards (previous {last})")));
         }
         last = t;
-        let p1 = [r[1] * 1e-3, r[2] * 1e-3, r[3] * 1e-3];
-        let p2 = [r[4] * 1e-3, r[5] * 1e-3, r[6] * 1e-3];
+        let p1 = [v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3];
+        let p2 = [v[3] * 1e-3, v[4] * 1e-3, v[5] * 1e-3];
         if p1 == p2 {
-            return Err(InputError::new(path, format!("line {ln}"), "both end points are the same: not a line"));
+            return Err(row.error("both end points are the same: not a line"));
         }
         out.push(Lor { t, p1, p2 });
-    }
+        Ok(())
+    })?;
     if out.is_empty() {
         return Err(InputError::new(path, "", "no lines of response in the file"));
+    }
+    let ts = header_time_unit(&header, unit).to_s();
+    for l in out.iter_mut() {
+        l.t *= ts;
     }
     Ok(out)
 }
 
-/// Write LoRs in the interface layout (t in ms, positions in mm).
+/// Write LoRs in the interface layout: t in ms (4 decimals), positions in mm
+/// (3 decimals).
 pub fn write_lors(path: &Path, lors: &[Lor]) -> Result<()> {
-    let mut s = String::with_capacity(lors.len() * 64 + 64);
-    s.push_str("t_ms,x1_mm,y1_mm,z1_mm,x2_mm,y2_mm,z2_mm\n");
+    write_lors_headed(path, lors, TimeUnit::Ms.column())
+}
+
+/// As [`write_lors`] with another name for the time column. The column
+/// holds `t x 1e3` with 4 decimals: callers writing another unit pass the
+/// lines with their times scaled to it (see [`super::synth`]).
+pub fn write_lors_headed(path: &Path, lors: &[Lor], time_column: &str) -> Result<()> {
+    let mut w = TableWriter::create(path)?;
+    w.header([time_column, "x1_mm", "y1_mm", "z1_mm", "x2_mm", "y2_mm", "z2_mm"])?;
+    let mm = |v: f64| Fixed::<3>(v * 1e3);
     for l in lors {
-        let _ = writeln!(
-            s,
-            "{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
-            l.t * 1e3,
-            l.p1[0] * 1e3,
-            l.p1[1] * 1e3,
-            l.p1[2] * 1e3,
-            l.p2[0] * 1e3,
-            l.p2[1] * 1e3,
-            l.p2[2] * 1e3
-        );
+        w.row(&(Fixed::<4>(l.t * 1e3), mm(l.p1[0]), mm(l.p1[1]), mm(l.p1[2]), mm(l.p2[0]), mm(l.p2[1]), mm(l.p2[2])))?;
     }
-    write_atomic(path, s.as_bytes())
+    w.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_names_the_unit_and_errors_name_line_and_column() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("l.csv");
+        std::fs::write(&p, "t_s,x1,y1,z1,x2,y2,z2\n0.5,1,-300,2,3,300,4\n0.75,1,-300,2,3,300,5\n").unwrap();
+        let l = read_lors(&p, TimeUnit::Ms).unwrap();
+        assert_eq!(l.len(), 2);
+        assert_eq!(l[1].t, 0.75);
+        assert_eq!(l[0].p2, [3.0 * 1e-3, 300.0 * 1e-3, 4.0 * 1e-3]);
+        std::fs::write(&p, "1 1 -300 2 3 300 4\n0.5 1 -300 2 3 300 4\n").unwrap();
+        let e = read_lors(&p, TimeUnit::Ms).unwrap_err().to_string();
+        assert!(e.ends_with("line 2, column 1: time 0.5 goes backwards (previous 1)"), "{e}");
+        std::fs::write(&p, "t_ms,x1,y1,z1,x2,y2,z2\n1,1,2,3,1,2,3\n").unwrap();
+        let e = read_lors(&p, TimeUnit::Ms).unwrap_err().to_string();
+        assert!(e.ends_with("line 2: both end points are the same: not a line"), "{e}");
+    }
+
+    #[test]
+    fn written_files_read_back() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("w.csv");
+        let lors = [Lor { t: 0.0012345, p1: [0.001, -0.3, 0.002], p2: [0.0035, 0.3, -0.004] }];
+        write_lors(&p, &lors).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(text, "t_ms,x1_mm,y1_mm,z1_mm,x2_mm,y2_mm,z2_mm\n1.2345,1.000,-300.000,2.000,3.500,300.000,-4.000\n");
+        let back = read_lors(&p, TimeUnit::S).unwrap();
+        assert!((back[0].t - 0.0012345).abs() < 1e-15);
+        for (a, b) in back[0].p2.iter().zip([0.0035, 0.3, -0.004]) {
+            assert!((a - b).abs() < 1e-15);
+        }
+    }
 }

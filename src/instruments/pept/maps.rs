@@ -1,14 +1,16 @@
-//! Time-averaged Eulerian maps from a tracer track: velocity on a vertical
-//! (x, z) grid (averaged over y), axisymmetric (r, z) velocity for round
-//! columns (all azimuths folded together, plotted mirrored about the axis),
-//! and occupancy sigma = N_cell (sum of dt in cell) / (sum of dt) [6.7]
-//! (1 = the tracer spends equal time everywhere). The same maps are filled
-//! with all particles of a simulation for the Eulerian truth.
+//! Time-averaged Eulerian maps from a tracer track (docs/pept.md, Maps and
+//! occupancy): velocity on a vertical (x, z) grid (averaged over y),
+//! axisymmetric (r, z) velocity for round columns (all azimuths folded
+//! together, plotted mirrored about the axis), each cell's mean the
+//! dt-weighted mean of the regression velocities in it, and occupancy
+//! sigma = N_cell (sum of dt in cell) / (sum of dt) [6.7] (1 = the tracer
+//! spends equal time everywhere). The same maps are filled with all
+//! particles of a simulation for the Eulerian truth.
 
 use super::post::{TrackPoint, VelocitySample};
-use crate::io::atomic::write_atomic;
+use crate::io::table::fmt::{Fixed, Sci};
+use crate::io::table::TableWriter;
 use anyhow::Result;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// Which plane a map lives in.
@@ -129,34 +131,76 @@ impl VelocityMap {
         (0..self.grid.cells()).map(|k| self.mean(k, min_count).map(|v| (v[0] * v[0] + v[2] * v[2]).sqrt()).unwrap_or(f64::NAN)).collect()
     }
 
+    /// Write the map: cell centre (mm), samples, weight (s), mean velocity
+    /// (mm/s; NaN below `min_count` samples) and occupancy (NaN when not given).
     pub fn write_csv(&self, path: &Path, occupancy: Option<&[f64]>, min_count: u64) -> Result<()> {
         let (h, comps) = match self.grid.plane {
             Plane::Xz => ("x_mm", ["vx_mm_s", "vy_mm_s", "vz_mm_s"]),
             Plane::Rz { .. } => ("r_mm", ["vr_mm_s", "vtheta_mm_s", "vz_mm_s"]),
         };
-        let mut s = format!("{h},z_mm,samples,weight_s,{},{},{},occupancy\n", comps[0], comps[1], comps[2]);
+        let mut w = TableWriter::create(path)?;
+        w.header([h, "z_mm", "samples", "weight_s", comps[0], comps[1], comps[2], "occupancy"])?;
         for j in 0..self.grid.n[1] {
             for i in 0..self.grid.n[0] {
                 let k = j * self.grid.n[0] + i;
                 let c = self.grid.centre(i, j);
                 let v = self.mean(k, min_count).unwrap_or([f64::NAN; 3]);
                 let occ = occupancy.map(|o| o[k]).unwrap_or(f64::NAN);
-                let _ = writeln!(
-                    s,
-                    "{:.3},{:.3},{},{:.6e},{:.4},{:.4},{:.4},{:.5}",
-                    c[0] * 1e3,
-                    c[1] * 1e3,
+                let mm_s = |x: f64| Fixed::<4>(x * 1e3);
+                w.row(&(
+                    Fixed::<3>(c[0] * 1e3),
+                    Fixed::<3>(c[1] * 1e3),
                     self.count[k],
-                    self.w[k],
-                    v[0] * 1e3,
-                    v[1] * 1e3,
-                    v[2] * 1e3,
-                    occ
-                );
+                    Sci::<6>(self.w[k]),
+                    mm_s(v[0]),
+                    mm_s(v[1]),
+                    mm_s(v[2]),
+                    Fixed::<5>(occ),
+                ))?;
             }
         }
-        write_atomic(path, s.as_bytes())
+        w.finish()
     }
+}
+
+/// Map grids over a bed with lower and upper corners `lo`, `hi` (m): the
+/// (x, z) grid spans the bed's width and rises to `z_top` in cells of about
+/// `cell` m (whole cells across the width, `cell` high); a round column of
+/// `column_diameter` also gets the (r, z) grid about its axis.
+pub fn bed_grids(lo: [f64; 3], hi: [f64; 3], z_top: f64, cell: f64, column_diameter: Option<f64>) -> (Grid, Option<Grid>) {
+    let nx = ((hi[0] - lo[0]) / cell).ceil().max(1.0) as usize;
+    let nz = ((z_top - lo[2]) / cell).ceil().max(1.0) as usize;
+    let xz = Grid { plane: Plane::Xz, lo: [lo[0], lo[2]], cell: [(hi[0] - lo[0]) / nx as f64, cell], n: [nx, nz] };
+    let rz = column_diameter.map(|d| {
+        let nr = ((0.5 * d) / cell).ceil().max(1.0) as usize;
+        Grid { plane: Plane::Rz { xc: 0.5 * d, yc: 0.5 * d }, lo: [0.0, lo[2]], cell: [0.5 * d / nr as f64, cell], n: [nr, nz] }
+    });
+    (xz, rz)
+}
+
+/// Map grids around a track (no bed known): square cells of `cell` m on a
+/// lattice through the origin, covering every point; the (r, z) axis at
+/// `axis` (x, y in m), else at the points' mean position.
+pub fn track_grids(points: &[TrackPoint], cell: f64, axis: Option<[f64; 2]>) -> (Grid, Grid) {
+    let c = cell;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in points {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p.pos[a]);
+            hi[a] = hi[a].max(p.pos[a]);
+        }
+    }
+    let snap = |v: f64| (v / c).floor() * c;
+    let nx = (((hi[0] - snap(lo[0])) / c).floor() as usize + 1).max(1);
+    let nz = (((hi[2] - snap(lo[2])) / c).floor() as usize + 1).max(1);
+    let xz = Grid { plane: Plane::Xz, lo: [snap(lo[0]), snap(lo[2])], cell: [c, c], n: [nx, nz] };
+    let [xc, yc] = axis.unwrap_or_else(|| {
+        let n = points.len() as f64;
+        [points.iter().map(|p| p.pos[0]).sum::<f64>() / n, points.iter().map(|p| p.pos[1]).sum::<f64>() / n]
+    });
+    let rmax = points.iter().map(|p| ((p.pos[0] - xc).powi(2) + (p.pos[1] - yc).powi(2)).sqrt()).fold(0.0, f64::max);
+    let rz = Grid { plane: Plane::Rz { xc, yc }, lo: [0.0, snap(lo[2])], cell: [c, c], n: [((rmax / c).floor() as usize + 1).max(1), nz] };
+    (xz, rz)
 }
 
 /// Occupancy [6.7]: sigma_k = N_cell T_k / T, T_k the time spent in cell k
@@ -173,27 +217,6 @@ pub fn occupancy(grid: &Grid, points: &[TrackPoint]) -> Vec<f64> {
     }
     let nc = grid.cells() as f64;
     tk.iter().map(|t| if total > 0.0 { nc * t / total } else { f64::NAN }).collect()
-}
-
-/// Relative error |v_meas - v_true| / |v_true| over the cells where both
-/// maps have at least `min_count` samples (all three components), and the
-/// fraction of the truth's cells that the measurement covers.
-pub fn map_error(meas: &VelocityMap, truth: &VelocityMap, min_count: u64) -> (f64, f64) {
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    let mut truth_cells = 0usize;
-    let mut both = 0usize;
-    for k in 0..truth.grid.cells() {
-        if let Some(vt) = truth.mean(k, 1) {
-            truth_cells += 1;
-            if let Some(vm) = meas.mean(k, min_count) {
-                both += 1;
-                a.extend_from_slice(&vm);
-                b.extend_from_slice(&vt);
-            }
-        }
-    }
-    let err = if a.is_empty() { f64::NAN } else { crate::score::relative_error(&a, &b) };
-    (err, if truth_cells > 0 { both as f64 / truth_cells as f64 } else { f64::NAN })
 }
 
 /// Mirror an (r, z) field about the axis for plotting: 2 nr columns, the

@@ -1,7 +1,8 @@
-//! Post-processing of located positions: removal of the readings around
-//! field-of-view exits and returns, cubic smoothing spline in time
-//! ([`super::spline`]), and velocity by linear least-squares regression over
-//! 6 consecutive positions [5.1] (instruments.md, PEPT, Analysis).
+//! Post-processing of located positions (docs/pept.md, Post-processing):
+//! removal of the readings around field-of-view exits and returns, cubic
+//! smoothing spline in time ([`super::spline`]), and velocity by linear
+//! least-squares regression over 6 consecutive positions [5.1],
+//! v = sum (t_i - t_m)(x_i - x_m) / sum (t_i - t_m)^2.
 
 use super::birmingham::Location;
 use super::spline;
@@ -126,49 +127,44 @@ pub fn regression_velocities(points: &[TrackPoint], w: usize) -> Vec<VelocitySam
     out
 }
 
-/// From locations to a track: drop rejected locations and those at
-/// field-of-view exits/returns, split into segments at gaps and joins,
-/// smooth each segment with the spline, and compute regression velocities.
-pub fn build_track(locs: &[Location], o: &TrackOpts) -> Track {
-    let mut tr = Track::default();
+/// Break between two consecutive kept locations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Break {
+    None,
+    /// A gap longer than `gap_factor` median steps: the tracer left the field of view.
+    Exit,
+    /// A join of chained trajectories.
+    Join,
+}
+
+/// The valid locations whose sample does not straddle a join, in time
+/// order; counts the others into `tr`.
+fn usable<'a>(locs: &'a [Location], joins: &[f64], tr: &mut Track) -> Vec<&'a Location> {
     let mut kept: Vec<&Location> = Vec::with_capacity(locs.len());
     for l in locs {
         if !l.valid {
             tr.removed_invalid += 1;
             continue;
         }
-        if o.joins.iter().any(|&j| j > l.t_first && j <= l.t_last) {
+        if joins.iter().any(|&j| j > l.t_first && j <= l.t_last) {
             tr.removed_fov += 1;
             continue;
         }
         kept.push(l);
     }
     kept.sort_by(|a, b| a.t.total_cmp(&b.t));
-    if kept.is_empty() {
-        return tr;
-    }
-    let dts: Vec<f64> = kept.windows(2).map(|w| w[1].t - w[0].t).collect();
-    let dt_med = median(dts.clone());
-    let dur_med = median(kept.iter().map(|l| l.t_last - l.t_first).collect());
-    // break kinds between k and k+1: 0 none, 1 gap (exit/return), 2 join
+    kept
+}
+
+/// Which locations to drop: samples that lasted over `gap_factor` median
+/// durations (the tracer was partly out of view), and `drop` readings either
+/// side of each exit; counts the exits into `tr`.
+fn dropped(kept: &[&Location], brk: &[Break], o: &TrackOpts, tr: &mut Track) -> Vec<bool> {
     let n = kept.len();
-    let mut brk = vec![0u8; n.saturating_sub(1)];
-    for k in 0..n.saturating_sub(1) {
-        if o.joins.iter().any(|&j| j > kept[k].t && j <= kept[k + 1].t) {
-            brk[k] = 2;
-        } else if dts[k] > o.gap_factor * dt_med {
-            brk[k] = 1;
-        }
-    }
-    let mut drop = vec![false; n];
-    for k in 0..n {
-        // a sample that took much longer than usual: the tracer was partly out of view
-        if kept[k].t_last - kept[k].t_first > o.gap_factor * dur_med {
-            drop[k] = true;
-        }
-    }
-    for k in 0..brk.len() {
-        if brk[k] == 1 {
+    let dur_med = median(kept.iter().map(|l| l.t_last - l.t_first).collect());
+    let mut drop: Vec<bool> = kept.iter().map(|l| l.t_last - l.t_first > o.gap_factor * dur_med).collect();
+    for (k, b) in brk.iter().enumerate() {
+        if *b == Break::Exit {
             tr.exits += 1;
             for j in 0..o.drop {
                 if k >= j {
@@ -180,72 +176,116 @@ pub fn build_track(locs: &[Location], o: &TrackOpts) -> Track {
             }
         }
     }
+    drop
+}
+
+/// Time each point stands for: half the steps to its neighbours in the
+/// same segment (twice the one step at a segment's end; `dt_fallback` for a
+/// lone point).
+fn time_weights(points: &mut [TrackPoint], dt_fallback: f64) {
+    let m = points.len();
+    for k in 0..m {
+        let same_prev = k > 0 && points[k - 1].segment == points[k].segment;
+        let same_next = k + 1 < m && points[k + 1].segment == points[k].segment;
+        let left = if same_prev { 0.5 * (points[k].t - points[k - 1].t) } else { f64::NAN };
+        let right = if same_next { 0.5 * (points[k + 1].t - points[k].t) } else { f64::NAN };
+        points[k].dt = match (left.is_nan(), right.is_nan()) {
+            (false, false) => left + right,
+            (false, true) => 2.0 * left,
+            (true, false) => 2.0 * right,
+            (true, true) => dt_fallback,
+        };
+    }
+}
+
+/// Noise standard deviation per axis from third differences inside
+/// segments (robust MAD estimate, as [`spline::noise_sigma`]); NaN with
+/// fewer than 5 differences.
+fn noise_per_axis(points: &[TrackPoint]) -> [f64; 3] {
+    let mut sigma = [f64::NAN; 3];
+    for (a, s) in sigma.iter_mut().enumerate() {
+        let d3: Vec<f64> = points
+            .windows(4)
+            .filter(|w| w[0].segment == w[3].segment)
+            .map(|w| (w[3].raw[a] - 3.0 * w[2].raw[a] + 3.0 * w[1].raw[a] - w[0].raw[a]).abs())
+            .collect();
+        if d3.len() >= 5 {
+            *s = 1.4826 * median(d3) / 20f64.sqrt();
+        }
+    }
+    sigma
+}
+
+/// Smooth each segment of 4 or more points with the spline, per axis with a
+/// known noise, at chi-square target `s_per_point` x points.
+fn smooth_segments(points: &mut [TrackPoint], sigma: [f64; 3], s_per_point: f64) {
+    let m = points.len();
+    let mut s = 0;
+    while s < m {
+        let mut e = s;
+        while e < m && points[e].segment == points[s].segment {
+            e += 1;
+        }
+        if e - s >= 4 {
+            let t: Vec<f64> = points[s..e].iter().map(|p| p.t).collect();
+            for (a, &sig_a) in sigma.iter().enumerate() {
+                if sig_a.is_nan() || sig_a <= 0.0 {
+                    continue;
+                }
+                let y: Vec<f64> = points[s..e].iter().map(|p| p.raw[a]).collect();
+                let sig = vec![sig_a; y.len()];
+                let sp = spline::smooth(&t, &y, &sig, s_per_point * y.len() as f64);
+                for (k, p) in points[s..e].iter_mut().enumerate() {
+                    p.pos[a] = sp.g[k];
+                }
+            }
+        }
+        s = e;
+    }
+}
+
+/// From locations to a track: drop rejected locations and those at
+/// field-of-view exits/returns, split into segments at gaps and joins,
+/// smooth each segment with the spline, and compute regression velocities.
+pub fn build_track(locs: &[Location], o: &TrackOpts) -> Track {
+    let mut tr = Track::default();
+    let kept = usable(locs, &o.joins, &mut tr);
+    if kept.is_empty() {
+        return tr;
+    }
+    let dts: Vec<f64> = kept.windows(2).map(|w| w[1].t - w[0].t).collect();
+    let dt_med = median(dts.clone());
+    let brk: Vec<Break> = kept
+        .windows(2)
+        .zip(&dts)
+        .map(|(w, &dt)| {
+            if o.joins.iter().any(|&j| j > w[0].t && j <= w[1].t) {
+                Break::Join
+            } else if dt > o.gap_factor * dt_med {
+                Break::Exit
+            } else {
+                Break::None
+            }
+        })
+        .collect();
+    let drop = dropped(&kept, &brk, o, &mut tr);
     let mut seg = 0u32;
-    for k in 0..n {
-        if k > 0 && brk[k - 1] != 0 {
+    for (k, l) in kept.iter().enumerate() {
+        if k > 0 && brk[k - 1] != Break::None {
             seg += 1;
         }
         if drop[k] {
             tr.removed_fov += 1;
             continue;
         }
-        tr.points.push(TrackPoint { t: kept[k].t, raw: kept[k].pos, pos: kept[k].pos, dt: 0.0, segment: seg });
+        tr.points.push(TrackPoint { t: l.t, raw: l.pos, pos: l.pos, dt: 0.0, segment: seg });
     }
-    // drop duplicate times inside a segment (the spline needs increasing knots)
+    // duplicate times inside a segment go (the spline needs increasing knots)
     tr.points.dedup_by(|b, a| a.segment == b.segment && b.t - a.t <= 1e-12);
-    // time weights
-    let m = tr.points.len();
-    for k in 0..m {
-        let same_prev = k > 0 && tr.points[k - 1].segment == tr.points[k].segment;
-        let same_next = k + 1 < m && tr.points[k + 1].segment == tr.points[k].segment;
-        let left = if same_prev { 0.5 * (tr.points[k].t - tr.points[k - 1].t) } else { f64::NAN };
-        let right = if same_next { 0.5 * (tr.points[k + 1].t - tr.points[k].t) } else { f64::NAN };
-        tr.points[k].dt = match (left.is_nan(), right.is_nan()) {
-            (false, false) => left + right,
-            (false, true) => 2.0 * left,
-            (true, false) => 2.0 * right,
-            (true, true) => {
-                if dt_med.is_finite() {
-                    dt_med
-                } else {
-                    0.0
-                }
-            }
-        };
-    }
-    // noise per axis from third differences inside segments
-    for a in 0..3 {
-        let mut d3 = Vec::new();
-        for w in tr.points.windows(4) {
-            if w[0].segment == w[3].segment {
-                d3.push((w[3].raw[a] - 3.0 * w[2].raw[a] + 3.0 * w[1].raw[a] - w[0].raw[a]).abs());
-            }
-        }
-        tr.sigma[a] = if d3.len() >= 5 { 1.4826 * median(d3) / 20f64.sqrt() } else { f64::NAN };
-    }
+    time_weights(&mut tr.points, if dt_med.is_finite() { dt_med } else { 0.0 });
+    tr.sigma = noise_per_axis(&tr.points);
     if o.spline {
-        let mut s = 0;
-        while s < m {
-            let mut e = s;
-            while e < m && tr.points[e].segment == tr.points[s].segment {
-                e += 1;
-            }
-            if e - s >= 4 {
-                let t: Vec<f64> = tr.points[s..e].iter().map(|p| p.t).collect();
-                for a in 0..3 {
-                    if tr.sigma[a].is_nan() || tr.sigma[a] <= 0.0 {
-                        continue;
-                    }
-                    let y: Vec<f64> = tr.points[s..e].iter().map(|p| p.raw[a]).collect();
-                    let sig = vec![tr.sigma[a]; y.len()];
-                    let sp = spline::smooth(&t, &y, &sig, o.spline_s_per_point * y.len() as f64);
-                    for (k, p) in tr.points[s..e].iter_mut().enumerate() {
-                        p.pos[a] = sp.g[k];
-                    }
-                }
-            }
-            s = e;
-        }
+        smooth_segments(&mut tr.points, tr.sigma, o.spline_s_per_point);
     }
     tr.velocities = regression_velocities(&tr.points, o.window);
     tr

@@ -1,5 +1,5 @@
 //! Cubic smoothing spline in time (Reinsch 1967; the filter of Link et al.
-//! 2008 for PEPT locations). For data (t_i, y_i) with standard deviations
+//! 2008 for PEPT locations; docs/pept.md, Post-processing). For data (t_i, y_i) with standard deviations
 //! sigma_i the spline g minimises integral g''^2 dt subject to
 //! sum ((y_i - g(t_i)) / sigma_i)^2 <= S; S = n by default (the expected
 //! chi-square of the noise). The Lagrange form minimises
@@ -196,4 +196,127 @@ pub fn noise_sigma(y: &[f64]) -> f64 {
     let k = d.len() / 2;
     d.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
     1.4826 * d[k] / 20f64.sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// Uneven knot times on [0, ~1].
+    fn knots(n: usize) -> Vec<f64> {
+        (0..n).map(|k| k as f64 / n as f64 + 0.3 / n as f64 * ((k * 7) % 5) as f64 / 5.0).collect()
+    }
+
+    #[test]
+    fn straight_line_is_reproduced_for_any_smoothing() {
+        let t = knots(40);
+        let y: Vec<f64> = t.iter().map(|t| 0.7 - 2.5 * t).collect();
+        let var = vec![0.01; t.len()];
+        for lambda in [0.0, 1e-6, 1.0, 1e6] {
+            let (g, gamma, chi2) = fit_lambda(&t, &y, &var, lambda);
+            assert!(g.iter().zip(&y).all(|(a, b)| (a - b).abs() < 1e-9), "lambda {lambda}");
+            assert!(gamma.iter().all(|c| c.abs() < 1e-6) && chi2 < 1e-12);
+            let sp = Spline { t: t.clone(), g, gamma, lambda, chi2 };
+            for x in [0.013, 0.5, 0.77] {
+                assert!((sp.eval(x) - (0.7 - 2.5 * x)).abs() < 1e-9 && (sp.deriv(x) + 2.5).abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn cubic_is_interpolated_exactly_without_smoothing() {
+        // lambda = 0 is the natural interpolating spline: g = y at every knot,
+        // and away from the free ends it follows the cubic between knots
+        // (interpolation error O(h^4), end effects decaying geometrically)
+        let t: Vec<f64> = (0..101).map(|k| k as f64 * 0.01).collect();
+        let f = |x: f64| 1.0 + x - 3.0 * x * x + 2.0 * x * x * x;
+        let y: Vec<f64> = t.iter().map(|&x| f(x)).collect();
+        let (g, gamma, chi2) = fit_lambda(&t, &y, &vec![1.0; t.len()], 0.0);
+        assert_eq!(g, y);
+        assert_eq!(chi2, 0.0);
+        let sp = Spline { t: t.clone(), g, gamma, lambda: 0.0, chi2 };
+        for (&tk, &gk) in t.iter().zip(&sp.gamma).take(70).skip(30) {
+            let x = tk + 0.005;
+            assert!((sp.eval(x) - f(x)).abs() < 1e-9, "x {x}: {} vs {}", sp.eval(x), f(x));
+            // the second derivative at the knots is the cubic's, 12 x - 6
+            assert!((gk - (12.0 * tk - 6.0)).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn banded_solution_matches_the_dense_system() {
+        // (R + lambda Q^T W^-1 Q) gamma = Q^T y, g = y - lambda W^-1 Q gamma, built densely
+        let n = 12;
+        let t = knots(n);
+        let y: Vec<f64> = t.iter().map(|x| (5.0 * x).sin()).collect();
+        let var: Vec<f64> = (0..n).map(|k| 0.01 * (1.0 + (k % 3) as f64)).collect();
+        let lambda = 3e-4;
+        let h: Vec<f64> = (0..n - 1).map(|i| t[i + 1] - t[i]).collect();
+        let mut q = DMatrix::<f64>::zeros(n, n - 2);
+        let mut r = DMatrix::<f64>::zeros(n - 2, n - 2);
+        for c in 0..n - 2 {
+            let i = c + 1;
+            q[(i - 1, c)] = 1.0 / h[i - 1];
+            q[(i, c)] = -1.0 / h[i - 1] - 1.0 / h[i];
+            q[(i + 1, c)] = 1.0 / h[i];
+            r[(c, c)] = (h[i - 1] + h[i]) / 3.0;
+            if c + 1 < n - 2 {
+                r[(c, c + 1)] = h[i] / 6.0;
+                r[(c + 1, c)] = h[i] / 6.0;
+            }
+        }
+        let winv = DMatrix::from_diagonal(&DVector::from_vec(var.clone()));
+        let yv = DVector::from_vec(y.clone());
+        let m = &r + lambda * q.transpose() * &winv * &q;
+        let gamma = m.lu().solve(&(q.transpose() * &yv)).unwrap();
+        let g = &yv - lambda * &winv * &q * &gamma;
+        let (gb, gammab, _) = fit_lambda(&t, &y, &var, lambda);
+        for k in 0..n {
+            assert!((gb[k] - g[k]).abs() < 1e-12, "g[{k}] {} vs {}", gb[k], g[k]);
+        }
+        for c in 0..n - 2 {
+            assert!((gammab[c + 1] - gamma[c]).abs() < 1e-9 * gamma.amax(), "gamma[{c}]");
+        }
+    }
+
+    #[test]
+    fn heavy_smoothing_of_a_noisy_line_leaves_two_degrees_of_freedom_of_noise() {
+        // As lambda grows the spline tends to the weighted least-squares line;
+        // fitted to a straight line plus white noise of sd sigma it keeps
+        // E sum (g_i - f_i)^2 = 2 sigma^2 of the n sigma^2 in the data.
+        let n = 100;
+        let t = knots(n);
+        let sigma = 0.02;
+        let nd = Normal::new(0.0, sigma).unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(17);
+        let reps = 400;
+        let (mut raw, mut smooth_err) = (0.0, 0.0);
+        for _ in 0..reps {
+            let f: Vec<f64> = t.iter().map(|x| 0.1 + 0.4 * x).collect();
+            let y: Vec<f64> = f.iter().map(|v| v + nd.sample(&mut rng)).collect();
+            // a target chi-square far above the noise's: the heaviest smoothing
+            let sp = smooth(&t, &y, &vec![sigma; n], 10.0 * n as f64);
+            raw += y.iter().zip(&f).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+            smooth_err += sp.g.iter().zip(&f).map(|(a, b)| (a - b).powi(2)).sum::<f64>();
+        }
+        let raw = raw / (reps as f64 * sigma * sigma);
+        let dof = smooth_err / (reps as f64 * sigma * sigma);
+        // chi-square(2) per repeat: the mean over 400 has sd 0.1
+        assert!((raw / n as f64 - 1.0).abs() < 0.03, "raw {raw}");
+        assert!((dof - 2.0).abs() < 0.35, "noise left after smoothing: {dof} sigma^2 (expected 2)");
+    }
+
+    #[test]
+    fn smoothing_hits_the_chi_square_target() {
+        let t: Vec<f64> = (0..300).map(|k| k as f64 * 0.004).collect();
+        let nd = Normal::new(0.0, 0.05).unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(23);
+        let y: Vec<f64> = t.iter().map(|x| (3.0 * x).sin() + nd.sample(&mut rng)).collect();
+        let sp = smooth(&t, &y, &vec![0.05; t.len()], t.len() as f64);
+        assert!((sp.chi2 / t.len() as f64 - 1.0).abs() < 1e-3, "chi2 {}", sp.chi2);
+    }
 }

@@ -1,12 +1,17 @@
-//! True tracer trajectories: sampled positions and velocities (SI) with
-//! cubic Hermite interpolation in continuous time, split into segments
-//! (a long measurement chains the trajectories of several particles, one
-//! segment each), and the analytic paths of `spoutlab pept synth`.
+//! True tracer trajectories (docs/pept.md, Ground truth): sampled
+//! positions (m) and velocities (m/s) with cubic Hermite interpolation in
+//! continuous time, split into segments (a long measurement chains the
+//! trajectories of several particles, one segment each), their CSV form,
+//! and the analytic paths of `spoutlab pept synth`.
 
-use crate::io::atomic::write_atomic;
+use super::lor::{header_time_unit, TimeUnit};
+use crate::error::InputError;
+use crate::io::table::{self, fmt::Fixed, TableWriter};
 use anyhow::Result;
-use std::fmt::Write as _;
 use std::path::Path;
+
+/// Columns of a truth trajectory file.
+const TRUTH_HEADER: [&str; 9] = ["t_ms", "x_mm", "y_mm", "z_mm", "vx_mm_s", "vy_mm_s", "vz_mm_s", "segment", "particle_id"];
 
 /// A sampled trajectory. Samples are time-ordered; `segment[k]` changes
 /// where one chained particle's trajectory ends and the next begins (the
@@ -48,7 +53,7 @@ impl Trajectory {
         }
         let k = self.t.partition_point(|&x| x <= t).saturating_sub(1).min(n - 2);
         if self.segment[k] != self.segment[k + 1] {
-            // in the gap at a join: use the sample before it when within half a step
+            // in the gap at a join: the tracer is between two particles' paths
             return None;
         }
         Some(k)
@@ -96,45 +101,51 @@ impl Trajectory {
         (1..self.t.len()).filter(|&k| self.segment[k] != self.segment[k - 1]).map(|k| (self.t[k - 1], self.t[k])).collect()
     }
 
-    /// Write as CSV: t_ms,x_mm,y_mm,z_mm,vx_mm_s,vy_mm_s,vz_mm_s,segment,particle_id.
+    /// Write as CSV: t_ms,x_mm,y_mm,z_mm (4 decimals), vx_mm_s,vy_mm_s,vz_mm_s
+    /// (3 decimals), segment, particle_id.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let mut s = String::with_capacity(self.len() * 80 + 100);
-        s.push_str("t_ms,x_mm,y_mm,z_mm,vx_mm_s,vy_mm_s,vz_mm_s,segment,particle_id\n");
+        let mut w = TableWriter::create(path)?;
+        w.header(TRUTH_HEADER)?;
+        let mm = |v: f64| Fixed::<4>(v * 1e3);
+        let mm_s = |v: f64| Fixed::<3>(v * 1e3);
         for k in 0..self.len() {
             let (p, v) = (self.pos[k], self.vel[k]);
-            let _ = writeln!(
-                s,
-                "{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{}",
-                self.t[k] * 1e3,
-                p[0] * 1e3,
-                p[1] * 1e3,
-                p[2] * 1e3,
-                v[0] * 1e3,
-                v[1] * 1e3,
-                v[2] * 1e3,
-                self.segment[k],
-                self.particle[k]
-            );
+            w.row(&(mm(self.t[k]), mm(p[0]), mm(p[1]), mm(p[2]), mm_s(v[0]), mm_s(v[1]), mm_s(v[2]), self.segment[k], self.particle[k]))?;
         }
-        write_atomic(path, s.as_bytes())
+        w.finish()
+    }
+
+    /// Fill missing (NaN) velocities from central differences of the
+    /// positions inside a segment (one-sided at its ends; 0 for a lone sample).
+    fn fill_velocities(&mut self) {
+        let n = self.len();
+        for k in 0..n {
+            if self.vel[k][0].is_nan() {
+                let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+                let dt = self.t[b] - self.t[a];
+                self.vel[k] = if dt > 0.0 && self.segment[a] == self.segment[b] {
+                    [(self.pos[b][0] - self.pos[a][0]) / dt, (self.pos[b][1] - self.pos[a][1]) / dt, (self.pos[b][2] - self.pos[a][2]) / dt]
+                } else {
+                    [0.0; 3]
+                };
+            }
+        }
     }
 }
 
 /// Read a truth trajectory CSV: columns t, x, y, z (mm; t in the header's
-/// unit `t_ms`/`t_s`, else `unit`), then optional vx, vy, vz (mm/s) and
-/// segment. The peer's `<prefix>_truth.csv` (t,x,y,z in s and mm) reads with
-/// `unit = S`. Missing velocities are taken from finite differences.
-pub fn read_truth(path: &Path, unit: super::lor::TimeUnit) -> Result<Trajectory, crate::error::InputError> {
-    let tab = super::lor::read_table(path, 4, None)?;
-    let unit = super::lor::header_time_unit(&tab.header, unit);
-    let ts = unit.to_s();
+/// unit `t_ms`/`t_s`, else `unit`), then optional vx, vy, vz (mm/s),
+/// segment and particle id. A `pept` library style `<prefix>_truth.csv`
+/// (t,x,y,z in s and mm) reads with `unit = S`. Missing velocities are taken
+/// from finite differences.
+pub fn read_truth(path: &Path, unit: TimeUnit) -> Result<Trajectory, InputError> {
+    let tab = table::read_numeric(path, 4, None)?;
+    let ts = header_time_unit(&tab.header, unit).to_s();
     let mut tr = Trajectory::default();
     for (r, &ln) in tab.rows.iter().zip(&tab.lines) {
         let t = r[0] * ts;
-        if let Some(&last) = tr.t.last() {
-            if t < last {
-                return Err(crate::error::InputError::new(path, format!("line {ln}, column 1"), "time goes backwards"));
-            }
+        if tr.t.last().is_some_and(|&last| t < last) {
+            return Err(InputError::new(path, format!("line {ln}, column 1"), "time goes backwards"));
         }
         let v = if r.len() >= 7 { [r[4] * 1e-3, r[5] * 1e-3, r[6] * 1e-3] } else { [f64::NAN; 3] };
         let seg = if r.len() >= 8 { r[7] as u32 } else { 0 };
@@ -142,20 +153,9 @@ pub fn read_truth(path: &Path, unit: super::lor::TimeUnit) -> Result<Trajectory,
         tr.push(t, [r[1] * 1e-3, r[2] * 1e-3, r[3] * 1e-3], v, seg, pid);
     }
     if tr.is_empty() {
-        return Err(crate::error::InputError::new(path, "", "no rows"));
+        return Err(InputError::new(path, "", "no rows"));
     }
-    let n = tr.len();
-    for k in 0..n {
-        if tr.vel[k][0].is_nan() {
-            let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
-            let dt = tr.t[b] - tr.t[a];
-            tr.vel[k] = if dt > 0.0 && tr.segment[a] == tr.segment[b] {
-                [(tr.pos[b][0] - tr.pos[a][0]) / dt, (tr.pos[b][1] - tr.pos[a][1]) / dt, (tr.pos[b][2] - tr.pos[a][2]) / dt]
-            } else {
-                [0.0; 3]
-            };
-        }
-    }
+    tr.fill_velocities();
     Ok(tr)
 }
 
@@ -207,5 +207,44 @@ impl AnalyticPath {
             tr.push(t, p, v, 0, 0);
         }
         tr
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hermite_state_is_exact_for_constant_acceleration_and_stops_at_joins() {
+        // x = 0.3 t + 2 t^2 (a = 4 m/s^2), sampled every 10 ms in two segments
+        let mut tr = Trajectory::default();
+        for k in 0..20 {
+            let t = k as f64 * 0.01;
+            let seg = u32::from(k >= 10);
+            tr.push(t, [0.3 * t + 2.0 * t * t, 0.0, 0.0], [0.3 + 4.0 * t, 0.0, 0.0], seg, 7);
+        }
+        let t = 0.0437;
+        let (p, v) = tr.state(t).unwrap();
+        assert!((p[0] - (0.3 * t + 2.0 * t * t)).abs() < 1e-14);
+        assert!((v[0] - (0.3 + 4.0 * t)).abs() < 1e-12);
+        assert!(tr.state(0.095).is_none(), "between segments");
+        assert_eq!(tr.joins(), vec![(0.09, 0.1)]);
+        assert_eq!(tr.segment_at(0.15), Some(1));
+    }
+
+    #[test]
+    fn truth_file_round_trip_and_velocities_from_differences() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("truth.csv");
+        let tr = AnalyticPath::Line { from: [0.0; 3], to: [0.1, 0.0, 0.2], duration: 1.0 }.sample(1.0, 0.1);
+        tr.write_csv(&p).unwrap();
+        let back = read_truth(&p, TimeUnit::S).unwrap();
+        assert_eq!(back.len(), 11);
+        assert!((back.vel[3][2] - 0.2).abs() < 1e-9 && (back.t[10] - 1.0).abs() < 1e-12);
+        std::fs::write(&p, "t_s,x,y,z\n0,0,0,0\n0.5,10,0,0\n1,20,0,0\n").unwrap();
+        let back = read_truth(&p, TimeUnit::Ms).unwrap();
+        assert!((back.vel[1][0] - 0.02).abs() < 1e-15 && (back.vel[0][0] - 0.02).abs() < 1e-15);
+        std::fs::write(&p, "t,x,y,z\n1,0,0,0\n0.5,10,0,0\n").unwrap();
+        assert!(read_truth(&p, TimeUnit::Ms).unwrap_err().to_string().ends_with("line 3, column 1: time goes backwards"));
     }
 }
