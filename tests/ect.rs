@@ -1,11 +1,12 @@
-//! ECT: field model, sensitivity, reconstruction and file handling
-//! (issue 6). Every tolerance is stated with its reason before the check.
+//! ECT (docs/ect.md): field model, sensitivity, reconstruction and file
+//! handling. Every tolerance is stated with its reason before the check.
 
 use spoutlab::instruments::ect::caps;
-use spoutlab::instruments::ect::cli::phantom_caps;
+use spoutlab::instruments::ect::concentration::{maxwell_eps_p, normalise};
 use spoutlab::instruments::ect::fem::{pair_vector, reciprocity_error, Fem, EPS0};
-use spoutlab::instruments::ect::pixels::{Phantom, PixelGrid, Shape};
-use spoutlab::instruments::ect::recon::{maxwell_eps_p, normalise, Method, Recon, ReconError};
+use spoutlab::instruments::ect::phantoms::{phantom_caps, Phantom, Shape};
+use spoutlab::instruments::ect::pixels::PixelGrid;
+use spoutlab::instruments::ect::recon::{Method, Recon, ReconError};
 use spoutlab::instruments::ect::sensitivity::compute_with;
 use spoutlab::instruments::ect::sensor::{Gaps, Sensor};
 use spoutlab::score::{correlation, relative_error};
@@ -104,8 +105,8 @@ fn concentric_disc_matches_analytic_solution() {
         let got = sol.c[0][j];
         // P1 on h = R/40 with h/256 at the electrode edges: the adjacent pair
         // carries the electrode/grounded-gap junction singularity (potential
-        // jump 1 -> 0 at a point) across the 4 deg gap (the peer's P1
-        // error at R/40 was 2.3e-3 on it): allow 1 %. The other pairs see a
+        // jump 1 -> 0 at a point) across the 4 deg gap (an independent P1
+        // solver's error at R/40 is 2.3e-3 on it): allow 1 %. The other pairs see a
         // smooth field: 0.3 % (O(h^2) with h/R = 1/40 is 6e-4, plus the
         // polygonal boundary).
         let tol = if j == 1 || j == 11 { 1e-2 } else { 3e-3 };
@@ -133,7 +134,7 @@ fn twelve_fold_symmetry_and_reciprocity() {
         let sol = fem.solve(&fem.element_eps(&eps)).unwrap();
         // The mesh is built from one half-sector by the 24 symmetry
         // operations, so symmetric pairs see congruent meshes and differ only
-        // by round-off (~1e-12); 1e-6 is the issue's requirement.
+        // by round-off (~1e-12); 1e-6 is the required symmetry.
         for d in 1..=6 {
             let c0 = sol.c[0][d];
             for i in 0..12 {
@@ -181,8 +182,9 @@ fn normalised_capacitance_full_is_one_empty_is_zero_and_s_is_consistent() {
         }
     }
     // Linearisation: a uniformly full image gives sum_p S[m,p] ~ 1 for the
-    // non-adjacent pairs; the peer saw row sums 0.99-1.25 for this geometry
-    // (nonlinearity + partly covered boundary pixels left out): accept 0.8-1.4.
+    // non-adjacent pairs; an independent solver gives row sums 0.99-1.25 for
+    // this geometry (nonlinearity + partly covered boundary pixels left
+    // out): accept 0.8-1.4.
     for m in 0..66 {
         let rs: f64 = model.s[m * 1024..(m + 1) * 1024].iter().sum();
         assert!(rs > 0.8 && rs < 1.4, "pair {m}: row sum {rs}");
@@ -245,19 +247,17 @@ fn landweber_refuses_unstable_step_and_detects_divergence() {
     let mut plain = Recon::new(&model.s, 66, 1024, &model.grid.active_idx);
     plain.disable_symmetry();
     let kp = plain.reconstruct(lam2.as_ref(), m, true).unwrap();
-    // The portable scalar kernel (separate multiply and add) against the
-    // detected one (AVX2 + FMA on x86_64): the same operations in the same
-    // order, so they differ by f32 rounding only (same 1e-4 bound).
-    let mut scalar = Recon::new(&model.s, 66, 1024, &model.grid.active_idx);
-    scalar.force_scalar_kernel();
-    let kq = scalar.reconstruct(lam2.as_ref(), m, true).unwrap();
+    // SIMD switched off: the scalar kernel performs the same operations in
+    // the same order as the AVX2 + FMA one (fused multiply-adds as
+    // f32::mul_add), so the images are bit-identical.
+    let kq = spoutlab::simd::with_enabled(false, || recon.reconstruct(lam2.as_ref(), m, true).unwrap());
     // A frame reconstructed alone equals the same frame inside the batch
     // (lanes are independent; the padding lanes do not leak).
     let k1 = recon.reconstruct(lam2.subcols(37, 1), m, true).unwrap();
     for j in 0..nf {
         for a in 0..ks.nrows() {
             assert!((ks[(a, j)] - kp[(a, j)]).abs() < 1e-4, "pixel {a} frame {j}: {} vs {}", ks[(a, j)], kp[(a, j)]);
-            assert!((ks[(a, j)] - kq[(a, j)]).abs() < 1e-4, "scalar kernel, pixel {a} frame {j}: {} vs {}", ks[(a, j)], kq[(a, j)]);
+            assert_eq!(ks[(a, j)].to_bits(), kq[(a, j)].to_bits(), "scalar kernel, pixel {a} frame {j}: {} vs {}", ks[(a, j)], kq[(a, j)]);
         }
     }
     for a in 0..ks.nrows() {
@@ -300,7 +300,7 @@ fn phantoms_through_nonlinear_forward_model_with_noise() {
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(12345);
     // Bounds: the reference solver's projected Landweber (110 iterations,
     // alpha = 1/sigma^2, same geometry = its configuration B, FEM data with
-    // noise 0.005 on lambda; shared/peers/ect/results_numbers.md 4b) reached
+    // noise 0.005 on lambda; docs/ect.md "Validation") reached
     // e / CC = 0.656/0.919 (centred disc), 0.559/0.953 (off-centre),
     // 0.285/0.931 (annulus), 0.712/0.866 (two discs). We must do at least as
     // well: e below its value, CC above its value minus 0.02 (the spread
@@ -315,7 +315,8 @@ fn phantoms_through_nonlinear_forward_model_with_noise() {
         ("two_discs_r0.2R_at(0,+-0.5R)", 0.712, 0.866),
     ];
     for (name, emax, ccmin) in bounds {
-        let (_, c, img) = ph.iter().find(|p| p.0 == name).unwrap();
+        let p = ph.iter().find(|p| p.name == name).unwrap();
+        let (c, img) = (&p.caps, &p.image);
         let noisy: Vec<f64> = c.iter().zip(ce.iter().zip(&cf)).map(|(c, (l, h))| c + Normal::new(0.0, 0.005 * (h - l)).unwrap().sample(&mut rng)).collect();
         let lam = normalise(&noisy, &ce, &cf);
         let lm = faer::Mat::<f64>::from_fn(66, 1, |m, _| lam[m]);

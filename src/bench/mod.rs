@@ -3,4 +3,5 @@
 //! written as JSON. Speed lives here and in `benches/`, never in `cargo test`.
 
 pub mod dem;
+pub mod ect;
 pub mod gas;

@@ -78,7 +78,7 @@ enum Command {
     /// ECT: sensitivity matrix, reconstruction, field-model checks.
     Ect {
         #[command(subcommand)]
-        cmd: crate::instruments::ect::cli::Command,
+        cmd: EctCommand,
     },
     /// PIV: analyse frame pairs, generate synthetic pairs, sweep window/passes.
     Piv {
@@ -95,6 +95,18 @@ enum Command {
         #[command(subcommand)]
         what: SweepCommand,
     },
+}
+
+/// `spoutlab ect ...`: the instrument's own subcommands, its sweep and its bench.
+#[derive(Subcommand)]
+enum EctCommand {
+    #[command(flatten)]
+    Instrument(crate::instruments::ect::cli::Command),
+    /// Error vs run time over method and iteration count on the standard
+    /// phantoms (nonlinear forward model, noise 0.005): table + plot.
+    Sweep(crate::instruments::ect::cli::SweepArgs),
+    /// Batched reconstruction throughput (frames/s) for Landweber.
+    Bench(crate::instruments::ect::cli::BenchArgs),
 }
 
 #[derive(Subcommand)]
@@ -160,7 +172,11 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
-        Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
+        Command::Ect { cmd } => match cmd {
+            EctCommand::Instrument(c) => crate::instruments::ect::cli::run(c),
+            EctCommand::Sweep(a) => crate::sweep::ect::run(&a),
+            EctCommand::Bench(a) => crate::bench::ect::run(&a),
+        },
         Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
         Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {

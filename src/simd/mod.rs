@@ -26,6 +26,8 @@ use std::sync::atomic::{AtomicU8, Ordering};
 #[cfg(target_arch = "x86_64")]
 mod x86;
 #[cfg(target_arch = "x86_64")]
+pub use x86::WithAvx2;
+#[cfg(target_arch = "x86_64")]
 pub use x86::{F32x4, F32x8, F64x4, I32x8};
 
 /// Instruction set the kernels may use.

@@ -274,3 +274,27 @@ impl Lanes for Avx2 {
         a.mul_add(b, c)
     }
 }
+
+/// A computation to run in an AVX2 + FMA frame with [`Avx2::vectorize`].
+/// Implement `run` with `#[inline(always)]` (and the functions it calls
+/// likewise): it is then always inlined into the frame, so the vector
+/// operations inside become single instructions. (A closure given to
+/// [`Avx2::run`] may stay a separate function compiled without AVX2, where
+/// every vector operation is a call.)
+pub trait WithAvx2 {
+    type Output;
+    fn run(self, t: Avx2) -> Self::Output;
+}
+
+impl Avx2 {
+    /// Run `op` in a frame compiled for AVX2 + FMA.
+    #[inline]
+    pub fn vectorize<Op: WithAvx2>(self, op: Op) -> Op::Output {
+        #[target_feature(enable = "avx2,fma")]
+        fn frame<Op: WithAvx2>(t: Avx2, op: Op) -> Op::Output {
+            op.run(t)
+        }
+        // SAFETY: the token proves the CPU has AVX2 and FMA.
+        unsafe { frame(self, op) }
+    }
+}

@@ -3,4 +3,5 @@
 //! curve of the coupled model), each writing a table (CSV/JSON) and plots.
 
 pub mod dem_step;
+pub mod ect;
 pub mod fluidization;

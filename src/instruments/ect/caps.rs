@@ -1,16 +1,18 @@
-//! CAPS.csv (interface.md): one frame per line, `label,c_1_2,...,c_11_12`,
-//! raw capacitances in any consistent unit; rows labelled `empty` and `full`
-//! are the calibration frames; an optional header line starts with `label`.
-//! `empty` and `full` may be repeated (repeated calibration frames): the
-//! calibration is their mean and their spread estimates the measurement
-//! noise ([`Caps::noise_lambda`]).
-//! Errors name the line and column (exit 2).
+//! CAPS.csv (docs/ect.md, "Files"): one frame per line,
+//! `label,c_1_2,...,c_11_12`, raw capacitances in any consistent unit; rows
+//! labelled `empty` and `full` are the calibration frames; an optional
+//! header line starts with `label`. Labels that hold a comma are quoted (CSV
+//! quoting). `empty` and `full` may be repeated (repeated calibration
+//! frames): the calibration is their mean and their spread estimates the
+//! measurement noise ([`Caps::noise_lambda`]). Errors name the line, the
+//! column and the pair (exit 2).
 
 use crate::error::InputError;
-use crate::io::atomic::write_atomic;
+use crate::io::table::{for_each_row_in, Delimiter, Header, ReadSpec, TableWriter};
 use anyhow::Result;
 use std::path::Path;
 
+/// The frames and calibration of a CAPS.csv.
 #[derive(Debug, Clone)]
 pub struct Caps {
     pub labels: Vec<String>,
@@ -45,50 +47,50 @@ pub fn pair_names(n: usize) -> Vec<String> {
     v
 }
 
+/// Calibration rows of one kind: the line of the first and the values of all.
+type CalibrationRows = Option<(u64, Vec<Vec<f64>>)>;
+
+/// Parse CAPS.csv text (`path` names it in errors) for `electrodes` electrodes.
 pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputError> {
     let names = pair_names(electrodes);
     let np = names.len();
     let mut labels = Vec::new();
     let mut frames = Vec::new();
-    let mut empty: Option<(usize, Vec<Vec<f64>>)> = None;
-    let mut full: Option<(usize, Vec<Vec<f64>>)> = None;
+    let mut empty: CalibrationRows = None;
+    let mut full: CalibrationRows = None;
     let mut first = true;
-    for (ln0, raw) in text.lines().enumerate() {
-        let ln = ln0 + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let cols: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
-        if first && cols[0].eq_ignore_ascii_case("label") {
-            first = false;
-            if cols.len() != np + 1 {
+    for_each_row_in(path, text, ReadSpec::new(Delimiter::Comma, Header::Absent), |row| {
+        let ln = row.line();
+        let cols = row.len();
+        if std::mem::take(&mut first) && row.str(0).eq_ignore_ascii_case("label") {
+            if cols != np + 1 {
                 return Err(InputError::new(
                     path,
-                    format!("line {ln} (header), column {}", cols.len().min(np + 1) + 1),
-                    format!("header has {} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", cols.len(), np + 1, electrodes - 1, electrodes),
+                    format!("line {ln} (header), column {}", cols.min(np + 1) + 1),
+                    format!("header has {cols} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", np + 1, electrodes - 1, electrodes),
                 ));
             }
-            continue;
+            return Ok(());
         }
-        first = false;
-        if cols.len() != np + 1 {
-            let (col, what) = if cols.len() < np + 1 {
-                (cols.len() + 1, format!("row has {} columns, expected {} (label + {np} pairs): missing {} onwards", cols.len(), np + 1, names[cols.len() - 1]))
+        if cols != np + 1 {
+            let (col, what) = if cols < np + 1 {
+                (cols + 1, format!("row has {cols} columns, expected {} (label + {np} pairs): missing {} onwards", np + 1, names[cols - 1]))
             } else {
-                (np + 2, format!("row has {} columns, expected {} (label + {np} pairs): unexpected extra value", cols.len(), np + 1))
+                (np + 2, format!("row has {cols} columns, expected {} (label + {np} pairs): unexpected extra value", np + 1))
             };
             return Err(InputError::new(path, format!("line {ln}, column {col}"), what));
         }
-        let label = cols[0].to_string();
+        let label = row.str(0).to_string();
         if label.is_empty() {
             return Err(InputError::new(path, format!("line {ln}, column 1"), "empty label"));
         }
         let mut v = Vec::with_capacity(np);
-        for (k, s) in cols[1..].iter().enumerate() {
-            let x: f64 = s.parse().map_err(|_| InputError::new(path, format!("line {ln}, column {} ({})", k + 2, names[k]), format!("not a number: `{s}`")))?;
+        for (k, name) in names.iter().enumerate() {
+            let s = row.str(k + 1);
+            let place = || format!("line {ln}, column {} ({name})", k + 2);
+            let x: f64 = s.parse().map_err(|_| InputError::new(path, place(), format!("not a number: `{s}`")))?;
             if !x.is_finite() {
-                return Err(InputError::new(path, format!("line {ln}, column {} ({})", k + 2, names[k]), format!("not finite: `{s}`")));
+                return Err(InputError::new(path, place(), format!("not finite: `{s}`")));
             }
             v.push(x);
         }
@@ -105,7 +107,8 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
                 frames.push(v);
             }
         }
-    }
+        Ok(())
+    })?;
     let (el, er) = empty.ok_or_else(|| InputError::new(path, "row `empty`", "missing: no row labelled `empty` (the empty-sensor calibration frame)"))?;
     let (fl, fr) = full.ok_or_else(|| InputError::new(path, "row `full`", "missing: no row labelled `full` (the full-sensor calibration frame)"))?;
     let mean = |rows: &[Vec<f64>]| (0..np).map(|k| rows.iter().map(|r| r[k]).sum::<f64>() / rows.len() as f64).collect::<Vec<f64>>();
@@ -135,31 +138,43 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
     Ok(Caps { labels, frames, empty: e, full: f, n_empty: er.len(), n_full: fr.len(), calib_var })
 }
 
+/// Read a CAPS.csv for `electrodes` electrodes.
 pub fn read(path: &Path, electrodes: usize) -> Result<Caps, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
     parse(path, &text, electrodes)
 }
 
-/// Write CAPS.csv with a header, the calibration rows first.
+/// Write CAPS.csv with a header, the calibration rows first; values in the
+/// shortest scientific form that reads back exactly.
 pub fn write(path: &Path, electrodes: usize, empty: &[f64], full: &[f64], labels: &[String], frames: &[Vec<f64>]) -> Result<()> {
-    let mut s = String::from("label");
-    for n in pair_names(electrodes) {
-        s.push(',');
-        s.push_str(&n);
+    let mut w = TableWriter::create(path)?;
+    w.header(std::iter::once("label".to_string()).chain(pair_names(electrodes)))?;
+    let rows = [("empty", empty), ("full", full)].into_iter().chain(labels.iter().map(String::as_str).zip(frames.iter().map(Vec::as_slice)));
+    let mut fields: Vec<String> = Vec::new();
+    for (label, values) in rows {
+        fields.clear();
+        fields.push(label.to_string());
+        fields.extend(values.iter().map(|x| format!("{x:e}")));
+        w.fields(&fields)?;
     }
-    s.push('\n');
-    let mut row = |label: &str, v: &[f64]| {
-        // Labels must not contain the separator.
-        s.push_str(&label.replace(',', ";"));
-        for x in v {
-            s.push_str(&format!(",{x:e}"));
-        }
-        s.push('\n');
-    };
-    row("empty", empty);
-    row("full", full);
-    for (l, v) in labels.iter().zip(frames) {
-        row(l, v);
+    w.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_with_commas_round_trip_quoted() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("caps.csv");
+        let row = |v: f64| vec![v; 3];
+        write(&p, 3, &row(1.0), &row(2.0), &["disc at (0.5R,0)".to_string()], &[row(1.5)]).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(text, "label,c_1_2,c_1_3,c_2_3\nempty,1e0,1e0,1e0\nfull,2e0,2e0,2e0\n\"disc at (0.5R,0)\",1.5e0,1.5e0,1.5e0\n");
+        let c = read(&p, 3).unwrap();
+        assert_eq!(c.labels, vec!["disc at (0.5R,0)"]);
+        assert_eq!(c.frames, vec![row(1.5)]);
+        assert!(c.calib_var.is_none());
     }
-    write_atomic(path, s.as_bytes())
 }

@@ -1,5 +1,5 @@
 //! P1 finite elements for div(eps0 eps_r grad phi) = 0 on the sensor
-//! cross-section (instruments.md, ECT field model): one electrode at 1 V,
+//! cross-section (docs/ect.md, "Sensor and field model"): one electrode at 1 V,
 //! the others and the screen (and grounded gaps) at 0 V. The free-free
 //! stiffness matrix has one sparsity pattern for every permittivity map, so
 //! the symbolic Cholesky (AMD ordering) is computed once; each permittivity
@@ -167,12 +167,12 @@ impl Fem {
                 if fa == usize::MAX {
                     continue;
                 }
-                for b in 0..3 {
+                for (b, &node) in t.iter().enumerate() {
                     let k = eps[e] * self.kloc(e, a, b);
                     let p = self.pos[e][a * 3 + b];
                     if p != usize::MAX {
                         vals[p] += k;
-                    } else if let NodeKind::Electrode(el) = self.mesh.kind[t[b]] {
+                    } else if let NodeKind::Electrode(el) = self.mesh.kind[node] {
                         rhs[(fa, el)] -= k;
                     }
                 }
@@ -243,25 +243,23 @@ impl Fem {
     }
 }
 
-/// The pair vector (interface.md order) of a capacitance matrix: C_ij for i < j.
+/// The pair vector (CAPS.csv order 1-2, 1-3, ..., 11-12) of a capacitance
+/// matrix: C_ij for i < j.
 pub fn pair_vector(c: &[Vec<f64>]) -> Vec<f64> {
     let n = c.len();
     let mut v = Vec::with_capacity(n * (n - 1) / 2);
-    for i in 0..n {
-        for j in i + 1..n {
-            v.push(c[i][j]);
-        }
+    for (i, row) in c.iter().enumerate() {
+        v.extend_from_slice(&row[i + 1..n]);
     }
     v
 }
 
 /// Largest |C_ij - C_ji| / |C_ij| over the pairs.
 pub fn reciprocity_error(c: &[Vec<f64>]) -> f64 {
-    let n = c.len();
     let mut m = 0.0f64;
-    for i in 0..n {
-        for j in i + 1..n {
-            m = m.max((c[i][j] - c[j][i]).abs() / c[i][j].abs().max(1e-300));
+    for (i, row) in c.iter().enumerate() {
+        for (j, &cij) in row.iter().enumerate().skip(i + 1) {
+            m = m.max((cij - c[j][i]).abs() / cij.abs().max(1e-300));
         }
     }
     m

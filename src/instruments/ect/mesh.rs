@@ -1,4 +1,5 @@
-//! Conforming triangular mesh of the sensor cross-section: concentric node
+//! Conforming triangular mesh of the sensor cross-section (docs/ect.md,
+//! "Sensor and field model"): concentric node
 //! rings on every material interface (r = R, wall outer radius, screen) and
 //! on the electrode ring, with a node exactly on every electrode edge and
 //! graded refinement around the edges (the field singularity). One
@@ -109,8 +110,7 @@ pub fn build_with_rings(sensor: &Sensor, h: f64, extra: &[f64]) -> Mesh {
     let mut lo = 0.0;
     for &hi in &fixed {
         let pts = graded(lo, hi, &hr, 1);
-        let start = if radii.is_empty() { 1 } else { 1 };
-        radii.extend_from_slice(&pts[start..]);
+        radii.extend_from_slice(&pts[1..]);
         lo = hi;
     }
     // Angles per ring.

@@ -1,7 +1,9 @@
-//! The image grid (interface.md): n x n pixels over [-R, R]^2, pixel
-//! (row, col) centred at x = -R + (col + 0.5) 2R/n, y = -R + (row + 0.5) 2R/n,
-//! index row * n + col; a pixel is active when its centre lies inside r < R.
-//! Also the phantoms used by tests, the sweep and the peer comparison.
+//! The image grid (docs/ect.md, "Sensor and field model"): n x n pixels
+//! over [-R, R]^2 (R the inner radius, m), pixel (row, col) centred at
+//! x = -R + (col + 0.5) 2R/n, y = -R + (row + 0.5) 2R/n, index row * n + col
+//! (row 0 at the bottom); a pixel is active when its centre lies inside
+//! r < R. Also the share of each mesh element's area in each pixel, which
+//! integrates [6.1] over the pixels.
 
 use super::fem::Fem;
 
@@ -96,64 +98,4 @@ pub fn element_pixel_weights(fem: &Fem, grid: &PixelGrid) -> Vec<Vec<(usize, f64
             v
         })
         .collect()
-}
-
-/// A test object: the region where the permittivity is high.
-#[derive(Debug, Clone)]
-pub enum Shape {
-    /// Disc centred at (x, y) with radius r (m).
-    Disc { x: f64, y: f64, r: f64 },
-    /// r0 <= r < r1 around the axis.
-    Annulus { r0: f64, r1: f64 },
-    /// y < y0.
-    Below { y0: f64 },
-}
-
-#[derive(Debug, Clone)]
-pub struct Phantom {
-    pub name: String,
-    pub shapes: Vec<Shape>,
-}
-
-impl Phantom {
-    pub fn inside(&self, x: f64, y: f64) -> bool {
-        self.shapes.iter().any(|s| match *s {
-            Shape::Disc { x: cx, y: cy, r } => (x - cx).powi(2) + (y - cy).powi(2) < r * r,
-            Shape::Annulus { r0, r1 } => {
-                let rr = (x * x + y * y).sqrt();
-                rr >= r0 && rr < r1
-            }
-            Shape::Below { y0 } => y < y0,
-        })
-    }
-    /// Covered fraction of each interior element (16 sub-points).
-    pub fn element_fraction(&self, fem: &Fem) -> Vec<f64> {
-        fem.interior
-            .iter()
-            .map(|&e| {
-                let pts = fem.mesh.subpoints(e, 4);
-                pts.iter().filter(|p| self.inside(p[0], p[1])).count() as f64 / pts.len() as f64
-            })
-            .collect()
-    }
-    /// True pixel image: covered fraction of the in-circle part of each pixel.
-    pub fn pixel_image(&self, grid: &PixelGrid) -> Vec<f64> {
-        grid.average(20, |x, y| if self.inside(x, y) { 1.0 } else { 0.0 })
-    }
-}
-
-/// The reference phantoms of shared/peers/ect (R = inner radius): centred
-/// disc 0.3R, off-centre disc 0.3R at (0.5R, 0), annulus 0.7R-R, lower half,
-/// two discs 0.2R at (0, +-0.5R).
-pub fn standard_phantoms(r: f64) -> Vec<Phantom> {
-    vec![
-        Phantom { name: "centre_disc_r0.3R".into(), shapes: vec![Shape::Disc { x: 0.0, y: 0.0, r: 0.3 * r }] },
-        Phantom { name: "offcentre_disc_r0.3R_at(0.5R,0)".into(), shapes: vec![Shape::Disc { x: 0.5 * r, y: 0.0, r: 0.3 * r }] },
-        Phantom { name: "annulus_0.7R-1.0R".into(), shapes: vec![Shape::Annulus { r0: 0.7 * r, r1: 1.01 * r }] },
-        Phantom { name: "stratified_lower_half".into(), shapes: vec![Shape::Below { y0: 0.0 }] },
-        Phantom {
-            name: "two_discs_r0.2R_at(0,+-0.5R)".into(),
-            shapes: vec![Shape::Disc { x: 0.0, y: 0.5 * r, r: 0.2 * r }, Shape::Disc { x: 0.0, y: -0.5 * r, r: 0.2 * r }],
-        },
-    ]
 }

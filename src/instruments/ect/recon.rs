@@ -1,20 +1,29 @@
-//! Image reconstruction from normalised capacitances (instruments.md, ECT
-//! analysis), batched over frames: a block of frames is a matrix and every
-//! step is a faer matrix product. Blocks of [`BLOCK`] frames run in parallel
-//! (rayon), each block sequentially, so results do not depend on the thread
-//! count. Landweber runs in f32 and, when S has the sensor's mirror
-//! symmetries, in the block-diagonal form of [`super::symmetry`].
+//! Image reconstruction from normalised capacitances (docs/ect.md,
+//! "Reconstruction"), batched over frames: a block of frames is a matrix and
+//! every step is a matrix product. With S the normalised sensitivity matrix
+//! (lambda ~ S g, [6.1] and [6.4]) restricted to the active pixels:
 //!
-//! Relaxation: our S is the normalised S of [`super::sensitivity`]
-//! (lambda ~ S g, dimensionless). Landweber converges for
-//! 0 < alpha sigma_max(S)^2 < 2. The seed's alpha = 0.01 refers to its
-//! vendor's scaling; with ours it gives alpha sigma_max^2 ~ 0.002 (the
-//! image barely leaves the LBP start in 110 iterations). Our default is
-//! alpha = [`DEFAULT_RELAXATION_FACTOR`] / sigma_max^2.
+//! - linear back projection (LBP): g = S^T lambda / S^T 1;
+//! - projected Landweber: g <- P(g + alpha S^T (lambda - S g)), P the clip to
+//!   [0, 1], from the clipped LBP image; it converges for
+//!   0 < alpha sigma_max(S)^2 < 2 (steps outside are refused, a growing
+//!   residual is reported as divergence);
+//! - Tikhonov: g = S^T (S S^T + mu I)^-1 lambda;
+//! - the capacitance residual [6.6]: 100 |lambda - S g| / |lambda|, %.
+//!
+//! Blocks of [`BLOCK`] frames run in parallel (rayon), each block
+//! sequentially, so results do not depend on the thread count. Landweber
+//! runs in f32 and, when S has the sensor's mirror symmetries, in the
+//! block-diagonal form of [`super::symmetry`].
+//!
+//! Relaxation: alpha is absolute in the scaling of our normalised S; the
+//! default is [`DEFAULT_RELAXATION_FACTOR`] / sigma_max^2.
 
+use super::symmetry::{Layout, SymModel};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use rayon::prelude::*;
+use thiserror::Error;
 
 /// Frames per block.
 pub const BLOCK: usize = 512;
@@ -22,9 +31,10 @@ pub const BLOCK: usize = 512;
 pub const DEFAULT_RELAXATION_FACTOR: f64 = 1.8;
 /// Default discrepancy factor tau of the discrepancy principle (residual
 /// reaches tau x the noise norm). Theory asks tau > 1; on phantoms through
-/// the nonlinear FEM tau = 1 gave the smallest image error of 1, 1.5, 2, 3
-/// (the residual also holds the linear-model error, so larger tau stops
-/// small objects too early; `ect sweep`, docs/ect.md).
+/// the nonlinear field model tau = 1 gave the smallest image error of 1,
+/// 1.5, 2, 3 (the residual also holds the linear-model error, so larger tau
+/// stops small objects too early; `spoutlab ect sweep`, docs/ect.md
+/// "Validation").
 pub const DEFAULT_TAU: f64 = 1.0;
 /// Default Tikhonov regularisation in units of sigma_max^2.
 pub const DEFAULT_TIKHONOV_REL: f64 = 1e-3;
@@ -52,25 +62,19 @@ impl Method {
     }
 }
 
-#[derive(Debug)]
+/// A reconstruction that cannot run or did not converge.
+#[derive(Debug, Clone, Error)]
 pub enum ReconError {
     /// Step outside the convergence range 0 < alpha sigma^2 < 2.
+    #[error("Landweber relaxation {alpha} is not in (0, {limit}) = (0, 2/sigma_max(S)^2): the iteration would diverge")]
     UnstableStep { alpha: f64, limit: f64 },
     /// The iteration was seen to diverge.
+    #[error("Landweber diverged: residual grew by a factor {growth:.3e} by iteration {iteration}")]
     Diverged { iteration: usize, growth: f64 },
 }
 
-impl std::fmt::Display for ReconError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ReconError::UnstableStep { alpha, limit } => {
-                write!(f, "Landweber relaxation {alpha} is not in (0, {limit}) = (0, 2/sigma_max(S)^2): the iteration would diverge")
-            }
-            ReconError::Diverged { iteration, growth } => write!(f, "Landweber diverged: residual grew by a factor {growth:.3e} by iteration {iteration}"),
-        }
-    }
-}
-impl std::error::Error for ReconError {}
+/// Images (n_act x F) and the stopping iteration of each frame.
+type Stopped = (Mat<f64>, Vec<usize>);
 
 /// The linear model restricted to the active pixels.
 pub struct Recon {
@@ -90,12 +94,19 @@ pub struct Recon {
     /// sigma_max(S)^2.
     pub sigma2: f64,
     /// Block-diagonal form under the sensor's mirror symmetries, if S has them.
-    sym: Option<super::symmetry::SymModel>,
+    sym: Option<SymModel>,
 }
 
 impl Recon {
-    /// From a row-major n_pairs x npix S and the active pixel list.
+    /// From a row-major n_pairs x npix S and the active pixel list, with the
+    /// default Landweber layout.
     pub fn new(s_full: &[f64], n_pairs: usize, npix: usize, active: &[usize]) -> Recon {
+        Recon::with_layout(s_full, n_pairs, npix, active, Layout::default())
+    }
+
+    /// As [`Recon::new`] with the given Landweber layout (the symmetry-adapted
+    /// form is used when `layout.symmetry` and S has the symmetries).
+    pub fn with_layout(s_full: &[f64], n_pairs: usize, npix: usize, active: &[usize], layout: Layout) -> Recon {
         let na = active.len();
         let s = Mat::<f64>::from_fn(n_pairs, na, |m, k| s_full[m * npix + active[k]]);
         let st = s.transpose().to_owned();
@@ -115,28 +126,18 @@ impl Recon {
         let sst = nalgebra::DMatrix::<f64>::from_fn(n_pairs, n_pairs, |i, j| (0..na).map(|k| s[(i, k)] * s[(j, k)]).sum());
         let eig = nalgebra::SymmetricEigen::new(sst);
         let sigma2 = eig.eigenvalues.iter().cloned().fold(0.0, f64::max);
-        let ne = (1..=64usize).find(|e| e * (e - 1) / 2 == n_pairs).unwrap_or(0);
+        let electrodes = (1..=64usize).find(|e| e * (e - 1) / 2 == n_pairs);
         let n = (npix as f64).sqrt().round() as usize;
-        let sym = if std::env::var_os("SPOUTLAB_ECT_NO_SYMMETRY").is_some() { None } else { super::symmetry::SymModel::new(s.as_ref(), ne, n, active) };
+        let sym = match electrodes {
+            Some(ne) if layout.symmetry && n * n == npix => SymModel::new(s.as_ref(), ne, n, active, &layout),
+            _ => None,
+        };
         Recon { n_pairs, npix, active: active.to_vec(), s, st, s32, st32, lbp_norm, sigma2, sym }
     }
 
     /// Use the plain (full S) Landweber path.
     pub fn disable_symmetry(&mut self) {
         self.sym = None;
-    }
-
-    /// Run the symmetry path with the portable scalar kernel (to check the
-    /// AVX2 kernel against it).
-    pub fn force_scalar_kernel(&mut self) {
-        if let Some(s) = self.sym.as_mut() {
-            s.set_kernel(super::kernel::Kernel::Scalar);
-        }
-    }
-
-    /// The kernel of the symmetry path (None when the plain path runs).
-    pub fn kernel(&self) -> Option<super::kernel::Kernel> {
-        self.sym.as_ref().map(|s| s.kernel())
     }
 
     /// Whether the symmetry path also splits the (+,+) and (-,-) blocks by
@@ -148,6 +149,14 @@ impl Recon {
     /// Whether the symmetry-adapted (4x cheaper) Landweber path is in use.
     pub fn uses_symmetry(&self) -> bool {
         self.sym.is_some()
+    }
+
+    /// A one-line description of the Landweber layout in use.
+    pub fn describe_layout(&self) -> String {
+        match &self.sym {
+            Some(sym) => format!("symmetry-adapted blocks [{}], sub-blocks of {} frames", sym.block_shapes().join(", "), sym.sub_block()),
+            None => format!("plain S ({} x {})", self.n_pairs, self.active.len()),
+        }
     }
 
     pub fn default_alpha(&self) -> f64 {
@@ -223,7 +232,7 @@ impl Recon {
         }
         let f = lam.ncols();
         let nb = f.div_ceil(BLOCK);
-        let blocks: Vec<Result<(Mat<f64>, Vec<usize>), ReconError>> = (0..nb)
+        let blocks: Vec<Result<Stopped, ReconError>> = (0..nb)
             .into_par_iter()
             .map(|b| {
                 let c0 = b * BLOCK;
@@ -336,96 +345,80 @@ impl Recon {
             })
             .collect()
     }
+}
 
-    /// Scatter active-pixel values (column j of `k`) into a full npix image.
-    pub fn to_image(&self, k: MatRef<'_, f64>, j: usize) -> Vec<f64> {
-        let mut img = vec![0.0; self.npix];
-        for (a, &p) in self.active.iter().enumerate() {
-            img[p] = k[(a, j)];
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 2-pair x 2-pixel model on the plain path (`Layout` without symmetry).
+    fn tiny(s: &[f64], n_pairs: usize, npix: usize) -> Recon {
+        let active: Vec<usize> = (0..npix).collect();
+        Recon::with_layout(s, n_pairs, npix, &active, Layout { symmetry: false, ..Layout::default() })
+    }
+
+    fn column(v: &[f64]) -> Mat<f64> {
+        Mat::<f64>::from_fn(v.len(), 1, |i, _| v[i])
+    }
+
+    #[test]
+    fn lbp_and_tikhonov_on_tiny_problems() {
+        // S = [[0.5, 0.25], [0.25, 0.5]], lambda = (0.5, -0.2):
+        // S^T lambda = (0.2, 0.025), S^T 1 = (0.75, 0.75) -> g = (4/15, 1/30).
+        let r = tiny(&[0.5, 0.25, 0.25, 0.5], 2, 2);
+        let g = r.reconstruct(column(&[0.5, -0.2]).as_ref(), Method::Lbp, true).unwrap();
+        assert!((g[(0, 0)] - 4.0 / 15.0).abs() < 1e-15 && (g[(1, 0)] - 1.0 / 30.0).abs() < 1e-15, "{g:?}");
+        // sigma_max^2 = largest eigenvalue of S S^T = 0.75^2.
+        assert!((r.sigma2 - 0.5625).abs() < 1e-14);
+        // S = diag(2, 1), mu = 1: S S^T + mu I = diag(5, 2), so
+        // g = (2 lambda_1 / 5, lambda_2 / 2).
+        let d = tiny(&[2.0, 0.0, 0.0, 1.0], 2, 2);
+        let g = d.reconstruct(column(&[1.0, 0.6]).as_ref(), Method::Tikhonov { mu: 1.0 }, true).unwrap();
+        assert!((g[(0, 0)] - 0.4).abs() < 1e-14 && (g[(1, 0)] - 0.3).abs() < 1e-14, "{g:?}");
+        // Residual [6.6]: 100 |lambda - S g| / |lambda|.
+        let res = d.residual(column(&[1.0, 0.6]).as_ref(), g.as_ref());
+        let expect = 100.0 * ((1.0f64 - 0.8).powi(2) + (0.6f64 - 0.3).powi(2)).sqrt() / (1.0f64 + 0.36).sqrt();
+        assert!((res[0] - expect).abs() < 1e-12, "{} vs {expect}", res[0]);
+    }
+
+    #[test]
+    fn one_projected_landweber_step_by_hand() {
+        // From the LBP start g0 = (4/15, 1/30) (above): r = lambda - S g0 =
+        // (43/120, -17/60), S^T r = (13/120, -5/96); alpha = 3 (< 2/0.5625):
+        // g1 = g0 + 3 S^T r = (71/120, -59/480), projected (71/120, 0).
+        let r = tiny(&[0.5, 0.25, 0.25, 0.5], 2, 2);
+        let lam = column(&[0.5, -0.2]);
+        let step = |project| r.reconstruct(lam.as_ref(), Method::Landweber { iterations: 1, alpha: 3.0, project }, true).unwrap();
+        let (p, u) = (step(true), step(false));
+        // f32 iteration: a few ulps of 1 (6e-8 each).
+        let tol = 1e-6;
+        assert!((p[(0, 0)] - 71.0 / 120.0).abs() < tol && p[(1, 0)] == 0.0, "{p:?}");
+        assert!((u[(0, 0)] - 71.0 / 120.0).abs() < tol && (u[(1, 0)] + 59.0 / 480.0).abs() < tol, "{u:?}");
+        // Zero iterations leave the clipped LBP image.
+        let z = r.reconstruct(lam.as_ref(), Method::Landweber { iterations: 0, alpha: 3.0, project: true }, true).unwrap();
+        assert!((z[(0, 0)] - 4.0 / 15.0).abs() < tol && (z[(1, 0)] - 1.0 / 30.0).abs() < tol);
+    }
+
+    #[test]
+    fn landweber_converges_on_a_consistent_system() {
+        // Well-conditioned symmetric 3 x 3 S (eigenvalues 0.9, 0.5, 0.3, so
+        // those of S^T S are 0.81, 0.25, 0.09): lambda = S g_true with g_true
+        // inside (0, 1), so the projection is inactive near the solution and
+        // the error contracts by at most max |1 - alpha sigma_i^2| = 0.8 per
+        // iteration: 1000 iterations reach the f32 floor (~1e-7).
+        let s = [0.6, 0.2, 0.1, 0.2, 0.5, 0.2, 0.1, 0.2, 0.6];
+        let r = tiny(&s, 3, 3);
+        let g_true = [0.2, 0.7, 0.45];
+        let lam: Vec<f64> = (0..3).map(|m| (0..3).map(|k| s[m * 3 + k] * g_true[k]).sum()).collect();
+        let g = r.reconstruct(column(&lam).as_ref(), Method::Landweber { iterations: 1000, alpha: r.default_alpha(), project: true }, true).unwrap();
+        for k in 0..3 {
+            assert!((g[(k, 0)] - g_true[k]).abs() < 1e-5, "pixel {k}: {} vs {}", g[(k, 0)], g_true[k]);
         }
-        img
+        assert!(r.residual(column(&lam).as_ref(), g.as_ref())[0] < 1e-3);
+        // A step at or beyond 2 / sigma_max^2 is refused.
+        assert!(matches!(
+            r.reconstruct(column(&lam).as_ref(), Method::Landweber { iterations: 1, alpha: 2.0 / r.sigma2, project: true }, true),
+            Err(ReconError::UnstableStep { .. })
+        ));
     }
-}
-
-/// Normalised capacitances lambda = (C - C_L)/(C_H - C_L) [6.4] (parallel).
-pub fn normalise(c: &[f64], c_empty: &[f64], c_full: &[f64]) -> Vec<f64> {
-    c.iter().zip(c_empty.iter().zip(c_full)).map(|(c, (l, h))| (c - l) / (h - l)).collect()
-}
-
-/// Inverted Maxwell model [6.3]: relative concentration
-/// c = (2 K K_perm + K) / (3 K_perm + K - K K_perm), K_perm = eps_H / eps_L,
-/// for the normalised permittivity K (clipped to [0, 1]); eps_p = alpha c.
-/// Maps 0 -> 0, 1 -> alpha, monotonic increasing.
-pub fn maxwell_eps_p(k: f64, k_perm: f64, alpha: f64) -> f64 {
-    let k = k.clamp(0.0, 1.0);
-    alpha * (2.0 * k * k_perm + k) / (3.0 * k_perm + k - k * k_perm)
-}
-
-/// Exact inverse of the Maxwell-Garnett mixture used by the emulator
-/// (particles eps_s in gas eps_g): the solids fraction of a pixel whose
-/// normalised permittivity is K (parallel normalisation on eps_L, eps_H).
-pub fn mg_inverse_eps_p(k: f64, eps_l: f64, eps_h: f64, eps_s: f64) -> f64 {
-    let k = k.clamp(0.0, 1.0);
-    let em = eps_l + k * (eps_h - eps_l);
-    ((em - eps_l) * (eps_s + 2.0 * eps_l) / ((em + 2.0 * eps_l) * (eps_s - eps_l))).max(0.0)
-}
-
-/// Concentration model from K to eps_p.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Concentration {
-    /// The seed's inverted Maxwell model [6.3].
-    Maxwell,
-    /// Exact inversion of the Maxwell-Garnett law (consistent with our emulator).
-    MaxwellGarnett,
-    /// eps_p = alpha K.
-    Parallel,
-}
-
-impl Concentration {
-    pub fn eps_p(&self, k: f64, sensor: &super::sensor::Sensor) -> f64 {
-        let (el, eh) = (sensor.eps_low(), sensor.eps_high());
-        match self {
-            Concentration::Maxwell => maxwell_eps_p(k, eh / el, sensor.packed_fraction),
-            Concentration::MaxwellGarnett => mg_inverse_eps_p(k, el, eh, sensor.particle_permittivity),
-            Concentration::Parallel => sensor.packed_fraction * k.clamp(0.0, 1.0),
-        }
-    }
-}
-
-/// Pick the candidate with the smallest mean residual [6.6] among those
-/// whose images stay within 0 <= eps_p <= alpha (K in [0, 1] up to `tol`).
-/// Returns (index, mean residual %) or None if no candidate is admissible.
-pub fn select(recon: &Recon, lam: MatRef<'_, f64>, candidates: &[Method], tol: f64) -> Vec<(Method, f64, bool)> {
-    candidates
-        .iter()
-        .filter_map(|&m| {
-            let k = recon.reconstruct(lam, m, true).ok()?;
-            let res = recon.residual(lam, k.as_ref());
-            let mean = res.iter().sum::<f64>() / res.len().max(1) as f64;
-            let mut ok = true;
-            for j in 0..k.ncols() {
-                for v in k.col(j).iter() {
-                    if *v < -tol || *v > 1.0 + tol {
-                        ok = false;
-                    }
-                }
-            }
-            Some((m, mean, ok))
-        })
-        .collect()
-}
-
-/// The default candidate set for selection by residual.
-pub fn default_candidates(sigma2: f64) -> Vec<Method> {
-    let mut v = vec![Method::Lbp];
-    for &it in &[10usize, 20, 50, 110, 200, 500] {
-        for &f in &[0.5, 1.0, 1.8] {
-            v.push(Method::Landweber { iterations: it, alpha: f / sigma2, project: true });
-        }
-    }
-    for &mu in &[1e-4, 1e-3, 1e-2] {
-        v.push(Method::Tikhonov { mu: mu * sigma2 });
-    }
-    v
 }

@@ -1,17 +1,21 @@
-//! Sensitivity matrix [6.1]: S_raw[m, p] = -eps0 * integral over pixel p of
-//! grad phi_i . grad phi_j dA (empty-sensor fields, 1 V excitation), which is
-//! dC_ij / d eps_r(pixel) in F/m. Normalised for the normalised-capacitance
-//! convention lambda = (C - C_L)/(C_H - C_L), g = (eps - eps_L)/(eps_H - eps_L):
+//! Sensitivity matrix [6.1] (docs/ect.md, "Sensitivity"):
+//! S_raw[m, p] = -eps0 * integral over pixel p of grad phi_i . grad phi_j dA
+//! (empty-sensor fields, 1 V excitation), which is dC_ij / d eps_r(pixel)
+//! in F/m. Normalised for the normalised-capacitance convention [6.4]
+//! lambda = (C - C_L)/(C_H - C_L), g = (eps - eps_L)/(eps_H - eps_L):
 //! S[m, p] = S_raw[m, p] (eps_H - eps_L) / (C_H - C_L)_m, so lambda ~ S g
 //! (dimensionless; a uniform full image gives lambda close to 1 per pair).
-//! Pixels outside the circle are zero. Cached per sensor under calibration/.
+//! Pixels outside the circle are zero. S.csv holds n_pairs rows of
+//! pixels^2 values; a sensor's S is cached as
+//! `calibration/ect_S_<content hash>.csv` in the same format.
 
-use super::fem::{pair_vector, Fem};
+use super::fem::{pair_vector, Fem, EPS0};
 use super::pixels::{element_pixel_weights, PixelGrid};
+use super::recon::Recon;
 use super::sensor::Sensor;
 use crate::error::InputError;
-use crate::io::atomic::write_atomic;
-use anyhow::{anyhow, Context, Result};
+use crate::io::table::{for_each_row, Delimiter, Header, ReadSpec, TableWriter};
+use anyhow::{anyhow, Result};
 use std::path::{Path, PathBuf};
 
 /// Everything the analysis needs about a sensor's linear model.
@@ -53,10 +57,10 @@ pub fn compute_with(sensor: &Sensor, fem: &Fem) -> Result<SensorModel> {
     let grads: Vec<Vec<[f64; 2]>> = empty.phi.iter().map(|ph| fem.interior.iter().map(|&e| fem.grad(e, ph)).collect()).collect();
     for (m, &(i, j)) in pairs.iter().enumerate() {
         let range = ch[m] - cl[m];
-        if !(range.abs() > 0.0) {
+        if range == 0.0 || range.is_nan() {
             return Err(anyhow!("pair {}-{}: full and empty capacitances are equal in the field model", i + 1, j + 1));
         }
-        let scale = -super::fem::EPS0 * (eh - el) / range;
+        let scale = -EPS0 * (eh - el) / range;
         let row = &mut s[m * npix..(m + 1) * npix];
         for (k, &e) in fem.interior.iter().enumerate() {
             let (gi, gj) = (grads[i][k], grads[j][k]);
@@ -69,45 +73,38 @@ pub fn compute_with(sensor: &Sensor, fem: &Fem) -> Result<SensorModel> {
     Ok(SensorModel { grid, s, n_pairs: pairs.len(), c_empty: cl, c_full: ch })
 }
 
-/// Write S as S.csv (interface.md: n_pairs rows of pixels^2 values, full precision).
+/// Write S as S.csv: n_pairs rows of pixels^2 values, no header, in the
+/// shortest scientific form that reads back exactly.
 pub fn write_csv(path: &Path, model: &SensorModel) -> Result<()> {
     let npix = model.n_pix();
-    let mut text = String::with_capacity(model.s.len() * 24);
-    for m in 0..model.n_pairs {
-        let row = &model.s[m * npix..(m + 1) * npix];
-        for (p, v) in row.iter().enumerate() {
-            if p > 0 {
-                text.push(',');
-            }
-            text.push_str(&format!("{v:e}"));
-        }
-        text.push('\n');
+    let mut w = TableWriter::create(path)?;
+    let mut fields: Vec<String> = Vec::with_capacity(npix);
+    for row in model.s.chunks_exact(npix) {
+        fields.clear();
+        fields.extend(row.iter().map(|v| format!("{v:e}")));
+        w.fields(&fields)?;
     }
-    write_atomic(path, text.as_bytes())
+    w.finish()
 }
 
 /// Read an S.csv written by [`write_csv`] for this sensor.
-pub fn read_csv(path: &Path, sensor: &Sensor) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+pub fn read_csv(path: &Path, sensor: &Sensor) -> Result<Vec<f64>, InputError> {
     let npix = sensor.pixels * sensor.pixels;
     let mut s = Vec::with_capacity(sensor.n_pairs() * npix);
     let mut rows = 0;
-    for (ln, line) in text.lines().enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
+    for_each_row(path, ReadSpec::new(Delimiter::Comma, Header::Absent), |row| {
         rows += 1;
-        let vals: Vec<&str> = line.split(',').collect();
-        if vals.len() != npix {
-            return Err(InputError::new(path, format!("line {}", ln + 1), format!("expected {npix} values, found {}", vals.len())).into());
+        if row.len() != npix {
+            return Err(row.error(format!("expected {npix} values, found {}", row.len())));
         }
-        for (c, v) in vals.iter().enumerate() {
-            let x: f64 = v.trim().parse().map_err(|_| InputError::new(path, format!("line {}, column {}", ln + 1, c + 1), format!("not a number: `{v}`")))?;
-            s.push(x);
+        for c in 0..npix {
+            let v = row.str(c);
+            s.push(v.parse().map_err(|_| row.field_error(c, format!("not a number: `{v}`")))?);
         }
-    }
+        Ok(())
+    })?;
     if rows != sensor.n_pairs() {
-        return Err(InputError::new(path, "", format!("expected {} rows, found {rows}", sensor.n_pairs())).into());
+        return Err(InputError::new(path, "", format!("expected {} rows, found {rows}", sensor.n_pairs())));
     }
     Ok(s)
 }
@@ -133,4 +130,24 @@ pub fn load_or_compute(dir: &Path, sensor: &Sensor) -> Result<(SensorModel, bool
         eprintln!("warning: could not cache S at {}: {e:#}", path.display());
     }
     Ok((model, false))
+}
+
+/// `spoutlab ect sensitivity`: S of the sensor file (from the cache in
+/// `cache_dir` or computed) written to `out`, with a summary line.
+pub fn sensitivity_command(sensor: &Path, out: &Path, cache_dir: &Path) -> Result<()> {
+    let s = Sensor::load(sensor)?;
+    let (model, cached) = load_or_compute(cache_dir, &s)?;
+    write_csv(out, &model)?;
+    let recon = Recon::new(&model.s, model.n_pairs, model.n_pix(), &model.grid.active_idx);
+    println!(
+        "S: {} pairs x {} pixels ({} active), sigma_max = {:.4} (2/sigma^2 = {:.3}){}; wrote {}",
+        model.n_pairs,
+        model.n_pix(),
+        model.grid.active_idx.len(),
+        recon.sigma2.sqrt(),
+        2.0 / recon.sigma2,
+        if cached { ", from cache" } else { "" },
+        out.display()
+    );
+    Ok(())
 }

@@ -1,11 +1,16 @@
-//! ECT sensor definition (`interface.md`, SENSOR.toml): a circular column
-//! with N electrodes on a ring, a dielectric wall and an earthed screen, plus
-//! the materials that fix the empty/full calibration and the mesh knobs.
-//! All lengths in m, angles in degrees at the file boundary.
+//! ECT sensor definition (docs/ect.md, "Sensor and field model";
+//! SENSOR.toml): a circular column with N electrodes on a ring, a
+//! dielectric wall and an earthed screen, plus the materials that fix the
+//! empty/full calibration (the full permittivity eps_H by the
+//! Maxwell-Garnett mixture of particles in gas at the packed fraction) and
+//! the mesh knobs. All lengths in m, angles in degrees at the file boundary.
 
 use crate::error::InputError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// Changes whenever the field model changes, so cached S files are not reused.
+pub const SOLVER_VERSION: &str = "spoutlab-ect-fem-p1-v1";
 
 /// Gap treatment between electrodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
@@ -42,7 +47,7 @@ fn default_grade() -> f64 {
     0.25
 }
 
-/// SENSOR.toml (interface.md fields first, then spoutlab's optional extras).
+/// SENSOR.toml (the standard fields first, then spoutlab's optional extras).
 #[derive(Debug, Clone, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Sensor {
@@ -71,7 +76,7 @@ pub struct Sensor {
     #[serde(default = "default_gaps")]
     pub gaps: Gaps,
     /// Extra: radius of the electrode ring, m (default wall_outer_radius_m,
-    /// the interface.md convention; inner_radius_m puts them inside the wall).
+    /// electrodes on the outside of the wall; inner_radius_m puts them inside).
     #[serde(default)]
     pub electrode_radius_m: Option<f64>,
     /// Extra: relative permittivity of the gas (empty calibration). Default 1.
@@ -110,7 +115,7 @@ pub fn maxwell_garnett(eps_h: f64, eps_i: f64, f: f64) -> f64 {
 }
 
 impl Sensor {
-    /// The seed's sensor (instruments/ect_seed.toml).
+    /// The default sensor (instruments/ect_seed.toml).
     pub fn seed_default() -> Sensor {
         Sensor {
             electrodes: 12,
@@ -158,7 +163,7 @@ impl Sensor {
     pub fn n_pairs(&self) -> usize {
         self.electrodes * (self.electrodes - 1) / 2
     }
-    /// Pairs (i, j), 0-based, i < j, in the interface.md order 1-2, 1-3, ..., 11-12.
+    /// Pairs (i, j), 0-based, i < j, in the file order 1-2, 1-3, ..., 11-12.
     pub fn pairs(&self) -> Vec<(usize, usize)> {
         let n = self.electrodes;
         let mut v = Vec::with_capacity(self.n_pairs());
@@ -238,7 +243,7 @@ impl Sensor {
     pub fn content_hash(&self) -> String {
         let text = toml::to_string(self).unwrap_or_default();
         let mut h: u64 = 0xcbf29ce484222325;
-        for b in text.bytes().chain(super::SOLVER_VERSION.bytes()) {
+        for b in text.bytes().chain(SOLVER_VERSION.bytes()) {
             h ^= b as u64;
             h = h.wrapping_mul(0x100000001b3);
         }
