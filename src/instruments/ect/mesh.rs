@@ -1,10 +1,11 @@
 //! Conforming triangular mesh of the sensor cross-section (docs/ect.md,
-//! "Sensor and field model"): concentric node
-//! rings on every material interface (r = R, wall outer radius, screen) and
-//! on the electrode ring, with a node exactly on every electrode edge and
-//! graded refinement around the edges (the field singularity). One
-//! half-sector (0 <= theta <= pi/N) is triangulated and replicated by the
-//! 2N mirror/rotation copies, so the mesh has the sensor's full dihedral
+//! "Sensor and field model"): concentric node rings on every material
+//! interface (r = R, wall outer radius, screen) and on the electrode ring,
+//! with a node exactly on every electrode edge and graded refinement around
+//! the edges (the field singularity): element size h_edge + grade x distance
+//! to the nearest edge, capped at h (m). One half-sector
+//! (0 <= theta <= pi/N) is triangulated and replicated by the 2N
+//! mirror/rotation copies, so the mesh has the sensor's full dihedral
 //! symmetry: symmetric electrode pairs see congruent meshes.
 
 use super::sensor::{Gaps, Sensor};

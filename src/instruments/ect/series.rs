@@ -1,4 +1,4 @@
-//! Image series outputs (docs/ect.md, "Outputs"): IMAGE.csv and the other
+//! Image series outputs (docs/ect.md, "Outputs of a run"): IMAGE.csv and the other
 //! per-pixel tables, the pixel-wise time mean and RMS fluctuation (standard
 //! deviation) maps of eps_p, the central-row profile through y = 0, and
 //! colour maps of single images (tomograms).
