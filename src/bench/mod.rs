@@ -3,5 +3,6 @@
 //! written as JSON. Speed lives here and in `benches/`, never in `cargo test`.
 
 pub mod dem;
+pub mod ect;
 pub mod gas;
 pub mod pept;

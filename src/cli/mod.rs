@@ -78,7 +78,7 @@ enum Command {
     /// ECT: sensitivity matrix, reconstruction, field-model checks.
     Ect {
         #[command(subcommand)]
-        cmd: crate::instruments::ect::cli::Command,
+        cmd: EctCommand,
     },
     /// PIV: analyse frame pairs, generate synthetic pairs, sweep window/passes.
     Piv {
@@ -104,6 +104,18 @@ enum PeptCommand {
     Instrument(crate::instruments::pept::cli::Command),
     #[command(flatten)]
     Timing(crate::instruments::pept::cli::TimingCommand),
+}
+
+/// `spoutlab ect ...`: the instrument's own subcommands, its sweep and its bench.
+#[derive(Subcommand)]
+enum EctCommand {
+    #[command(flatten)]
+    Instrument(crate::instruments::ect::cli::Command),
+    /// Error vs run time over method and iteration count on the standard
+    /// phantoms (nonlinear forward model, noise 0.005): table + plot.
+    Sweep(crate::instruments::ect::cli::SweepArgs),
+    /// Batched reconstruction throughput (frames/s) for Landweber.
+    Bench(crate::instruments::ect::cli::BenchArgs),
 }
 
 #[derive(Subcommand)]
@@ -173,7 +185,11 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             PeptCommand::Timing(crate::instruments::pept::cli::TimingCommand::Sweep(a)) => crate::sweep::pept::run(&a),
             PeptCommand::Timing(crate::instruments::pept::cli::TimingCommand::Bench(a)) => crate::bench::pept::run(&a),
         },
-        Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
+        Command::Ect { cmd } => match cmd {
+            EctCommand::Instrument(c) => crate::instruments::ect::cli::run(c),
+            EctCommand::Sweep(a) => crate::sweep::ect::run(&a),
+            EctCommand::Bench(a) => crate::bench::ect::run(&a),
+        },
         Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
         Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {

@@ -3,5 +3,6 @@
 //! curve of the coupled model), each writing a table (CSV/JSON) and plots.
 
 pub mod dem_step;
+pub mod ect;
 pub mod fluidization;
 pub mod pept;
