@@ -1,11 +1,13 @@
 //! PIV analysis, generator and renderer against independent truth
-//! (issue 4). Frames come from the analytic generator, whose convention
-//! (displacement defined at the pair's midpoint, pixel-integrated Gaussian
-//! particles) is the one the analysis reports in.
+//! (docs/piv.md, "Validation"). Frames come from the analytic generator,
+//! whose convention (displacement defined at the pair's midpoint,
+//! pixel-integrated Gaussian particles) is the one the analysis reports in.
 
-use spoutlab::instruments::piv::analyze::{analyze, Settings};
-use spoutlab::instruments::piv::camera::{render, Bead, CameraDef, RenderMode};
+use spoutlab::instruments::piv::analyse::analyse;
+use spoutlab::instruments::piv::camera::CameraDef;
+use spoutlab::instruments::piv::emulate::{render, Bead, RenderMode};
 use spoutlab::instruments::piv::image::Img;
+use spoutlab::instruments::piv::settings::Settings;
 use spoutlab::instruments::piv::synth::{generate, Field, SynthParams};
 use spoutlab::instruments::piv::validate::{median_test, replace_flagged};
 
@@ -17,7 +19,7 @@ fn pair(w: usize, h: usize, ppp: f64, field: Field, seed: u64) -> (Img, Img) {
 
 /// (bias_u, bias_v, rms_total) over vectors at least `border` px inside.
 fn errors(a: &Img, b: &Img, set: &Settings, field: Field, border: f64) -> (f64, f64, f64, usize) {
-    let vf = analyze(a, b, set).expect("analysis");
+    let vf = analyse(a, b, set).expect("analysis");
     let (mut su, mut sv, mut s2, mut n) = (0.0, 0.0, 0.0, 0usize);
     for k in 0..vf.x.len() {
         let (x, y) = (vf.x[k], vf.y[k]);
@@ -38,7 +40,7 @@ fn errors(a: &Img, b: &Img, set: &Settings, field: Field, border: f64) -> (f64, 
 #[test]
 fn subpixel_uniform_shifts_bias_and_rms_below_0p02px() {
     // Well seeded (ppp 0.05: ~50 particles per 32 px window), 3 px images,
-    // no noise. The issue's bound 0.02 px is well above the expected
+    // no noise. The bound 0.02 px (docs/piv.md, "Validation") is well above the expected
     // random error of deformed 32 px windows (~0.005 px, Raffel et al.
     // 2018 Fig. 6.x) and the quintic-interpolation bias (< 0.005 px).
     let set = Settings::default();
@@ -63,7 +65,7 @@ fn integer_shift_is_exact_to_1e_3px() {
         let field = Field::Uniform { dx, dy };
         let (a, b) = pair(320, 256, 0.05, field, 7);
         let set = Settings { deform, ..Settings::default() };
-        let vf = analyze(&a, &b, &set).unwrap();
+        let vf = analyse(&a, &b, &set).unwrap();
         let (mut su, mut sv, mut s2, mut n) = (0.0, 0.0, 0.0, 0.0);
         for k in 0..vf.x.len() {
             let (x, y) = (vf.x[k], vf.y[k]);
@@ -101,7 +103,7 @@ fn empty_window_gives_invalid_vector_not_nan() {
             }
         }
     }
-    let vf = analyze(&a, &b, &Settings::default()).unwrap();
+    let vf = analyse(&a, &b, &Settings::default()).unwrap();
     let mut n_empty = 0;
     for k in 0..vf.x.len() {
         assert!(vf.u[k].is_finite() && vf.v[k].is_finite());
@@ -111,7 +113,10 @@ fn empty_window_gives_invalid_vector_not_nan() {
         }
     }
     assert!(n_empty > 10);
-    let csv = vf.to_csv();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("v.csv");
+    vf.write_csv(&path).unwrap();
+    let csv = std::fs::read_to_string(&path).unwrap();
     assert!(csv.starts_with("x_px,y_px,dx_px,dy_px,valid\n"));
     assert!(!csv.to_lowercase().contains("nan"));
 }
@@ -119,7 +124,7 @@ fn empty_window_gives_invalid_vector_not_nan() {
 #[test]
 fn lamb_oseen_rms_below_0p05px_at_32px() {
     // Same core gradient as the peer's case (vmax / rc = 0.05 per px) on a
-    // smaller frame. Bound 0.05 px from the issue: a 32 px window's
+    // smaller frame. Bound 0.05 px (docs/piv.md, "Validation"): a 32 px window's
     // spatial filtering of this vortex alone is ~0.02 px.
     let field = Field::Lamb { rc: 80.0, vmax: 4.0, dx: 0.0, dy: 0.0 };
     let (a, b) = pair(448, 384, 0.05, field, 11);
@@ -252,8 +257,8 @@ fn direct_correlation_matches_the_fft_path() {
     // less than 1e-3 px) and by the median test reacting to that.
     let field = Field::Lamb { rc: 80.0, vmax: 4.0, dx: 0.7, dy: -0.4 };
     let (a, b) = pair(384, 256, 0.03, field, 5);
-    let d = analyze(&a, &b, &Settings::default()).unwrap();
-    let f = analyze(&a, &b, &Settings { direct: false, ..Settings::default() }).unwrap();
+    let d = analyse(&a, &b, &Settings::default()).unwrap();
+    let f = analyse(&a, &b, &Settings { direct: false, ..Settings::default() }).unwrap();
     assert_eq!(d.x.len(), f.x.len());
     let mut worst = 0f64;
     for k in 0..d.x.len() {
@@ -326,4 +331,29 @@ fn overlap_corrected_fit_removes_the_single_pass_bias() {
     assert!(n > 200);
     assert!(bu0 < -0.01, "plain fit bias {bu0}: expected ~ -0.016 px");
     assert!(bu1.abs() < 0.004 && bv1.abs() < 0.004, "corrected fit bias ({bu1}, {bv1})");
+}
+
+#[test]
+fn vectors_are_bit_identical_with_simd_on_and_off() {
+    // The SIMD kernels (extraction, direct correlation, deformation,
+    // prefilter, FFT transposes) perform the scalar path's operations in
+    // the same order: the whole analysis must give the same bits either
+    // way, for the default and for the full-resolution FFT first pass, the
+    // 3 x 3 climb and a window that is not a multiple of 8.
+    let field = Field::Lamb { rc: 60.0, vmax: 3.0, dx: 0.4, dy: -0.7 };
+    let (a, b) = pair(256, 192, 0.03, field, 31);
+    let variants = [
+        Settings::default(),
+        Settings { first_bin: 1, direct_plus: false, ..Settings::default() },
+        Settings { window: 20, passes: 2, direct: false, ..Settings::default() },
+    ];
+    for set in &variants {
+        let on = spoutlab::simd::with_enabled(true, || analyse(&a, &b, set).unwrap());
+        let off = spoutlab::simd::with_enabled(false, || analyse(&a, &b, set).unwrap());
+        assert_eq!(on.x.len(), off.x.len());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&on.u), bits(&off.u), "{set:?}: u");
+        assert_eq!(bits(&on.v), bits(&off.v), "{set:?}: v");
+        assert_eq!(on.valid, off.valid, "{set:?}: valid");
+    }
 }

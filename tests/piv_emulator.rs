@@ -1,13 +1,16 @@
-//! PIV emulator ground truth against known-motion phantoms (issue 4,
-//! session 4): a random bed of opaque 3 mm beads (21 px images) rendered,
+//! PIV emulator ground truth against known-motion phantoms (docs/piv.md,
+//! "Ground truth"): a random bed of opaque 3 mm beads (21 px images) rendered,
 //! then rendered again after a rigid shift or a rigid rotation, where the
 //! displacement of every bead, hence of every visible pixel, is known
 //! exactly. Also the low-signal window flag (particle-free windows).
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use spoutlab::instruments::piv::analyze::{analyze, Grid, Settings};
-use spoutlab::instruments::piv::camera::{expose, render, Bead, CameraDef, RenderMode};
+use spoutlab::instruments::piv::analyse::analyse;
+use spoutlab::instruments::piv::camera::CameraDef;
+use spoutlab::instruments::piv::emulate::{expose, render, Bead, RenderMode};
+use spoutlab::instruments::piv::grid::Grid;
+use spoutlab::instruments::piv::settings::Settings;
 use spoutlab::instruments::piv::truth::{ia_truth, Frame};
 
 const M: f64 = 6988.5; // px/m, the quickstart camera's
@@ -164,7 +167,7 @@ fn particle_free_windows_are_flagged() {
     let thr = 5.0 * cam.background_noise_dn();
     assert!((thr - 5.0 * (9.0f64 + 0.01 * 4095.0 / 4.0).sqrt()).abs() < 1e-9);
     let set = Settings { min_window_std: thr, ..Settings::default() };
-    let vf = analyze(&fa, &fb, &set).expect("analysis");
+    let vf = analyse(&fa, &fb, &set).expect("analysis");
     let g = &vf.grid;
     for j in 0..g.ny {
         for i in 0..g.nx {

@@ -4,3 +4,4 @@
 
 pub mod dem;
 pub mod gas;
+pub mod piv;

@@ -161,7 +161,15 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         }
         Command::Pept { cmd } => crate::instruments::pept::cli::run(cmd),
         Command::Ect { cmd } => crate::instruments::ect::cli::run(cmd),
-        Command::Piv { cmd } => crate::instruments::piv::cli::run(cmd),
+        Command::Piv { cmd } => {
+            use crate::instruments::piv::cli::{run, Action};
+            match cmd.into_action()? {
+                Action::Here(local) => run(local),
+                Action::TimedAnalyse(job) => crate::bench::piv::timed_analyse(&job),
+                Action::SynthBench(b) => crate::bench::piv::synth(&b),
+                Action::Sweep { out, quick } => crate::sweep::piv::sweep(&out, quick),
+            }
+        }
         Command::Dia { cmd } => crate::instruments::dia::cli::run(cmd),
         Command::Sweep { what } => match what {
             SweepCommand::DemStep { out, quick } => crate::sweep::dem_step::dem_step(&out, quick),

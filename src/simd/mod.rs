@@ -176,3 +176,22 @@ mod tests {
         }
     }
 }
+
+/// Slice loads and stores for kernels generic over [`Lanes`] that read and
+/// write memory: `load` takes the first `N` values of a slice, `store`
+/// writes `N` values.
+pub trait LanesMem: Lanes {
+    fn load(self, s: &[f32]) -> Self::F32;
+    fn store(self, v: Self::F32, s: &mut [f32]);
+}
+
+impl LanesMem for Scalar {
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> f32 {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, v: f32, s: &mut [f32]) {
+        s[0] = v;
+    }
+}

@@ -274,3 +274,82 @@ impl Lanes for Avx2 {
         a.mul_add(b, c)
     }
 }
+
+impl Avx2 {
+    /// Four complex f32 values (re, im pairs) as four f64 lanes: for pure
+    /// data movement (transposes) of complex buffers.
+    #[inline(always)]
+    pub fn load_c32(self, s: &[rustfft::num_complex::Complex32]) -> F64x4 {
+        let s = &s[..4];
+        // SAFETY: Complex<f32> is repr(C) { re, im }: 4 of them are 32
+        // contiguous bytes, read unaligned.
+        F64x4(unsafe { _mm256_loadu_pd(s.as_ptr() as *const f64) })
+    }
+}
+
+impl F64x4 {
+    /// Store as four complex f32 values (the inverse of [`Avx2::load_c32`]).
+    #[inline(always)]
+    pub fn store_c32(self, s: &mut [rustfft::num_complex::Complex32]) {
+        let s = &mut s[..4];
+        // SAFETY: as in `load_c32`, 32 contiguous bytes written unaligned.
+        unsafe { _mm256_storeu_pd(s.as_mut_ptr() as *mut f64, self.0) }
+    }
+}
+
+impl F32x8 {
+    /// 8 x 8 transpose: lane p of `out[l]` = lane l of `m[p]` (data
+    /// movement only).
+    #[inline(always)]
+    pub fn transpose8(m: [F32x8; 8]) -> [F32x8; 8] {
+        let t0 = m[0].unpack_lo(m[1]);
+        let t1 = m[0].unpack_hi(m[1]);
+        let t2 = m[2].unpack_lo(m[3]);
+        let t3 = m[2].unpack_hi(m[3]);
+        let t4 = m[4].unpack_lo(m[5]);
+        let t5 = m[4].unpack_hi(m[5]);
+        let t6 = m[6].unpack_lo(m[7]);
+        let t7 = m[6].unpack_hi(m[7]);
+        let u0 = t0.shuffle::<0x44>(t2);
+        let u1 = t0.shuffle::<0xEE>(t2);
+        let u2 = t1.shuffle::<0x44>(t3);
+        let u3 = t1.shuffle::<0xEE>(t3);
+        let u4 = t4.shuffle::<0x44>(t6);
+        let u5 = t4.shuffle::<0xEE>(t6);
+        let u6 = t5.shuffle::<0x44>(t7);
+        let u7 = t5.shuffle::<0xEE>(t7);
+        [
+            u0.permute_halves::<0x20>(u4),
+            u1.permute_halves::<0x20>(u5),
+            u2.permute_halves::<0x20>(u6),
+            u3.permute_halves::<0x20>(u7),
+            u0.permute_halves::<0x31>(u4),
+            u1.permute_halves::<0x31>(u5),
+            u2.permute_halves::<0x31>(u6),
+            u3.permute_halves::<0x31>(u7),
+        ]
+    }
+}
+
+impl F32x4 {
+    /// 4 x 4 transpose: lane p of `out[l]` = lane l of `m[p]`.
+    #[inline(always)]
+    pub fn transpose4(m: [F32x4; 4]) -> [F32x4; 4] {
+        let t0 = m[0].unpack_lo(m[1]);
+        let t1 = m[2].unpack_lo(m[3]);
+        let t2 = m[0].unpack_hi(m[1]);
+        let t3 = m[2].unpack_hi(m[3]);
+        [t0.move_lh(t1), t1.move_hl(t0), t2.move_lh(t3), t3.move_hl(t2)]
+    }
+}
+
+impl super::LanesMem for Avx2 {
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> F32x8 {
+        Avx2::load(self, s)
+    }
+    #[inline(always)]
+    fn store(self, v: F32x8, s: &mut [f32]) {
+        v.store(s)
+    }
+}

@@ -4,3 +4,4 @@
 
 pub mod dem_step;
 pub mod fluidization;
+pub mod piv;

@@ -1,18 +1,15 @@
-//! `spoutlab dia calibrate RUN_DIR... --out calibration/NAME.toml`: fit A, B
-//! of [3.3] against the true eps_3D of the interrogation areas of
-//! simulated runs (RUN_DIR/piv/ia_truth.csv, written by the PIV emulator).
+//! `spoutlab dia ...` commands: parsing and dispatch.
 
-use super::{fit_ab, Calibration};
-use crate::error::InputError;
 use anyhow::Result;
 use clap::Subcommand;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Subcommand)]
 pub enum Command {
-    /// Least-squares A, B from runs with the PIV/DIA emulator.
+    /// Least-squares A, B of [3.3] from runs with the PIV/DIA emulator;
+    /// writes calibration/NAME.toml with the runs' cases and seeds.
     Calibrate {
-        /// Run directories (each with piv/ia_truth.csv).
+        /// Run directories (each with report.json and piv/ia_truth.csv).
         #[arg(required = true)]
         runs: Vec<PathBuf>,
         #[arg(long)]
@@ -20,56 +17,15 @@ pub enum Command {
     },
 }
 
-/// Read (eps_2D, eps_3D true) from an ia_truth.csv.
-pub fn read_samples(path: &Path) -> Result<(Vec<f64>, Vec<f64>), InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
-    let mut lines = text.lines();
-    let header = lines.next().ok_or_else(|| InputError::new(path, "line 1", "empty file"))?;
-    let cols: Vec<&str> = header.split(',').map(|s| s.trim()).collect();
-    let find = |n: &str| cols.iter().position(|c| *c == n).ok_or_else(|| InputError::new(path, "line 1", format!("no column `{n}`")));
-    let (i2, i3) = (find("eps2d")?, find("eps3d_true")?);
-    let (mut e2, mut e3) = (Vec::new(), Vec::new());
-    for (ln, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let f: Vec<&str> = line.split(',').collect();
-        let get = |i: usize| -> Result<f64, InputError> {
-            let s = f.get(i).ok_or_else(|| InputError::new(path, format!("line {}", ln + 2), "too few columns"))?;
-            let v: f64 = s.trim().parse().map_err(|_| InputError::new(path, format!("line {}, column {}", ln + 2, i + 1), format!("`{s}` is not a number")))?;
-            if !v.is_finite() {
-                return Err(InputError::new(path, format!("line {}, column {}", ln + 2, i + 1), "not finite"));
-            }
-            Ok(v)
-        };
-        e2.push(get(i2)?);
-        e3.push(get(i3)?);
-    }
-    Ok((e2, e3))
+/// The command line as typed, program name `spoutlab` (arguments with
+/// spaces quoted).
+fn command_line() -> String {
+    let args = std::env::args().skip(1).map(|a| if a.contains(char::is_whitespace) { format!("'{a}'") } else { a });
+    std::iter::once("spoutlab".to_string()).chain(args).collect::<Vec<_>>().join(" ")
 }
 
 pub fn run(cmd: Command) -> Result<()> {
     match cmd {
-        Command::Calibrate { runs, out } => {
-            let (mut e2, mut e3) = (Vec::new(), Vec::new());
-            for r in &runs {
-                let p = r.join("piv").join("ia_truth.csv");
-                let (a, b) = read_samples(&p)?;
-                e2.extend(a);
-                e3.extend(b);
-            }
-            let (a, b, rms) = fit_ab(&e2, &e3).map_err(|m| InputError::new(&runs[0], "piv/ia_truth.csv", m))?;
-            let cal = Calibration {
-                a,
-                b,
-                samples: e2.len(),
-                rms_residual: rms,
-                source: runs.iter().map(|r| r.display().to_string()).collect(),
-                note: "least-squares fit of [3.3] against the true depth-averaged eps_3D of simulated interrogation areas".into(),
-            };
-            cal.save(&out)?;
-            println!("A = {a:.5}, B = {b:.5} from {} samples (RMS residual {rms:.4}) -> {}", e2.len(), out.display());
-            Ok(())
-        }
+        Command::Calibrate { runs, out } => super::calibration::calibrate(&runs, &out, &command_line()).map(|_| ()),
     }
 }

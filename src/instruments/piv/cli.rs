@@ -1,15 +1,17 @@
-//! `spoutlab piv ...` commands.
+//! `spoutlab piv ...` commands: parsing (flags -> jobs) and dispatch. The
+//! timed variants (`analyze --repeat`, `synth --bench`) and the sweep run
+//! in `crate::bench::piv` and `crate::sweep::piv`, dispatched by
+//! `crate::cli`.
 
-use super::analyze::{analyze_with, Settings, Workspace};
-use super::image::{read_grey, read_npy_field, write_npy_field, write_u16};
+use super::analyse::{analyse_files, FilesJob};
 use super::interp::Interp;
-use super::metrics::score_against_field;
-use super::synth::{generate, generate_into, truth_field, Field, SynthParams};
+use super::phantom::{print_summary, run_phantom, Motion};
+use super::settings::Settings;
+use super::synth::{write_pair, Field, SynthBench, SynthParams};
 use crate::error::InputError;
 use anyhow::Result;
 use clap::Subcommand;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::PathBuf;
 
 #[derive(Subcommand)]
 pub enum Command {
@@ -161,7 +163,6 @@ pub enum Command {
         #[arg(long)]
         bench_write: Option<PathBuf>,
     },
-    /// Error-versus-run-time sweep over final window and passes on synthetic pairs.
     /// Known-motion phantom of a real bed: frame A = the snapshot of a
     /// finished run's truth.h5 nearest --time, frame B = the same beads
     /// moved by --motion (shift, rotate, jet, ballistic); both go through
@@ -206,6 +207,7 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Error-versus-run-time sweep over final window and passes on synthetic pairs.
     Sweep {
         #[arg(long, default_value = "runs/piv_sweep")]
         out: PathBuf,
@@ -215,284 +217,173 @@ pub enum Command {
     },
 }
 
-fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    Ok(rayon::ThreadPoolBuilder::new().num_threads(crate::runtime::threads::thread_count(threads)).build()?)
+/// A `piv synth` that writes one pair.
+pub struct SynthJob {
+    pub params: SynthParams,
+    pub out_dir: PathBuf,
+    pub prefix: String,
+    /// File extension of the frames: tif or png.
+    pub ext: &'static str,
 }
 
-pub fn run(cmd: Command) -> Result<()> {
-    match cmd {
-        Command::Analyze {
-            frame_a,
-            frame_b,
-            out,
-            window,
-            overlap,
-            passes,
-            first_window,
-            interp,
-            interp_intermediate,
-            no_deform,
-            fft_only,
-            first_bin,
-            no_first_refine,
-            unbias,
-            first_locate_stride,
-            direct_3x3,
-            median_threshold,
-            min_std,
-            truth,
-            border,
-            repeat,
-            threads,
-            json,
-        } => {
-            let a = read_grey(&frame_a)?;
-            let b = read_grey(&frame_b)?;
-            if a.w != b.w || a.h != b.h {
-                return Err(InputError::new(&frame_b, "size", format!("{} x {} px differs from FRAME_A's {} x {} px", b.w, b.h, a.w, a.h)).into());
-            }
-            let set = Settings {
+/// A `piv phantom` run.
+pub struct PhantomJob {
+    pub case: PathBuf,
+    pub truth: PathBuf,
+    pub time: f64,
+    pub motion: Motion,
+    pub set: Vec<String>,
+    pub out: PathBuf,
+}
+
+/// The commands this module runs ([`run`]).
+pub enum Local {
+    Analyse(FilesJob),
+    Synth(SynthJob),
+    Phantom(PhantomJob),
+}
+
+/// What a parsed `piv` command does.
+pub enum Action {
+    Here(Local),
+    /// `piv analyze --repeat N` (`crate::bench::piv`).
+    TimedAnalyse(FilesJob),
+    /// `piv synth --bench N` (`crate::bench::piv`).
+    SynthBench(SynthBench),
+    /// `piv sweep` (`crate::sweep::piv`).
+    Sweep {
+        out: PathBuf,
+        quick: bool,
+    },
+}
+
+impl Command {
+    /// Check the flags and turn them into a job.
+    pub fn into_action(self) -> Result<Action, InputError> {
+        Ok(match self {
+            Command::Analyze {
+                frame_a,
+                frame_b,
+                out,
                 window,
                 overlap,
                 passes,
                 first_window,
-                deform: !no_deform,
                 interp,
-                interp_intermediate: Some(if interp_intermediate == "offset" {
-                    Interp::Cubic
-                } else {
-                    interp_intermediate.parse().map_err(|m: String| InputError::new(Path::new("spoutlab piv analyze"), "--interp-intermediate", m))?
-                }),
-                offset_intermediate: interp_intermediate == "offset",
-                direct: !fft_only,
+                interp_intermediate,
+                no_deform,
+                fft_only,
                 first_bin,
-                first_refine: !no_first_refine,
+                no_first_refine,
                 unbias,
                 first_locate_stride,
-                direct_plus: !direct_3x3,
+                direct_3x3,
                 median_threshold,
-                min_window_std: min_std,
-                ..Settings::default()
-            };
-            set.check(a.w, a.h).map_err(|m| InputError::new(&frame_a, "--window/--overlap/--passes", m))?;
-            let pool = pool(threads)?;
-            let truth = match &truth {
-                Some(t) => {
-                    let f = read_npy_field(t)?;
-                    if f.w != a.w || f.h != a.h {
-                        return Err(InputError::new(t, "shape", format!("{} x {} differs from the frames' {} x {}", f.w, f.h, a.w, a.h)).into());
-                    }
-                    Some(f)
-                }
-                None => None,
-            };
-            // one workspace for all repeats, as for a sequence of pairs
-            let mut ws = Workspace::default();
-            let mut run_once = || pool.install(|| analyze_with(&mut ws, &a, &b, &set)).map_err(|m| anyhow::anyhow!("PIV analysis failed: {m}"));
-            let (mut times, mut cpus) = (Vec::new(), Vec::new());
-            let mut vf = run_once()?;
-            for _ in 0..repeat {
-                let c0 = crate::runtime::clock::process_cpu_s();
-                let t0 = Instant::now();
-                vf = run_once()?;
-                times.push(t0.elapsed().as_secs_f64());
-                cpus.push(crate::runtime::clock::process_cpu_s() - c0);
-            }
-            crate::io::atomic::write_atomic(&out, vf.to_csv().as_bytes())?;
-            let nvec = vf.x.len();
-            let nvalid = vf.valid.iter().filter(|v| **v).count();
-            println!(
-                "{} vectors ({} x {}), {:.2}% replaced, window {} px, {} passes -> {}",
-                nvec,
-                vf.grid.nx,
-                vf.grid.ny,
-                100.0 * (nvec - nvalid) as f64 / nvec as f64,
-                window,
-                passes,
-                out.display()
-            );
-            let mut rec = serde_json::json!({
-                "frame_a": frame_a, "window": window, "overlap": overlap, "passes": passes,
-                "interp": format!("{interp:?}"), "interp_intermediate": interp_intermediate, "direct": !fft_only,
-                "first_bin": first_bin, "fft_fallback": vf.fft_fallback, "vectors": nvec, "replaced_fraction": (nvec - nvalid) as f64 / nvec as f64,
-            });
-            if !times.is_empty() {
-                let med = |v: &mut Vec<f64>| {
-                    v.sort_by(|x, y| x.partial_cmp(y).unwrap());
-                    v[v.len() / 2]
+                min_std,
+                truth,
+                border,
+                repeat,
+                threads,
+                json,
+            } => {
+                let offset = interp_intermediate == "offset";
+                let intermediate = if offset {
+                    Interp::Cubic
+                } else {
+                    interp_intermediate.parse().map_err(|e: super::interp::UnknownInterp| InputError::arg("--interp-intermediate", e.to_string()))?
                 };
-                let (tw, tc) = (med(&mut times.clone()), med(&mut cpus.clone()));
-                let cpu_mean = cpus.iter().sum::<f64>() / cpus.len() as f64;
-                println!(
-                    "  time per pair: wall median {:.1} ms (min {:.1}), CPU median {:.1} ms, CPU mean {:.1} ms, {} runs; {:.0} vectors/CPU-s",
-                    tw * 1e3,
-                    times.iter().cloned().fold(f64::INFINITY, f64::min) * 1e3,
-                    tc * 1e3,
-                    cpu_mean * 1e3,
-                    times.len(),
-                    nvec as f64 / cpu_mean
-                );
-                rec["cpu_mean_s"] = cpu_mean.into();
-                rec["wall_median_s"] = tw.into();
-                rec["cpu_median_s"] = tc.into();
-                rec["cpu_times_s"] = cpus.clone().into();
-                rec["wall_times_s"] = times.clone().into();
-            }
-            if let Some(t) = &truth {
-                let bd = border.unwrap_or(window as f64);
-                let s = score_against_field(&vf, t, bd);
-                println!(
-                    "  scored {} vectors (border {} px): bias u {:+.4} v {:+.4} px | RMS u {:.4} v {:.4} total {:.4} px | |err|>0.5px {:.2}%",
-                    s.n,
-                    bd,
-                    s.bias_u,
-                    s.bias_v,
-                    s.rms_u,
-                    s.rms_v,
-                    s.rms_total,
-                    100.0 * s.frac_gt_0p5
-                );
-                rec["score"] = serde_json::to_value(s)?;
-            }
-            if let Some(j) = json {
-                use std::io::Write;
-                let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&j)?;
-                writeln!(f, "{}", rec)?;
-            }
-            Ok(())
-        }
-        Command::Synth {
-            out_dir,
-            prefix,
-            width,
-            height,
-            ppp,
-            diameter,
-            field,
-            dx,
-            dy,
-            rc,
-            vmax,
-            amp,
-            wavelength,
-            bits,
-            imax,
-            noise,
-            background,
-            seed,
-            format,
-            bench,
-            bench_write,
-        } => {
-            let cli = Path::new("spoutlab piv synth");
-            let field = match field.as_str() {
-                "uniform" => Field::Uniform { dx, dy },
-                "lamb" => Field::Lamb { rc, vmax, dx, dy },
-                "shear" => Field::Shear { amp, wavelength, dx, dy },
-                o => return Err(InputError::new(cli, "--field", format!("unknown field `{o}`, expected uniform, lamb or shear")).into()),
-            };
-            if matches!(field, Field::Lamb { rc, .. } if !(rc > 0.0)) {
-                return Err(InputError::new(cli, "--rc", "must be > 0").into());
-            }
-            if matches!(field, Field::Shear { wavelength, .. } if !(wavelength > 0.0)) {
-                return Err(InputError::new(cli, "--wavelength", "must be > 0").into());
-            }
-            let ext = match format.as_str() {
-                "tif" | "tiff" => "tif",
-                "png" => "png",
-                o => return Err(InputError::new(cli, "--format", format!("`{o}`: expected tif or png")).into()),
-            };
-            let p = SynthParams { width, height, ppp, diameter, field, bits, imax, noise, background, sheet: true, seed };
-            p.check().map_err(|m| InputError::new(cli, "parameters", m))?;
-            if let Some(n) = bench {
-                use rayon::prelude::*;
-                let n = n.max(1);
-                let _ = generate(&p); // warm-up
-                let c0 = crate::runtime::clock::process_cpu_s();
-                let t0 = Instant::now();
-                let total: usize = (0..n)
-                    .into_par_iter()
-                    .map_init(
-                        || generate(&p),
-                        |pr, k| {
-                            let mut q = p.clone();
-                            q.seed = seed + k as u64;
-                            generate_into(&q, pr);
-                            pr.a.data.len() + pr.b.data.len()
-                        },
-                    )
-                    .sum();
-                let wall = t0.elapsed().as_secs_f64();
-                let cpu = crate::runtime::clock::process_cpu_s() - c0;
-                println!(
-                    "synth bench (in memory): {n} pairs {width} x {height} ppp {ppp} noise {noise} on {} threads: {:.1} pairs/s wall, {:.2} ms CPU per pair ({} px)",
-                    rayon::current_num_threads(),
-                    n as f64 / wall,
-                    cpu / n as f64 * 1e3,
-                    total
-                );
-                if let Some(dir) = &bench_write {
-                    std::fs::create_dir_all(dir)?;
-                    let c0 = crate::runtime::clock::process_cpu_s();
-                    let t0 = Instant::now();
-                    (0..n).into_par_iter().try_for_each(|k| -> Result<()> {
-                        let mut q = p.clone();
-                        q.seed = seed + k as u64;
-                        let pr = generate(&q);
-                        write_u16(&dir.join(format!("{prefix}{k:05}_a.tif")), &pr.a)?;
-                        write_u16(&dir.join(format!("{prefix}{k:05}_b.tif")), &pr.b)?;
-                        Ok(())
-                    })?;
-                    let wall = t0.elapsed().as_secs_f64();
-                    let cpu = crate::runtime::clock::process_cpu_s() - c0;
-                    println!(
-                        "synth bench (generate + write 16-bit TIFF to {}): {:.1} pairs/s wall, {:.2} ms CPU per pair",
-                        dir.display(),
-                        n as f64 / wall,
-                        cpu / n as f64 * 1e3
-                    );
+                let settings = Settings {
+                    window,
+                    overlap,
+                    passes,
+                    first_window,
+                    deform: !no_deform,
+                    interp,
+                    interp_intermediate: Some(intermediate),
+                    offset_intermediate: offset,
+                    direct: !fft_only,
+                    first_bin,
+                    first_refine: !no_first_refine,
+                    unbias,
+                    first_locate_stride,
+                    direct_plus: !direct_3x3,
+                    median_threshold,
+                    min_window_std: min_std,
+                    ..Settings::default()
+                };
+                let job = FilesJob { frame_a, frame_b, out, settings, interp_intermediate, truth, border, threads, json, repeat };
+                if repeat > 0 {
+                    Action::TimedAnalyse(job)
+                } else {
+                    Action::Here(Local::Analyse(job))
                 }
-                return Ok(());
             }
-            let t0 = Instant::now();
-            let pair = generate(&p);
-            let tgen = t0.elapsed().as_secs_f64();
-            let base = out_dir.join(&prefix);
-            let name = |s: &str| PathBuf::from(format!("{}_{s}", base.display()));
-            write_u16(&name(&format!("a.{ext}")), &pair.a)?;
-            write_u16(&name(&format!("b.{ext}")), &pair.b)?;
-            write_npy_field(&name("truth.npy"), width, height, &truth_field(&p))?;
-            let meta = serde_json::json!({
-                "generator": "spoutlab piv synth", "version": env!("CARGO_PKG_VERSION"), "params": p,
-                "particles_incl_margin": pair.particles,
-                "convention": "pixel (r,c) centred at (x=c,y=r), x right, y down; particle at midpoint X drawn at X-d/2 in A and X+d/2 in B; truth = d at the midpoint, px per pair",
-            });
-            crate::io::atomic::write_atomic(&name("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
-            println!(
-                "wrote {}_a.{ext}, _b.{ext}, _truth.npy, _meta.json ({} particles incl. margin, generated in {:.1} ms)",
-                base.display(),
-                pair.particles,
-                tgen * 1e3
-            );
+            Command::Synth {
+                out_dir,
+                prefix,
+                width,
+                height,
+                ppp,
+                diameter,
+                field,
+                dx,
+                dy,
+                rc,
+                vmax,
+                amp,
+                wavelength,
+                bits,
+                imax,
+                noise,
+                background,
+                seed,
+                format,
+                bench,
+                bench_write,
+            } => {
+                let field = match field.as_str() {
+                    "uniform" => Field::Uniform { dx, dy },
+                    "lamb" => Field::Lamb { rc, vmax, dx, dy },
+                    "shear" => Field::Shear { amp, wavelength, dx, dy },
+                    o => return Err(InputError::arg("--field", format!("unknown field `{o}`, expected uniform, lamb or shear"))),
+                };
+                let ext = match format.as_str() {
+                    "tif" | "tiff" => "tif",
+                    "png" => "png",
+                    o => return Err(InputError::arg("--format", format!("`{o}`: expected tif or png"))),
+                };
+                let params = SynthParams { width, height, ppp, diameter, field, bits, imax, noise, background, sheet: true, seed };
+                params.check()?;
+                match bench {
+                    Some(n) => Action::SynthBench(SynthBench { params, pairs: n.max(1), write_dir: bench_write, prefix }),
+                    None => Action::Here(Local::Synth(SynthJob { params, out_dir, prefix, ext })),
+                }
+            }
+            Command::Phantom { case, truth, time, motion, dx, dy, angle_deg, cx, cy, amp, xc, width, set, out } => {
+                let motion = match motion.as_str() {
+                    "shift" => Motion::Shift { dx, dy },
+                    // default centre: the centre of a 608 x 1280 px frame
+                    "rotate" => Motion::Rotate { angle_deg, cx: cx.unwrap_or(303.5), cy: cy.unwrap_or(639.5) },
+                    "jet" => Motion::Jet { amp, xc, width },
+                    "ballistic" => Motion::Ballistic,
+                    o => return Err(InputError::arg("--motion", format!("`{o}`: expected shift, rotate, jet or ballistic"))),
+                };
+                Action::Here(Local::Phantom(PhantomJob { case, truth, time, motion, set, out }))
+            }
+            Command::Sweep { out, quick } => Action::Sweep { out, quick },
+        })
+    }
+}
+
+/// Run a command of this module.
+pub fn run(cmd: Local) -> Result<()> {
+    match cmd {
+        Local::Analyse(job) => analyse_files(&job),
+        Local::Synth(j) => write_pair(&j.params, &j.out_dir, &j.prefix, j.ext),
+        Local::Phantom(p) => {
+            let rep = run_phantom(&p.case, &p.set, &p.truth, p.time, p.motion, &p.out)?;
+            print_summary(&rep, &p.out);
             Ok(())
         }
-        Command::Phantom { case, truth, time, motion, dx, dy, angle_deg, cx, cy, amp, xc, width, set, out } => {
-            use super::phantom::{run_phantom, Motion};
-            let m = match motion.as_str() {
-                "shift" => Motion::Shift { dx, dy },
-                // default centre: the centre of a 608 x 1280 px frame
-                "rotate" => Motion::Rotate { angle_deg, cx: cx.unwrap_or(303.5), cy: cy.unwrap_or(639.5) },
-                "jet" => Motion::Jet { amp, xc, width },
-                "ballistic" => Motion::Ballistic,
-                o => return Err(InputError::new("--motion", "", format!("`{o}`: expected shift, rotate, jet or ballistic")).into()),
-            };
-            let rep = run_phantom(&case, &set, &truth, time, m, &out)?;
-            for k in ["piv_rms_px", "piv_bias_u_px", "piv_bias_v_px", "piv_frac_within_0p1px", "piv_frac_within_0p5px", "piv_valid_fraction"] {
-                println!("{k} {:.4}", rep.metrics.get(k).copied().unwrap_or(f64::NAN));
-            }
-            println!("wrote {}/piv, {}/report.json", out.display(), out.display());
-            Ok(())
-        }
-        Command::Sweep { out, quick } => super::sweep::sweep(&out, quick),
     }
 }

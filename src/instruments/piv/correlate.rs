@@ -1,15 +1,31 @@
-//! FFT cross-correlation of interrogation areas (rustfft, plans built once
-//! per window size and shared by all threads).
+//! Correlation of one pair of interrogation windows and the sub-pixel peak
+//! fit (docs/piv.md, "Analysis").
 //!
-//! Two real windows are packed into one complex FFT (a + i b) and split by
-//! Hermitian symmetry; the correlation planes of two window pairs come back
-//! from one inverse FFT (R1 + i R2). The correlation
-//! R(l) = sum_x a(x) b(x + l) peaks at l = displacement from A to B.
+//! - FFT correlation (rustfft, plans built once per window size and shared
+//!   by all threads): two real windows are packed into one complex FFT
+//!   (a + i b) and split by Hermitian symmetry; the planes of two window
+//!   pairs come back from one inverse FFT (R1 + i R2). The circular
+//!   correlation R(l) = sum_x a(x) b(x + l) peaks at l = the displacement
+//!   from A to B, px.
+//! - Direct correlation ([`direct_peak`]) for passes with a predictor: the
+//!   same circular correlation evaluated only at the lags a hill climb from
+//!   lag 0 needs.
+//! - Peak fit: three-point Gaussian per axis, optionally on the
+//!   overlap-corrected values ([`gauss3_overlap`]).
+//!
+//! The direct correlation's sums run in 8 lanes of fused multiply-adds
+//! (`f32::mul_add` on the scalar path) summed in a fixed order, written
+//! once over [`Lanes`], so the value of every lag is bit-identical with
+//! SIMD on or off.
 
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Avx2;
+use crate::simd::{LanesMem, Scalar};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
+/// FFT plans for n x n windows.
 pub struct Correlator {
     pub n: usize,
     fwd: Arc<dyn Fft<f32>>,
@@ -29,15 +45,60 @@ pub struct Scratch {
 /// A correlation peak with its sub-pixel location.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
+    /// Displacement A -> B, px.
     pub dx: f64,
     pub dy: f64,
-    /// Peak height (correlation units).
+    /// Peak height (correlation units, grey levels^2).
     pub strength: f64,
     pub ok: bool,
 }
 
 impl Peak {
     pub const NONE: Peak = Peak { dx: 0.0, dy: 0.0, strength: 0.0, ok: false };
+}
+
+/// n x n complex transpose `dst[c][r] = src[r][c]`.
+fn transpose(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
+    #[cfg(target_arch = "x86_64")]
+    if n % 4 == 0 {
+        if let Some(t) = Avx2::get() {
+            t.run(|| transpose_blocks4(t, n, src, dst));
+            return;
+        }
+    }
+    const B: usize = 8;
+    for rb in (0..n).step_by(B) {
+        for cb in (0..n).step_by(B) {
+            for r in rb..(rb + B).min(n) {
+                for c in cb..(cb + B).min(n) {
+                    dst[c * n + r] = src[r * n + c];
+                }
+            }
+        }
+    }
+}
+
+/// The transpose in 4 x 4 blocks, a complex value moved as one f64 lane
+/// (data movement only: values unchanged).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn transpose_blocks4(t: Avx2, n: usize, src: &[Complex32], dst: &mut [Complex32]) {
+    for r in (0..n).step_by(4) {
+        for c in (0..n).step_by(4) {
+            let r0 = t.load_c32(&src[r * n + c..]);
+            let r1 = t.load_c32(&src[(r + 1) * n + c..]);
+            let r2 = t.load_c32(&src[(r + 2) * n + c..]);
+            let r3 = t.load_c32(&src[(r + 3) * n + c..]);
+            let t0 = r0.unpack_lo(r1); // a0 b0 a2 b2
+            let t1 = r0.unpack_hi(r1); // a1 b1 a3 b3
+            let t2 = r2.unpack_lo(r3); // c0 d0 c2 d2
+            let t3 = r2.unpack_hi(r3); // c1 d1 c3 d3
+            t0.permute_halves::<0x20>(t2).store_c32(&mut dst[c * n + r..]);
+            t1.permute_halves::<0x20>(t3).store_c32(&mut dst[(c + 1) * n + r..]);
+            t0.permute_halves::<0x31>(t2).store_c32(&mut dst[(c + 2) * n + r..]);
+            t1.permute_halves::<0x31>(t3).store_c32(&mut dst[(c + 3) * n + r..]);
+        }
+    }
 }
 
 impl Correlator {
@@ -59,31 +120,10 @@ impl Correlator {
         }
     }
 
-    fn transpose(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if n % 4 == 0 && super::interp::use_avx2_fma() {
-                // SAFETY: AVX present (checked); src, dst hold n * n elements
-                unsafe { transpose_avx(n, &src[..n * n], &mut dst[..n * n]) };
-                return;
-            }
-        }
-        const B: usize = 8;
-        for rb in (0..n).step_by(B) {
-            for cb in (0..n).step_by(B) {
-                for r in rb..(rb + B).min(n) {
-                    for c in cb..(cb + B).min(n) {
-                        dst[c * n + r] = src[r * n + c];
-                    }
-                }
-            }
-        }
-    }
-
     /// Forward 2D FFT of s.z, result in s.t in transposed layout [kx][ky].
     fn fwd2(&self, s: &mut Scratch) {
         self.fwd.process_with_scratch(&mut s.z, &mut s.fft);
-        Self::transpose(self.n, &s.z, &mut s.t);
+        transpose(self.n, &s.z, &mut s.t);
         self.fwd.process_with_scratch(&mut s.t, &mut s.fft);
     }
 
@@ -161,39 +201,11 @@ impl Correlator {
         }
         // inverse: rows of s.s are along ky
         self.inv.process_with_scratch(&mut s.s, &mut s.fft);
-        Self::transpose(n, &s.s, &mut s.z);
+        transpose(n, &s.s, &mut s.z);
         self.inv.process_with_scratch(&mut s.z, &mut s.fft);
         for i in 0..n * n {
             s.plane1[i] = s.z[i].re;
             s.plane2[i] = s.z[i].im;
-        }
-    }
-}
-
-/// n x n complex transpose in 4 x 4 blocks (a Complex32 moved as one f64
-/// lane: a pure data movement, values unchanged).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn transpose_avx(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
-    use std::arch::x86_64::*;
-    assert!(n % 4 == 0 && src.len() >= n * n && dst.len() >= n * n);
-    let sp = src.as_ptr() as *const f64;
-    let dp = dst.as_mut_ptr() as *mut f64;
-    for r in (0..n).step_by(4) {
-        for c in (0..n).step_by(4) {
-            // SAFETY: r + 3 < n, c + 3 < n (n % 4 == 0), asserted lengths
-            let r0 = _mm256_loadu_pd(sp.add(r * n + c));
-            let r1 = _mm256_loadu_pd(sp.add((r + 1) * n + c));
-            let r2 = _mm256_loadu_pd(sp.add((r + 2) * n + c));
-            let r3 = _mm256_loadu_pd(sp.add((r + 3) * n + c));
-            let t0 = _mm256_unpacklo_pd(r0, r1); // a0 b0 a2 b2
-            let t1 = _mm256_unpackhi_pd(r0, r1); // a1 b1 a3 b3
-            let t2 = _mm256_unpacklo_pd(r2, r3); // c0 d0 c2 d2
-            let t3 = _mm256_unpackhi_pd(r2, r3); // c1 d1 c3 d3
-            _mm256_storeu_pd(dp.add(c * n + r), _mm256_permute2f128_pd::<0x20>(t0, t2));
-            _mm256_storeu_pd(dp.add((c + 1) * n + r), _mm256_permute2f128_pd::<0x20>(t1, t3));
-            _mm256_storeu_pd(dp.add((c + 2) * n + r), _mm256_permute2f128_pd::<0x31>(t0, t2));
-            _mm256_storeu_pd(dp.add((c + 3) * n + r), _mm256_permute2f128_pd::<0x31>(t1, t3));
         }
     }
 }
@@ -238,43 +250,10 @@ pub fn find_peak(plane: &[f32], n: usize, max_lag: usize, unbias: bool) -> Peak 
     Peak { dx: lag(px) as f64 + ddx, dy: lag(py) as f64 + ddy, strength: c0, ok: true }
 }
 
-/// Fixed-order sum of 8 lanes.
-#[inline(always)]
-fn sum8(s: &[f32; 8]) -> f32 {
-    ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))
-}
-
-/// R(l) = sum_x a(x) b(x + l) for one lag, a: n x n, b: bw x bw with the
-/// window's (0, 0) at b[(m) * bw + m]; (ox, oy) = m + l. Eight lanes of
-/// fused multiply-adds (correctly rounded, so the AVX2 + FMA path gives the
-/// same value), summed in a fixed order.
-#[inline(always)]
-fn lag_value(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
-    let mut acc = [0f32; 8];
-    let ch = n / 8;
-    let mut tail = 0f32;
-    let am = a.mean;
-    for y in 0..n {
-        let ar = &a.data[y * a.stride..y * a.stride + n];
-        let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
-        for c in 0..ch {
-            let aa: &[f32; 8] = ar[c * 8..c * 8 + 8].try_into().unwrap();
-            let bb: &[f32; 8] = br[c * 8..c * 8 + 8].try_into().unwrap();
-            for l in 0..8 {
-                acc[l] = (aa[l] - am).mul_add(bb[l], acc[l]);
-            }
-        }
-        for c in ch * 8..n {
-            tail = (ar[c] - am).mul_add(br[c], tail);
-        }
-    }
-    sum8(&acc) + tail
-}
-
 /// Window of frame A for the direct correlation: row y at
 /// `data[y * stride..y * stride + n]`, `mean` subtracted on the fly (the
-/// window proper need not be copied; `mean` = 0 for an already centred
-/// copy: x - 0 = x exactly).
+/// window need not be copied; `mean` = 0 for an already centred copy:
+/// x - 0 = x exactly).
 #[derive(Clone, Copy)]
 pub struct Win<'a> {
     pub data: &'a [f32],
@@ -282,39 +261,80 @@ pub struct Win<'a> {
     pub mean: f32,
 }
 
-/// Lags of the first sweep: the 3 x 3 neighbourhood of lag 0, or (plus) its
-/// centre and four edge neighbours; index (ly + 1) * 3 + lx + 1.
-fn first_lags(plus: bool) -> &'static [usize] {
-    if plus {
-        &[1, 3, 4, 5, 7]
-    } else {
-        &[0, 1, 2, 3, 4, 5, 6, 7, 8]
-    }
-}
-
-fn direct_peak_impl(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
-    let bw = n + 2 * m;
-    let mut first = [f32::NAN; 9];
-    for &q in first_lags(fit.plus) {
-        first[q] = lag_value(a, b, n, bw, m - 1 + q % 3, m - 1 + q / 3);
-    }
-    direct_peak_with(a, b, n, m, &first, fit, lag_value)
-}
-
-/// Search from the 3 x 3 lags around 0 (`first[(ly + 1) * 3 + lx + 1]`,
-/// already evaluated), evaluating further lags with `lagv` as needed.
+/// The 8 lanes of a chunk accumulator summed in the fixed order.
 #[inline(always)]
-fn direct_peak_with(
-    a: &Win,
-    b: &[f32],
-    n: usize,
-    m: usize,
-    first: &[f32; 9],
-    fit: Fit,
-    lagv: impl Fn(&Win, &[f32], usize, usize, usize, usize) -> f32,
-) -> Option<Peak> {
+fn sum8(s: &[f32; 8]) -> f32 {
+    ((s[0] + s[4]) + (s[2] + s[6])) + ((s[1] + s[5]) + (s[3] + s[7]))
+}
+
+/// R(l) = sum_x (a(x) - mean) b(x + l) at the K lags `offs` in one sweep
+/// over the window (one accumulator per lag). `a`: n x n; `b`: bw x bw with
+/// the window's (0, 0) at (m, m); a lag l is given as (ox, oy) = (m, m) + l.
+/// Per lag: for each row, chunk c of 8 values adds `(a - mean) b` lane by
+/// lane into one 8-lane accumulator (fused multiply-adds), the row's tail
+/// (n mod 8 values) into a scalar; total = the lanes summed in a fixed
+/// order + the tail.
+#[inline(always)]
+fn lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, bw: usize, offs: [(usize, usize); K]) -> [f32; K] {
+    let ch = n / 8;
+    let mut acc = [[l.splat(0.0); 8]; K];
+    let mut tail = [0f32; K];
+    let am = a.mean;
+    let amv = l.splat(am);
+    for y in 0..n {
+        let ar = &a.data[y * a.stride..y * a.stride + n];
+        let brows: [&[f32]; K] = offs.map(|(ox, oy)| &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n]);
+        for c in 0..ch {
+            let a8 = &ar[c * 8..c * 8 + 8];
+            for q in 0..8 / L::N {
+                let aa = l.sub(l.load(&a8[q * L::N..]), amv);
+                for i in 0..K {
+                    let b8 = &brows[i][c * 8..c * 8 + 8];
+                    acc[i][q] = l.mul_add(aa, l.load(&b8[q * L::N..]), acc[i][q]);
+                }
+            }
+        }
+        for i in 0..K {
+            for c in ch * 8..n {
+                tail[i] = (ar[c] - am).mul_add(brows[i][c], tail[i]);
+            }
+        }
+    }
+    let mut out = [0f32; K];
+    for i in 0..K {
+        let mut s = [0f32; 8];
+        for q in 0..8 / L::N {
+            l.store(acc[i][q], &mut s[q * L::N..]);
+        }
+        out[i] = sum8(&s) + tail[i];
+    }
+    out
+}
+
+/// Lag offsets (ox, oy) of the 3 x 3 neighbourhood of lag 0 (index
+/// q = (ly + 1) * 3 + lx + 1), and the five of the climb over the edge
+/// neighbours: 0, (+-1, 0), (0, +-1).
+const LAGS_3X3: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
+const LAGS_PLUS: [usize; 5] = [1, 3, 4, 5, 7];
+
+/// The first sweep: the lags `qs` of the 3 x 3 neighbourhood of lag 0,
+/// `out[q]` for q in `qs`, NaN where not evaluated.
+#[inline(always)]
+fn first_lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, m: usize, qs: [usize; K]) -> [f32; 9] {
+    let v = lags(l, a, b, n, n + 2 * m, qs.map(|q| (m - 1 + q % 3, m - 1 + q / 3)));
+    let mut out = [f32::NAN; 9];
+    for (i, q) in qs.iter().enumerate() {
+        out[*q] = v[i];
+    }
+    out
+}
+
+/// The climb from lag 0 (see [`direct_peak`]).
+#[inline(always)]
+fn climb<L: LanesMem>(l: L, a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
+    let first = if fit.plus { first_lags(l, a, b, n, m, LAGS_PLUS) } else { first_lags(l, a, b, n, m, LAGS_3X3) };
     let mut cache = [f32::NAN; 81];
     debug_assert!(side * side <= cache.len());
     for q in 0..9 {
@@ -325,7 +345,7 @@ fn direct_peak_with(
         let (ix, iy) = ((lx + m as isize) as usize, (ly + m as isize) as usize);
         let k = iy * side + ix;
         if cache[k].is_nan() {
-            cache[k] = lagv(a, b, n, bw, ix, iy);
+            cache[k] = lags(l, a, b, n, bw, [(ix, iy)])[0];
         }
         cache[k]
     };
@@ -364,120 +384,29 @@ fn direct_peak_with(
     }
 }
 
-/// AVX2 + FMA [`lag_value`]: same lanes, same order (bit-identical).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn lag_value_avx2(a: &Win, b: &[f32], n: usize, bw: usize, ox: usize, oy: usize) -> f32 {
-    use std::arch::x86_64::*;
-    let ch = n / 8;
-    let mut acc = _mm256_setzero_ps();
-    let mut tail = 0f32;
-    let am = a.mean;
-    let amv = _mm256_set1_ps(am);
-    for y in 0..n {
-        let ar = &a.data[y * a.stride..y * a.stride + n];
-        let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
-        for c in 0..ch {
-            // SAFETY: c * 8 + 8 <= n = ar.len() = br.len()
-            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
-            let bb = _mm256_loadu_ps(br.as_ptr().add(c * 8));
-            acc = _mm256_fmadd_ps(aa, bb, acc);
-        }
-        for c in ch * 8..n {
-            tail = (ar[c] - am).mul_add(br[c], tail);
-        }
-    }
-    let mut l = [0f32; 8];
-    _mm256_storeu_ps(l.as_mut_ptr(), acc);
-    sum8(&l) + tail
-}
-
-/// Lag indices q = (ly + 1) * 3 + lx + 1 of the 3 x 3 neighbourhood of lag 0:
-/// all nine, and the five of the climb over the edge neighbours (0,
-/// (+-1, 0), (0, +-1)).
-#[cfg(target_arch = "x86_64")]
-const LAGS_3X3: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
-#[cfg(target_arch = "x86_64")]
-const LAGS_PLUS: [usize; 5] = [1, 3, 4, 5, 7];
-
-/// The lags `qs` (indices as in [`LAGS_3X3`]) in one sweep over the window
-/// (one independent accumulator per lag instead of one dependent chain),
-/// each summed in exactly the order of [`lag_value_avx2`]; `out[q]` for q
-/// in `qs`, NaN where not evaluated.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn lags_avx2<const K: usize>(a: &Win, b: &[f32], n: usize, m: usize, qs: [usize; K]) -> [f32; 9] {
-    use std::arch::x86_64::*;
-    let bw = n + 2 * m;
-    let ch = n / 8;
-    let mut acc = [_mm256_setzero_ps(); K];
-    let mut tail = [0f32; K];
-    let am = a.mean;
-    let amv = _mm256_set1_ps(am);
-    for y in 0..n {
-        let ar = &a.data[y * a.stride..y * a.stride + n];
-        for c in 0..ch {
-            // SAFETY: c * 8 + 8 <= n; b rows y + m - 1 + dy < n + 2m, columns
-            // m - 1 + dx + c * 8 + 8 <= n + 2m
-            let aa = _mm256_sub_ps(_mm256_loadu_ps(ar.as_ptr().add(c * 8)), amv);
-            for (i, q) in qs.iter().enumerate() {
-                let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
-                let bb = _mm256_loadu_ps(b.as_ptr().add((y + oy) * bw + ox + c * 8));
-                acc[i] = _mm256_fmadd_ps(aa, bb, acc[i]);
-            }
-        }
-        for (i, q) in qs.iter().enumerate() {
-            let (ox, oy) = (m - 1 + q % 3, m - 1 + q / 3);
-            let br = &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n];
-            for c in ch * 8..n {
-                tail[i] = (ar[c] - am).mul_add(br[c], tail[i]);
-            }
-        }
-    }
-    let mut out = [f32::NAN; 9];
-    for (i, q) in qs.iter().enumerate() {
-        let mut l = [0f32; 8];
-        _mm256_storeu_ps(l.as_mut_ptr(), acc[i]);
-        out[*q] = sum8(&l) + tail[i];
-    }
-    out
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn direct_peak_avx2(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
-    let first = if fit.plus { lags_avx2(a, b, n, m, LAGS_PLUS) } else { lags_avx2(a, b, n, m, LAGS_3X3) };
-    direct_peak_with(a, b, n, m, &first, fit, |a, b, n, bw, ox, oy| unsafe { lag_value_avx2(a, b, n, bw, ox, oy) })
-}
-
 /// Direct (spatial-domain) correlation for a pass whose windows are already
-/// deformed by a predictor, so the residual displacement is small:
-/// R(l) = sum_{x in window} a(x) b(x + l), with `a` the zero-mean n x n
-/// window of frame A and `b` an (n + 2m) x (n + 2m) array whose (m, m)
-/// element is the window's (0, 0) (the caller pads the window of frame B
-/// periodically, which gives exactly the circular correlation of the FFT
-/// path at these lags; an extended search area instead breaks the l / -l
-/// symmetry and raised the random error ~10x in a trial). Only the lags needed
-/// are evaluated: a hill climb from lag 0 over 3 x 3 neighbourhoods to the
+/// deformed or offset by a predictor, so the residual displacement is small:
+/// R(l) = sum_{x in window} a(x) b(x + l), with `a` the n x n window of
+/// frame A ([`Win`], mean subtracted) and `b` an (n + 2m) x (n + 2m) array
+/// whose (m, m) element is the window's (0, 0) (the caller pads the window
+/// of frame B periodically, which gives exactly the circular correlation of
+/// the FFT path at these lags; an extended search area instead breaks the
+/// l / -l symmetry of identical windows). Only the lags needed are
+/// evaluated: a hill climb from lag 0 over 3 x 3 neighbourhoods to the
 /// local maximum, then the same three-point Gaussian fit as [`find_peak`].
 /// Returns None when the climb reaches |lag| = m - 1 (the caller falls back
-/// to the FFT correlation) or the peak is not positive. Lanes are summed in
-/// a fixed order, so the value does not depend on the SIMD path.
+/// to the FFT correlation) or the peak is not positive.
 ///
-/// `fit.plus`: the climb looks at the four edge neighbours only (5 lags
-/// per step instead of 9; the Gaussian fit uses only those), for a
-/// first-pass refinement whose estimate only feeds the predictor;
-/// `fit.unbias` as in [`find_peak`].
+/// `fit.plus`: the climb looks at the four edge neighbours only (5 lags per
+/// step instead of 9; the Gaussian fit uses only those); `fit.unbias` as in
+/// [`find_peak`].
 pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
-    assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && m >= 2 && m <= 4);
+    assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && (2..=4).contains(&m));
     #[cfg(target_arch = "x86_64")]
-    {
-        if super::interp::use_avx2_fma() {
-            // SAFETY: AVX2 and FMA support checked just above.
-            return unsafe { direct_peak_avx2(a, b, n, m, fit) };
-        }
+    if let Some(t) = Avx2::get() {
+        return t.run(|| climb(t, a, b, n, m, fit));
     }
-    direct_peak_impl(a, b, n, m, fit)
+    climb(Scalar, a, b, n, m, fit)
 }
 
 /// Options of the direct correlation's peak search and fit.

@@ -1,120 +1,81 @@
-//! Symmetric window deformation of a frame pair (Scarano 2002): frame A is
-//! sampled at x - d(x)/2 and frame B at x + d(x)/2 for every pixel x, with
-//! d the predictor field (px) interpolated bilinearly between its vectors,
-//! from B-spline coefficient images (see [`super::interp::prefilter_into`]).
+//! Symmetric window deformation of a frame pair (Scarano 2002; docs/piv.md,
+//! "Analysis"): frame A is sampled at x - d(x)/2 and frame B at x + d(x)/2
+//! for every pixel x, with d the predictor field (px) interpolated
+//! bilinearly between its vectors, from B-spline coefficient images
+//! (`interp::prefilter_into`, mirror boundaries).
 //!
 //! Speed: the predictor is expanded once per pass to full image columns
 //! (one row of f32 per grid row), both frames share each row's
 //! displacements, the B-spline weights are evaluated as polynomials of the
-//! fractional position (no table), and on AVX2 + FMA eight pixels are done
-//! at a time. Where the eight pixels share floor(x) and floor(y) (almost
-//! everywhere: the predictor is smooth), pixel p's tap (j, l) is element
-//! p of one contiguous 8-wide load, so the whole 2D sum runs with pixels as
-//! lanes (K^2 fused multiply-adds per 8 pixels, no transposes); other
-//! blocks load each pixel's K tap rows as one vector each and transpose.
+//! fractional position, and with AVX2 eight pixels are done at a time.
+//! Where the eight pixels share floor(x) and floor(y) (almost everywhere:
+//! the predictor is smooth), pixel p's tap (j, l) is element p of one
+//! contiguous 8-wide load, so the whole 2D sum runs with pixels as lanes
+//! (K^2 fused multiply-adds per 8 pixels, no transposes); other blocks load
+//! each pixel's K tap rows as one vector each and transpose.
 //!
 //! Determinism: every value is the same sequence of correctly rounded f32
-//! operations (fused multiply-add, `f32::mul_add` on the portable path) in
-//! a fixed order on every path, so the output is bit-identical on AVX2 and
-//! portable code and for any thread count (test
-//! `deform_avx2_matches_portable` below).
+//! operations (fused multiply-add, `f32::mul_add` on the scalar path) in a
+//! fixed order on every path, so the output is bit-identical with SIMD on
+//! or off and for any thread count.
 
 use super::image::Img;
-use super::interp::{locate, use_avx2_fma, GridField, Interp};
+use super::interp::{locate, GridField, Interp};
+#[cfg(target_arch = "x86_64")]
+use crate::simd::{Avx2, F32x4, F32x8};
+use crate::simd::{Lanes, Scalar};
 use rayon::prelude::*;
-
-/// The B-spline weight polynomials, written once and expanded for one f32
-/// (portable path) and for eight AVX lanes, so both execute the same
-/// correctly rounded operations in the same order. `$c` splats a constant,
-/// `$sub`, `$mul` are element-wise, `$fma(a, b, c)` = a b + c rounded once.
-macro_rules! bspline_weights_body {
-    ($K:expr, $t:expr, $zero:expr, $c:path, $sub:path, $mul:path, $fma:path) => {{
-        let t = $t;
-        let s = $sub($c(1.0), t);
-        let mut w = [$zero; $K];
-        // Horner forms of the quintic's inner taps:
-        // w1(t) = 13/60 - 5/12 t + 1/6 t^2 + 1/6 t^3 - 1/6 t^4 + 1/24 t^5,
-        // w2(t) = 11/20 - 1/2 t^2 + 1/4 t^4 - 1/12 t^5
-        macro_rules! p1 {
-            ($x:expr) => {{
-                let x = $x;
-                let q = $fma(x, $c(1.0 / 24.0), $c(-1.0 / 6.0));
-                let q = $fma(x, q, $c(1.0 / 6.0));
-                let q = $fma(x, q, $c(1.0 / 6.0));
-                let q = $fma(x, q, $c(-5.0 / 12.0));
-                $fma(x, q, $c(13.0 / 60.0))
-            }};
-        }
-        macro_rules! p2 {
-            ($x:expr) => {{
-                let x = $x;
-                let x2 = $mul(x, x);
-                let q = $fma(x, $c(-1.0 / 12.0), $c(0.25));
-                let q = $fma(x2, q, $c(-0.5));
-                $fma(x2, q, $c(11.0 / 20.0))
-            }};
-        }
-        match $K {
-            2 => {
-                w[0] = s;
-                w[1] = t;
-            }
-            4 => {
-                // beta3: (1-t)^3/6, 2/3 - t^2 (2 - t)/2, mirror, t^3/6
-                w[0] = $mul($mul($mul(s, s), s), $c(1.0 / 6.0));
-                w[1] = $fma($mul($mul($c(-0.5), t), t), $sub($c(2.0), t), $c(2.0 / 3.0));
-                w[2] = $fma($mul($mul($c(-0.5), s), s), $sub($c(2.0), s), $c(2.0 / 3.0));
-                w[3] = $mul($mul($mul(t, t), t), $c(1.0 / 6.0));
-            }
-            _ => {
-                // beta5: w0 = (1-t)^5/120, w3 = w2(1-t), w4 = w1(1-t), w5 = t^5/120
-                let (s2, t2) = ($mul(s, s), $mul(t, t));
-                w[0] = $mul($mul($mul(s2, s2), s), $c(1.0 / 120.0));
-                w[1] = p1!(t);
-                w[2] = p2!(t);
-                w[3] = p2!(s);
-                w[4] = p1!(s);
-                w[5] = $mul($mul($mul(t2, t2), t), $c(1.0 / 120.0));
-            }
-        }
-        w
-    }};
-}
-
-#[inline(always)]
-fn splat1(x: f32) -> f32 {
-    x
-}
-#[inline(always)]
-fn sub1(a: f32, b: f32) -> f32 {
-    a - b
-}
-#[inline(always)]
-fn mul1(a: f32, b: f32) -> f32 {
-    a * b
-}
-/// a b + c, rounded once (hardware FMA in the AVX2 + FMA functions, where
-/// this is inlined; a correctly rounded library call otherwise).
-#[inline(always)]
-fn fma1(a: f32, b: f32, c: f32) -> f32 {
-    a.mul_add(b, c)
-}
 
 /// B-spline weights of the K taps floor(x) - offset + k at fractional
 /// position t = x - floor(x) in [0, 1): degree 1, 3 or 5 (K = 2, 4, 6),
-/// polynomials in f32, symmetric in t <-> 1 - t.
+/// polynomials in f32 (Horner forms with fused multiply-adds), symmetric in
+/// t <-> 1 - t. Written once over [`Lanes`]: the same operations per lane
+/// for one f32 and for eight AVX2 lanes.
 #[inline(always)]
-pub(crate) fn bspline_weights<const K: usize>(t: f32) -> [f32; K] {
-    bspline_weights_body!(K, t, 0f32, splat1, sub1, mul1, fma1)
-}
-
-/// [`bspline_weights`] on eight lanes (bit-identical per lane).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn bspline_weights_avx2<const K: usize>(t: std::arch::x86_64::__m256) -> [std::arch::x86_64::__m256; K] {
-    use std::arch::x86_64::*;
-    bspline_weights_body!(K, t, _mm256_setzero_ps(), _mm256_set1_ps, _mm256_sub_ps, _mm256_mul_ps, _mm256_fmadd_ps)
+pub(crate) fn bspline_weights<L: Lanes, const K: usize>(l: L, t: L::F32) -> [L::F32; K] {
+    let c = |x: f32| l.splat(x);
+    let s = l.sub(c(1.0), t);
+    let mut w = [c(0.0); K];
+    // inner taps of the quintic:
+    // w1(t) = 13/60 - 5/12 t + 1/6 t^2 + 1/6 t^3 - 1/6 t^4 + 1/24 t^5,
+    // w2(t) = 11/20 - 1/2 t^2 + 1/4 t^4 - 1/12 t^5
+    let p1 = |x: L::F32| {
+        let q = l.mul_add(x, c(1.0 / 24.0), c(-1.0 / 6.0));
+        let q = l.mul_add(x, q, c(1.0 / 6.0));
+        let q = l.mul_add(x, q, c(1.0 / 6.0));
+        let q = l.mul_add(x, q, c(-5.0 / 12.0));
+        l.mul_add(x, q, c(13.0 / 60.0))
+    };
+    let p2 = |x: L::F32| {
+        let x2 = l.mul(x, x);
+        let q = l.mul_add(x, c(-1.0 / 12.0), c(0.25));
+        let q = l.mul_add(x2, q, c(-0.5));
+        l.mul_add(x2, q, c(11.0 / 20.0))
+    };
+    match K {
+        2 => {
+            w[0] = s;
+            w[1] = t;
+        }
+        4 => {
+            // beta3: (1-t)^3/6, 2/3 - t^2 (2 - t)/2, mirror, t^3/6
+            w[0] = l.mul(l.mul(l.mul(s, s), s), c(1.0 / 6.0));
+            w[1] = l.mul_add(l.mul(l.mul(c(-0.5), t), t), l.sub(c(2.0), t), c(2.0 / 3.0));
+            w[2] = l.mul_add(l.mul(l.mul(c(-0.5), s), s), l.sub(c(2.0), s), c(2.0 / 3.0));
+            w[3] = l.mul(l.mul(l.mul(t, t), t), c(1.0 / 6.0));
+        }
+        _ => {
+            // beta5: w0 = (1-t)^5/120, w3 = w2(1-t), w4 = w1(1-t), w5 = t^5/120
+            let (s2, t2) = (l.mul(s, s), l.mul(t, t));
+            w[0] = l.mul(l.mul(l.mul(s2, s2), s), c(1.0 / 120.0));
+            w[1] = p1(t);
+            w[2] = p2(t);
+            w[3] = p2(s);
+            w[4] = p1(s);
+            w[5] = l.mul(l.mul(l.mul(t2, t2), t), c(1.0 / 120.0));
+        }
+    }
+    w
 }
 
 /// Mirror index into 0..n (the prefilter's boundary convention).
@@ -142,8 +103,8 @@ fn mirror(i: isize, n: isize) -> usize {
 fn pixel<const K: usize>(c: &Img, col: usize, r: usize, off: isize, s: f32, du: f32, dv: f32) -> f32 {
     let (sx, sy) = (s * du, s * dv);
     let (fx, fy) = (sx.floor(), sy.floor());
-    let wx = bspline_weights::<K>(sx - fx);
-    let wy = bspline_weights::<K>(sy - fy);
+    let wx = bspline_weights::<Scalar, K>(Scalar, sx - fx);
+    let wy = bspline_weights::<Scalar, K>(Scalar, sy - fy);
     let x0 = col as isize + fx as isize - off;
     let y0 = r as isize + fy as isize - off;
     let (w, h) = (c.w as isize, c.h as isize);
@@ -161,171 +122,114 @@ fn pixel<const K: usize>(c: &Img, col: usize, r: usize, off: isize, s: f32, du: 
     v
 }
 
-/// Sample one output row of one frame (portable path), pixels from..w.
+/// Sample one output row of one frame (scalar path), pixels from..w.
 #[inline(always)]
-fn row_portable<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], from: usize, out: &mut [f32]) {
+fn row_scalar<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], from: usize, out: &mut [f32]) {
     for col in from..c.w {
         out[col] = pixel::<K>(c, col, r, off, s, du[col], dv[col]);
     }
 }
 
-/// AVX2 + FMA row: blocks of eight pixels whose taps lie inside the image
-/// in SIMD (pixels as lanes where the block shares floor(x), floor(y);
-/// per-pixel tap vectors otherwise), the others through [`pixel`] (same
-/// arithmetic).
+/// AVX2 row: blocks of eight pixels whose taps lie inside the image in
+/// SIMD (pixels as lanes where the block shares floor(x), floor(y);
+/// per-pixel tap vectors otherwise), the others through [`pixel`] (the
+/// same arithmetic).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn row_avx2<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], out: &mut [f32]) {
-    use std::arch::x86_64::*;
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn row_avx2<const K: usize>(t: Avx2, c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], out: &mut [f32]) {
     let w = c.w;
     let full = w / 8 * 8;
     let lanes = if K <= 4 { 4 } else { 8 };
-    let d = c.data.as_ptr();
-    let sv = _mm256_set1_ps(s);
-    let lane_ix = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let data = &c.data[..];
+    let sv = t.splat8(s);
+    let lane_ix = t.i32s([0, 1, 2, 3, 4, 5, 6, 7]);
     // x0 in [0, w - lanes], y0 in [0, h - K]
-    let xmax = _mm256_set1_epi32((w - lanes) as i32);
-    let ymax = _mm256_set1_epi32(c.h as i32 - K as i32);
-    let zero = _mm256_setzero_si256();
-    let wv = _mm256_set1_epi32(w as i32);
+    let xmax = t.splat_i32((w - lanes) as i32);
+    let ymax = t.splat_i32(c.h as i32 - K as i32);
+    let zero = t.zero_i32();
+    let wv = t.splat_i32(w as i32);
     for c0 in (0..full).step_by(8) {
-        // SAFETY: c0 + 8 <= full <= du.len(), dv.len(), out.len()
-        let sx = _mm256_mul_ps(sv, _mm256_loadu_ps(du.as_ptr().add(c0)));
-        let sy = _mm256_mul_ps(sv, _mm256_loadu_ps(dv.as_ptr().add(c0)));
-        let (fx, fy) = (_mm256_floor_ps(sx), _mm256_floor_ps(sy));
-        let x0 = _mm256_add_epi32(_mm256_cvttps_epi32(fx), _mm256_add_epi32(lane_ix, _mm256_set1_epi32(c0 as i32 - off as i32)));
-        let y0 = _mm256_add_epi32(_mm256_cvttps_epi32(fy), _mm256_set1_epi32(r as i32 - off as i32));
-        let bad = _mm256_or_si256(
-            _mm256_or_si256(_mm256_cmpgt_epi32(zero, x0), _mm256_cmpgt_epi32(x0, xmax)),
-            _mm256_or_si256(_mm256_cmpgt_epi32(zero, y0), _mm256_cmpgt_epi32(y0, ymax)),
-        );
-        if _mm256_movemask_epi8(bad) != 0 {
+        let sx = sv.mul(t.load(&du[c0..]));
+        let sy = sv.mul(t.load(&dv[c0..]));
+        let (fx, fy) = (sx.floor(), sy.floor());
+        let x0 = fx.to_i32_trunc().add(lane_ix.add(t.splat_i32(c0 as i32 - off as i32)));
+        let y0 = fy.to_i32_trunc().add(t.splat_i32(r as i32 - off as i32));
+        let bad = zero.gt(x0).or(x0.gt(xmax)).or(zero.gt(y0).or(y0.gt(ymax)));
+        if bad.byte_mask() != 0 {
             for p in 0..8 {
                 out[c0 + p] = pixel::<K>(c, c0 + p, r, off, s, du[c0 + p], dv[c0 + p]);
             }
             continue;
         }
-        let wx = bspline_weights_avx2::<K>(_mm256_sub_ps(sx, fx));
-        let wy = bspline_weights_avx2::<K>(_mm256_sub_ps(sy, fy));
+        let wx = bspline_weights::<Avx2, K>(t, sx.sub(fx));
+        let wy = bspline_weights::<Avx2, K>(t, sy.sub(fy));
+        let basev = y0.mul_lo(wv).add(x0);
         let mut base = [0i32; 8];
-        _mm256_storeu_si256(base.as_mut_ptr() as *mut __m256i, _mm256_add_epi32(_mm256_mullo_epi32(y0, wv), x0));
+        basev.store(&mut base);
         // same floor(x), floor(y) in all lanes <=> base[p] = base[0] + p
-        let uniform = _mm256_movemask_epi8(_mm256_cmpeq_epi32(
-            _mm256_loadu_si256(base.as_ptr() as *const __m256i),
-            _mm256_add_epi32(_mm256_set1_epi32(base[0]), lane_ix),
-        )) == -1;
+        let uniform = basev.eq(t.splat_i32(base[0]).add(lane_ix)).byte_mask() == -1;
         let v = if uniform {
             // pixels as lanes: tap (j, l) of pixel p = coef[base0 + j w + l + p];
             // j outer keeps K independent accumulators (a_l summed over j in
             // ascending order, as in `pixel`)
             let b0 = base[0] as usize;
-            let mut a = [_mm256_setzero_ps(); K];
+            let mut a = [t.zero8(); K];
             for j in 0..K {
-                let row = d.add(b0 + j * w);
+                // columns x0_0 .. x0_0 + K + 6 of row y0 + j (x0_7 + K - 1 < w)
+                let row = &data[b0 + j * w..b0 + j * w + K + 7];
                 for l in 0..K {
-                    // SAFETY: reads columns x0_7 + l <= (w - lanes) + (K - 1) < w
-                    // (K <= lanes) of rows y0 + j <= h - 1
-                    a[l] = _mm256_fmadd_ps(wy[j], _mm256_loadu_ps(row.add(l)), a[l]);
+                    a[l] = wy[j].mul_add(t.load(&row[l..]), a[l]);
                 }
             }
-            let mut v = _mm256_mul_ps(a[0], wx[0]);
+            let mut v = a[0].mul(wx[0]);
             for l in 1..K {
-                v = _mm256_fmadd_ps(a[l], wx[l], v);
+                v = a[l].mul_add(wx[l], v);
             }
             v
         } else {
             let mut wys = [[0f32; 8]; K];
             for j in 0..K {
-                _mm256_storeu_ps(wys[j].as_mut_ptr(), wy[j]);
+                wy[j].store(&mut wys[j]);
             }
             // at[l] lane p = a_l of pixel p
-            let mut at = [_mm256_setzero_ps(); 8];
+            let mut at = [t.zero8(); 8];
             if K == 6 {
-                let mut acc = [_mm256_setzero_ps(); 8];
+                let mut acc = [t.zero8(); 8];
                 for p in 0..8 {
                     let b0 = base[p] as usize;
-                    let mut a = _mm256_setzero_ps();
+                    let mut a = t.zero8();
                     for j in 0..K {
-                        // SAFETY: 0 <= x0 <= w - 8, 0 <= y0 <= h - K => in bounds
-                        a = _mm256_fmadd_ps(_mm256_broadcast_ss(&wys[j][p]), _mm256_loadu_ps(d.add(b0 + j * w)), a);
+                        a = t.splat8(wys[j][p]).mul_add(t.load(&data[b0 + j * w..]), a);
                     }
                     acc[p] = a;
                 }
-                at = transpose8(acc);
+                at = F32x8::transpose8(acc);
             } else {
-                let mut acc = [_mm_setzero_ps(); 8];
+                let mut acc = [t.zero4(); 8];
                 for p in 0..8 {
                     let b0 = base[p] as usize;
-                    let mut a = _mm_setzero_ps();
+                    let mut a = t.zero4();
                     for j in 0..K {
-                        // SAFETY: 0 <= x0 <= w - 4, 0 <= y0 <= h - K => in bounds
-                        a = _mm_fmadd_ps(_mm_broadcast_ss(&wys[j][p]), _mm_loadu_ps(d.add(b0 + j * w)), a);
+                        a = t.splat4(wys[j][p]).mul_add(t.load4(&data[b0 + j * w..]), a);
                     }
                     acc[p] = a;
                 }
-                let [l0, l1, l2, l3] = transpose4([acc[0], acc[1], acc[2], acc[3]]);
-                let [h0, h1, h2, h3] = transpose4([acc[4], acc[5], acc[6], acc[7]]);
-                at[0] = _mm256_set_m128(h0, l0);
-                at[1] = _mm256_set_m128(h1, l1);
-                at[2] = _mm256_set_m128(h2, l2);
-                at[3] = _mm256_set_m128(h3, l3);
+                let lo = F32x4::transpose4([acc[0], acc[1], acc[2], acc[3]]);
+                let hi = F32x4::transpose4([acc[4], acc[5], acc[6], acc[7]]);
+                for l in 0..4 {
+                    at[l] = t.join(lo[l], hi[l]);
+                }
             }
-            let mut v = _mm256_mul_ps(at[0], wx[0]);
+            let mut v = at[0].mul(wx[0]);
             for l in 1..K {
-                v = _mm256_fmadd_ps(at[l], wx[l], v);
+                v = at[l].mul_add(wx[l], v);
             }
             v
         };
-        _mm256_storeu_ps(out.as_mut_ptr().add(c0), v);
+        v.store(&mut out[c0..]);
     }
-    row_portable::<K>(c, r, off, s, du, dv, full, out);
-}
-
-/// 4 x 4 transpose: out[l] lane p = m[p] lane l.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn transpose4(m: [std::arch::x86_64::__m128; 4]) -> [std::arch::x86_64::__m128; 4] {
-    use std::arch::x86_64::*;
-    let t0 = _mm_unpacklo_ps(m[0], m[1]); // a0 b0 a1 b1
-    let t1 = _mm_unpacklo_ps(m[2], m[3]); // c0 d0 c1 d1
-    let t2 = _mm_unpackhi_ps(m[0], m[1]); // a2 b2 a3 b3
-    let t3 = _mm_unpackhi_ps(m[2], m[3]); // c2 d2 c3 d3
-    [_mm_movelh_ps(t0, t1), _mm_movehl_ps(t1, t0), _mm_movelh_ps(t2, t3), _mm_movehl_ps(t3, t2)]
-}
-
-/// 8 x 8 transpose: out[l] lane p = m[p] lane l.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-pub(crate) unsafe fn transpose8(m: [std::arch::x86_64::__m256; 8]) -> [std::arch::x86_64::__m256; 8] {
-    use std::arch::x86_64::*;
-    let t0 = _mm256_unpacklo_ps(m[0], m[1]);
-    let t1 = _mm256_unpackhi_ps(m[0], m[1]);
-    let t2 = _mm256_unpacklo_ps(m[2], m[3]);
-    let t3 = _mm256_unpackhi_ps(m[2], m[3]);
-    let t4 = _mm256_unpacklo_ps(m[4], m[5]);
-    let t5 = _mm256_unpackhi_ps(m[4], m[5]);
-    let t6 = _mm256_unpacklo_ps(m[6], m[7]);
-    let t7 = _mm256_unpackhi_ps(m[6], m[7]);
-    let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
-    let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
-    let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
-    let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
-    let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
-    let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
-    let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
-    let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
-    [
-        _mm256_permute2f128_ps::<0x20>(u0, u4),
-        _mm256_permute2f128_ps::<0x20>(u1, u5),
-        _mm256_permute2f128_ps::<0x20>(u2, u6),
-        _mm256_permute2f128_ps::<0x20>(u3, u7),
-        _mm256_permute2f128_ps::<0x31>(u0, u4),
-        _mm256_permute2f128_ps::<0x31>(u1, u5),
-        _mm256_permute2f128_ps::<0x31>(u2, u6),
-        _mm256_permute2f128_ps::<0x31>(u3, u7),
-    ]
+    row_scalar::<K>(c, r, off, s, du, dv, full, out);
 }
 
 /// The predictor expanded to image columns: `u[j * w + c]` is the field
@@ -368,11 +272,30 @@ impl Expanded {
     }
 }
 
+/// Sample one row of one frame with K taps on the best lanes available.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn row<const K: usize>(simd: bool, c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        if let Some(t) = Avx2::get() {
+            return t.run(|| row_avx2::<K>(t, c, r, off, s, du, dv, out));
+        }
+    }
+    let _ = simd;
+    row_scalar::<K>(c, r, off, s, du, dv, 0, out)
+}
+
 /// Deform both frames of a pair by -/+ half the predictor `field` (px):
 /// `out_a(x) = A(x - d/2)`, `out_b(x) = B(x + d/2)` sampled from the
 /// coefficient images `ca`, `cb` (prefiltered for `interp`; mirror
 /// boundaries). Outputs are resized to the frames' size. Parallel over rows.
 pub fn deform_pair(ca: &Img, cb: &Img, interp: Interp, field: &GridField, out_a: &mut Img, out_b: &mut Img) {
+    deform_pair_on(crate::simd::enabled(), ca, cb, interp, field, out_a, out_b)
+}
+
+/// [`deform_pair`] with SIMD allowed (`simd`) or not.
+fn deform_pair_on(simd: bool, ca: &Img, cb: &Img, interp: Interp, field: &GridField, out_a: &mut Img, out_b: &mut Img) {
     let (w, h) = (ca.w, ca.h);
     let ex = Expanded::new(field, w);
     for o in [&mut *out_a, &mut *out_b] {
@@ -381,49 +304,19 @@ pub fn deform_pair(ca: &Img, cb: &Img, interp: Interp, field: &GridField, out_a:
         o.data.resize(w * h, 0.0);
     }
     let (k, off) = interp.support();
-    let avx = use_avx2_fma();
     out_a.data.par_chunks_mut(w).zip(out_b.data.par_chunks_mut(w)).enumerate().for_each_init(
         || (vec![0f32; w], vec![0f32; w]),
         |(du, dv), (r, (ra, rb))| {
             ex.row(&field.ys, r, du, dv);
             for (coef, s, out) in [(ca, -0.5f32, ra), (cb, 0.5f32, rb)] {
-                match (k, avx) {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: AVX2 and FMA presence checked by use_avx2_fma().
-                    (2, true) => unsafe { row_avx2::<2>(coef, r, off, s, du, dv, out) },
-                    #[cfg(target_arch = "x86_64")]
-                    (4, true) => unsafe { row_avx2::<4>(coef, r, off, s, du, dv, out) },
-                    #[cfg(target_arch = "x86_64")]
-                    (_, true) => unsafe { row_avx2::<6>(coef, r, off, s, du, dv, out) },
-                    (2, _) => row_portable::<2>(coef, r, off, s, du, dv, 0, out),
-                    (4, _) => row_portable::<4>(coef, r, off, s, du, dv, 0, out),
-                    _ => row_portable::<6>(coef, r, off, s, du, dv, 0, out),
+                match k {
+                    2 => row::<2>(simd, coef, r, off, s, du, dv, out),
+                    4 => row::<4>(simd, coef, r, off, s, du, dv, out),
+                    _ => row::<6>(simd, coef, r, off, s, du, dv, out),
                 }
             }
         },
     );
-}
-
-/// Portable-only deformation (the reference for the AVX2 path's test).
-#[cfg(test)]
-fn deform_pair_portable(ca: &Img, cb: &Img, interp: Interp, field: &GridField) -> (Img, Img) {
-    let (w, h) = (ca.w, ca.h);
-    let ex = Expanded::new(field, w);
-    let (k, off) = interp.support();
-    let (mut oa, mut ob) = (Img::new(w, h), Img::new(w, h));
-    let (mut du, mut dv) = (vec![0f32; w], vec![0f32; w]);
-    for r in 0..h {
-        ex.row(&field.ys, r, &mut du, &mut dv);
-        for (coef, s, out) in [(ca, -0.5f32, &mut oa), (cb, 0.5f32, &mut ob)] {
-            let row = &mut out.data[r * w..(r + 1) * w];
-            match k {
-                2 => row_portable::<2>(coef, r, off, s, &du, &dv, 0, row),
-                4 => row_portable::<4>(coef, r, off, s, &du, &dv, 0, row),
-                _ => row_portable::<6>(coef, r, off, s, &du, &dv, 0, row),
-            }
-        }
-    }
-    (oa, ob)
 }
 
 #[cfg(test)]
@@ -437,9 +330,9 @@ mod tests {
             for i in 0..=64 {
                 let t = i as f32 / 64.0 * 0.999;
                 let w: Vec<f32> = match it.support().0 {
-                    2 => bspline_weights::<2>(t).to_vec(),
-                    4 => bspline_weights::<4>(t).to_vec(),
-                    _ => bspline_weights::<6>(t).to_vec(),
+                    2 => bspline_weights::<Scalar, 2>(Scalar, t).to_vec(),
+                    4 => bspline_weights::<Scalar, 4>(Scalar, t).to_vec(),
+                    _ => bspline_weights::<Scalar, 6>(Scalar, t).to_vec(),
                 };
                 let sum: f32 = w.iter().sum();
                 assert!((sum - 1.0).abs() < 1e-6, "{it:?} t {t}: sum {sum}");
@@ -453,7 +346,7 @@ mod tests {
     }
 
     #[test]
-    fn deform_avx2_matches_portable() {
+    fn deformation_is_bit_identical_with_and_without_simd() {
         // random coefficients, a rough predictor reaching past the borders
         let (w, h) = (203, 61);
         let mut img = Img::new(w, h);
@@ -470,10 +363,68 @@ mod tests {
         let field = GridField { xs, ys, u, v };
         for it in [Interp::Linear, Interp::Cubic, Interp::Quintic] {
             let (mut a, mut b) = (Img::new(1, 1), Img::new(1, 1));
-            deform_pair(&img, &img, it, &field, &mut a, &mut b);
-            let (pa, pb) = deform_pair_portable(&img, &img, it, &field);
+            deform_pair_on(true, &img, &img, it, &field, &mut a, &mut b);
+            let (mut pa, mut pb) = (Img::new(1, 1), Img::new(1, 1));
+            deform_pair_on(false, &img, &img, it, &field, &mut pa, &mut pb);
             assert!(a.data.iter().zip(&pa.data).all(|(x, y)| x.to_bits() == y.to_bits()), "{it:?} frame A");
             assert!(b.data.iter().zip(&pb.data).all(|(x, y)| x.to_bits() == y.to_bits()), "{it:?} frame B");
+        }
+    }
+
+    #[test]
+    fn a_uniform_integer_predictor_shifts_the_coefficients() {
+        // Linear interpolation (the coefficients are the image): d = (2, -4)
+        // px samples A at x - (1, -2) and B at x + (1, -2); the bilinear
+        // predictor of a constant field is constant up to f32 rounding
+        // (~1e-7 px), so the values agree to ~1e-5 of the grey levels.
+        let (w, h) = (40, 30);
+        let mut img = Img::new(w, h);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 37) % 101) as f32;
+        }
+        let field = GridField { xs: vec![0.0, 39.0], ys: vec![0.0, 29.0], u: vec![2.0; 4], v: vec![-4.0; 4] };
+        let (mut a, mut b) = (Img::default(), Img::default());
+        deform_pair(&img, &img, Interp::Linear, &field, &mut a, &mut b);
+        for r in 3..h - 3 {
+            for c in 2..w - 2 {
+                assert!((a.at(c, r) - img.at(c - 1, r + 2)).abs() < 1e-3, "A at ({c}, {r})");
+                assert!((b.at(c, r) - img.at(c + 1, r - 2)).abs() < 1e-3, "B at ({c}, {r})");
+            }
+        }
+    }
+
+    #[test]
+    fn bspline_deformation_reproduces_a_quadratic_at_subpixel_positions() {
+        // B-splines of degree 3 and 5 reproduce polynomials up to their
+        // degree exactly (approximation order 4 and 6). Away from the
+        // borders (20 px: the mirror boundary's influence decays as
+        // |z|^20 < 5e-8) the deformed frames must equal the quadratic at
+        // x -/+ d/2; what is left is f32 rounding of values ~200 over 36
+        // taps (~1e-4).
+        let (w, h) = (72, 56);
+        let p = |x: f64, y: f64| 100.0 + 0.5 * x + 0.3 * y + 0.01 * x * x - 0.005 * x * y + 0.002 * y * y;
+        let mut img = Img::new(w, h);
+        for r in 0..h {
+            for c in 0..w {
+                img.data[r * w + c] = p(c as f64, r as f64) as f32;
+            }
+        }
+        let (du, dv) = (0.6, -0.3);
+        let field = GridField { xs: vec![10.0, 60.0], ys: vec![10.0, 40.0], u: vec![du; 4], v: vec![dv; 4] };
+        for it in [Interp::Cubic, Interp::Quintic] {
+            let mut coef = Img::default();
+            super::super::interp::prefilter_into(it, &img, &mut coef);
+            let (mut a, mut b) = (Img::default(), Img::default());
+            deform_pair(&coef, &coef, it, &field, &mut a, &mut b);
+            let mut worst = 0f64;
+            for r in 20..h - 20 {
+                for c in 20..w - 20 {
+                    let (x, y) = (c as f64, r as f64);
+                    worst = worst.max((a.at(c, r) as f64 - p(x - du / 2.0, y - dv / 2.0)).abs());
+                    worst = worst.max((b.at(c, r) as f64 - p(x + du / 2.0, y + dv / 2.0)).abs());
+                }
+            }
+            assert!(worst < 2e-3, "{it:?}: worst error {worst} grey levels");
         }
     }
 }

@@ -1,8 +1,8 @@
 //! Grey images for PIV: reading any 8/16-bit grey TIFF/PNG, writing 16-bit
-//! TIFF/PNG, and the `.npy` truth fields (float64, shape (H, W, 2)).
+//! TIFF/PNG, and the `.npy` truth fields (float64, shape (H, W, 2), px).
 //!
-//! Pixel convention (`interface.md`): pixel (row r, col c) is the unit
-//! square centred at x = c, y = r; x to the right, y downwards.
+//! Pixel convention (docs/piv.md, "Conventions"): pixel (row r, col c) is
+//! the unit square centred at x = c, y = r; x to the right, y downwards.
 
 use crate::error::InputError;
 use anyhow::{Context, Result};
@@ -64,25 +64,15 @@ pub fn write_u16(path: &Path, img: &Img) -> Result<()> {
     crate::io::atomic::write_atomic(path, &bytes)
 }
 
-/// Write a float64 `.npy` array of shape (h, w, 2) (component last: u, v in px).
+/// Write a displacement field as a float64 `.npy` array of shape (h, w, 2)
+/// (component last: u, v in px).
 pub fn write_npy_field(path: &Path, w: usize, h: usize, uv: &[[f64; 2]]) -> Result<()> {
-    let mut header = format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({h}, {w}, 2), }}");
-    // magic(6) + version(2) + len(2) + header + '\n' must be a multiple of 64
-    let total = 10 + header.len() + 1;
-    header.push_str(&" ".repeat((64 - total % 64) % 64));
-    header.push('\n');
-    let mut bytes = Vec::with_capacity(10 + header.len() + uv.len() * 16);
-    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(header.as_bytes());
-    for p in uv {
-        bytes.extend_from_slice(&p[0].to_le_bytes());
-        bytes.extend_from_slice(&p[1].to_le_bytes());
-    }
-    crate::io::atomic::write_atomic(path, &bytes)
+    let data: Vec<f64> = uv.iter().flatten().copied().collect();
+    crate::io::npy::write_f64(path, &[h, w, 2], &data)
 }
 
-/// A truth field read from a `.npy` file of shape (H, W, 2), little-endian f8 or f4.
+/// A truth field read from a `.npy` file of shape (H, W, 2), px.
+#[derive(Debug, Clone)]
 pub struct TruthField {
     pub w: usize,
     pub h: usize,
@@ -105,51 +95,40 @@ impl TruthField {
     }
 }
 
+/// Read a truth field: float64 or float32, shape (H, W, 2), finite values.
 pub fn read_npy_field(path: &Path) -> Result<TruthField, InputError> {
-    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
-    let bad = |m: &str| InputError::new(path, "npy header", m.to_string());
-    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
-        return Err(bad("not a .npy file"));
+    let arr = crate::io::npy::read_f64(path)?;
+    if arr.shape.len() != 3 || arr.shape[2] != 2 {
+        return Err(InputError::new(path, "npy header", format!("shape must be (H, W, 2), got {:?}", arr.shape)));
     }
-    let (hlen, start) = if bytes[6] == 1 {
-        (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10)
-    } else {
-        (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
-    };
-    let header = std::str::from_utf8(bytes.get(start..start + hlen).ok_or_else(|| bad("truncated"))?).map_err(|_| bad("not text"))?;
-    let f8 = header.contains("<f8");
-    if !f8 && !header.contains("<f4") {
-        return Err(bad("dtype must be little-endian float64 or float32"));
-    }
-    if header.contains("'fortran_order': True") {
-        return Err(bad("fortran_order arrays are not supported"));
-    }
-    let shape_s = header.split("'shape':").nth(1).and_then(|s| s.split(')').next()).ok_or_else(|| bad("no shape"))?;
-    let dims: Vec<usize> = shape_s.trim().trim_start_matches('(').split(',').filter_map(|t| t.trim().parse().ok()).collect();
-    if dims.len() != 3 || dims[2] != 2 {
-        return Err(bad("shape must be (H, W, 2)"));
-    }
-    let (h, w) = (dims[0], dims[1]);
-    let body = &bytes[start + hlen..];
-    let sz = if f8 { 8 } else { 4 };
-    if body.len() < h * w * 2 * sz {
-        return Err(bad("data shorter than the shape"));
-    }
-    let val = |i: usize| -> f64 {
-        let o = i * sz;
-        if f8 {
-            f64::from_le_bytes(body[o..o + 8].try_into().unwrap())
-        } else {
-            f32::from_le_bytes(body[o..o + 4].try_into().unwrap()) as f64
-        }
-    };
+    let (h, w) = (arr.shape[0], arr.shape[1]);
     let mut uv = Vec::with_capacity(h * w);
-    for i in 0..h * w {
-        let (u, v) = (val(2 * i), val(2 * i + 1));
-        if !u.is_finite() || !v.is_finite() {
+    for (i, p) in arr.data.chunks_exact(2).enumerate() {
+        if !p[0].is_finite() || !p[1].is_finite() {
             return Err(InputError::new(path, format!("row {}, column {}", i / w, i % w), "non-finite displacement"));
         }
-        uv.push([u, v]);
+        uv.push([p[0], p[1]]);
     }
     Ok(TruthField { w, h, uv })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn truth_fields_round_trip_and_sample_bilinearly() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("t.npy");
+        let (w, h) = (4, 3);
+        let uv: Vec<[f64; 2]> = (0..w * h).map(|i| [(i % w) as f64 * 0.5, -((i / w) as f64)]).collect();
+        write_npy_field(&p, w, h, &uv).unwrap();
+        let t = read_npy_field(&p).unwrap();
+        assert_eq!((t.w, t.h), (w, h));
+        assert_eq!(t.uv, uv);
+        assert_eq!(t.sample(1.5, 0.25), [0.75, -0.25]);
+        assert_eq!(t.sample(-3.0, 9.0), [0.0, -2.0]);
+        crate::io::npy::write_f64(&p, &[3, 4], &[0.0; 12]).unwrap();
+        assert!(read_npy_field(&p).unwrap_err().to_string().contains("shape must be (H, W, 2)"));
+    }
 }

@@ -1,15 +1,24 @@
-//! Image interpolation for window deformation: B-spline interpolation
-//! (Unser 1999; Thevenaz, Blu & Unser 2000) with a one-time recursive
-//! prefilter per image (here) and polynomial separable weights (the
-//! sampling itself is in `deform.rs`).
+//! Image interpolation for window deformation (docs/piv.md, "Analysis"):
+//! B-spline interpolation (Unser 1999; Thevenaz, Blu & Unser 2000) with a
+//! one-time recursive prefilter per image (here) and polynomial separable
+//! weights (the sampling itself is in `deform.rs`); and the bilinear
+//! displacement field between vector positions ([`GridField`]).
+//!
+//! The prefilter turns an image f into coefficients c with
+//! sum_k c_k beta_n(x - k) = f(x) at every pixel (mirror boundaries), one
+//! causal + anticausal recursion per pole z of the B-spline (cubic:
+//! z = sqrt(3) - 2; quintic: two poles), gain prod (1 - z)(1 - 1/z).
 //!
 //! Quintic B-splines (6 x 6 taps, approximation order 6) are the default:
 //! the particle images of granular and tracer PIV are 2-4 px wide, where
 //! cubic interpolation leaves a displacement bias of ~0.01 px at half-pixel
-//! shifts (the OpenPIV peer's order-3 result) and quintic about 5x less.
+//! shifts and quintic about 5x less.
 
 use super::image::Img;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::{Avx2, F32x8};
 use rayon::prelude::*;
+use thiserror::Error;
 
 /// Interpolation kernel family.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,14 +31,19 @@ pub enum Interp {
     Quintic,
 }
 
+/// A name that is not an interpolation kind.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("unknown interpolation `{0}`, expected linear, cubic or quintic")]
+pub struct UnknownInterp(pub String);
+
 impl std::str::FromStr for Interp {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownInterp;
+    fn from_str(s: &str) -> Result<Self, UnknownInterp> {
         match s {
             "linear" => Ok(Interp::Linear),
             "cubic" => Ok(Interp::Cubic),
             "quintic" => Ok(Interp::Quintic),
-            o => Err(format!("unknown interpolation `{o}`, expected linear, cubic or quintic")),
+            o => Err(UnknownInterp(o.to_string())),
         }
     }
 }
@@ -83,14 +97,14 @@ impl Interp {
 
 /// Prefilter an image into B-spline coefficients for `interp` (a copy for
 /// Linear), into `out` (resized; its buffer is reused). Columns: the
-/// recursion runs down blocks of 64 columns at once (vectorised across
-/// columns, one block buffer reused; sequential: callers filter the two
-/// frames of a pair in parallel); rows: strips of 32 rows are interleaved
-/// column-major (8 x 8 AVX transposes) so the recursion along x runs 32
-/// rows at once (parallel over strips). Element-wise operations only, in a
-/// fixed order: identical on any SIMD width and thread count. Mirror
-/// boundaries (Unser 1999, Box 2); causal initialisation truncated where
-/// |z|^k < 1e-7.
+/// recursion runs down blocks of 64 columns at once (one block buffer
+/// reused; sequential: callers filter the two frames of a pair in
+/// parallel); rows: strips of 32 rows are interleaved column-major so the
+/// recursion along x runs 32 rows at once (parallel over strips).
+/// Element-wise multiplications and additions only (never fused), in a
+/// fixed order: identical with SIMD on or off and for any thread count.
+/// Mirror boundaries (Unser 1999, Box 2); causal initialisation truncated
+/// where |z|^k < 1e-7.
 pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
     let poles = interp.poles();
     let (w, h) = (img.w, img.h);
@@ -106,7 +120,6 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
         out.data.resize(w * h, 0.0);
     }
     let gain: f32 = poles.iter().map(|z| (1.0 - z) * (1.0 - 1.0 / z)).product();
-    let simd = use_avx2_fma();
     // columns, in blocks of CB columns (a 64 x 608 block is 156 kB: L2)
     const CB: usize = 64;
     let mut buf = vec![0f32; CB.min(w) * h];
@@ -118,20 +131,21 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
                 *o = v * gain;
             }
         }
-        recurse_poles(buf, nc, h, poles, simd);
+        recurse_poles(buf, nc, h, poles);
         for r in 0..h {
             out.data[r * w + c0..r * w + c0 + nc].copy_from_slice(&buf[r * nc..(r + 1) * nc]);
         }
     }
-    // rows, in strips of ROWS (four AVX registers per step hide the latency)
+    // rows, in strips of ROWS
     out.data.par_chunks_mut(ROWS * w).for_each_init(
         || vec![0f32; ROWS * w],
         |buf, strip| {
             #[cfg(target_arch = "x86_64")]
-            if simd && strip.len() == ROWS * w {
-                // SAFETY: AVX2 and FMA checked by use_avx2_fma()
-                unsafe { strip_avx2(strip, w, buf, poles) };
-                return;
+            if strip.len() == ROWS * w {
+                if let Some(t) = Avx2::get() {
+                    t.run(|| strip_avx2(t, strip, w, buf, poles));
+                    return;
+                }
             }
             let nr = strip.len() / w;
             // buf[x * ROWS + q] = row q, column x (rows >= nr stay 0)
@@ -141,7 +155,7 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
                     buf[x * ROWS + q] = strip[q * w + x];
                 }
             }
-            recurse_poles(buf, ROWS, w, poles, false);
+            recurse_poles(buf, ROWS, w, poles);
             for q in 0..nr {
                 for x in 0..w {
                     strip[q * w + x] = buf[x * ROWS + q];
@@ -154,23 +168,17 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
 /// Rows filtered together by the prefilter (a multiple of 8).
 const ROWS: usize = 32;
 
-/// One full strip of ROWS rows: interleave by 8 x 8 AVX transposes, filter,
-/// de-interleave (data movement only: the same values as the portable path).
+/// One full strip of ROWS rows: interleaved by 8 x 8 transposes, filtered,
+/// de-interleaved (data movement only: the same values as the scalar path).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]) {
-    use super::deform::transpose8;
-    use std::arch::x86_64::*;
+#[inline(always)]
+fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]) {
     let full = w / 8 * 8;
-    let (sp, bp) = (strip.as_mut_ptr(), buf.as_mut_ptr());
-    // SAFETY (all pointer arithmetic): rows < ROWS, columns < w, strip has
-    // ROWS * w and buf w * ROWS elements
     for x0 in (0..full).step_by(8) {
         for g in 0..ROWS / 8 {
-            let m: [__m256; 8] = std::array::from_fn(|q| _mm256_loadu_ps(sp.add((g * 8 + q) * w + x0)));
-            let t = transpose8(m);
-            for (i, v) in t.iter().enumerate() {
-                _mm256_storeu_ps(bp.add((x0 + i) * ROWS + g * 8), *v);
+            let m: [F32x8; 8] = std::array::from_fn(|q| t.load(&strip[(g * 8 + q) * w + x0..]));
+            for (i, v) in F32x8::transpose8(m).iter().enumerate() {
+                v.store(&mut buf[(x0 + i) * ROWS + g * 8..]);
             }
         }
     }
@@ -184,10 +192,9 @@ unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]
     }
     for x0 in (0..full).step_by(8) {
         for g in 0..ROWS / 8 {
-            let m: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(bp.add((x0 + i) * ROWS + g * 8)));
-            let t = transpose8(m);
-            for (q, v) in t.iter().enumerate() {
-                _mm256_storeu_ps(sp.add((g * 8 + q) * w + x0), *v);
+            let m: [F32x8; 8] = std::array::from_fn(|i| t.load(&buf[(x0 + i) * ROWS + g * 8..]));
+            for (q, v) in F32x8::transpose8(m).iter().enumerate() {
+                v.store(&mut strip[(g * 8 + q) * w + x0..]);
             }
         }
     }
@@ -198,22 +205,17 @@ unsafe fn strip_avx2(strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]
     }
 }
 
-/// All poles in turn, compiled for AVX2 when `simd` (element-wise: the
+/// All poles in turn (compiled for AVX2 where available: element-wise, the
 /// same values either way).
-fn recurse_poles(d: &mut [f32], lanes: usize, n: usize, poles: &[f32], simd: bool) {
+fn recurse_poles(d: &mut [f32], lanes: usize, n: usize, poles: &[f32]) {
     #[cfg(target_arch = "x86_64")]
-    if simd {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn go(d: &mut [f32], lanes: usize, n: usize, poles: &[f32]) {
+    if let Some(t) = Avx2::get() {
+        return t.run(|| {
             for &z in poles {
                 recurse_interleaved(d, lanes, n, z);
             }
-        }
-        // SAFETY: AVX2 and FMA checked by the caller (use_avx2_fma)
-        unsafe { go(d, lanes, n, poles) };
-        return;
+        });
     }
-    let _ = simd;
     for &z in poles {
         recurse_interleaved(d, lanes, n, z);
     }
@@ -256,31 +258,6 @@ fn recurse_interleaved(d: &mut [f32], lanes: usize, n: usize, z: f32) {
     }
 }
 
-#[allow(dead_code)]
-/// Causal + anticausal recursion of one pole with mirror boundaries
-/// (Unser 1999, Box 2), in place; the gain is applied by the caller.
-fn filter_1d(c: &mut [f64], z: f64) {
-    let n = c.len();
-    if n < 2 {
-        return;
-    }
-    let horizon = ((1e-10f64).ln() / z.abs().ln()).ceil() as usize;
-    let mut s = 0.0;
-    let mut zk = 1.0;
-    for v in c.iter().take(horizon.min(n)) {
-        s += zk * v;
-        zk *= z;
-    }
-    c[0] = s;
-    for k in 1..n {
-        c[k] += z * c[k - 1];
-    }
-    c[n - 1] = (z / (z * z - 1.0)) * (z * c[n - 2] + c[n - 1]);
-    for k in (0..n - 1).rev() {
-        c[k] = z * (c[k + 1] - c[k]);
-    }
-}
-
 /// A displacement field on a regular grid of vector positions, bilinearly
 /// interpolated between them and held constant beyond the outermost ones.
 #[derive(Debug, Clone)]
@@ -294,6 +271,9 @@ pub struct GridField {
     pub v: Vec<f64>,
 }
 
+/// The interval of increasing positions `xs` holding x and the fraction
+/// along it: (i, f) with x = xs[i] + f (xs[i + 1] - xs[i]), clamped to
+/// (0, 0) below the first and (n - 2, 1) above the last position.
 #[inline]
 pub(crate) fn locate(xs: &[f64], x: f64) -> (usize, f64) {
     let n = xs.len();
@@ -316,6 +296,7 @@ pub(crate) fn locate(xs: &[f64], x: f64) -> (usize, f64) {
 }
 
 impl GridField {
+    /// Displacement (u, v) at (x, y), px.
     pub fn at(&self, x: f64, y: f64) -> (f64, f64) {
         let nx = self.xs.len();
         let (i, fx) = locate(&self.xs, x);
@@ -327,35 +308,106 @@ impl GridField {
     }
 }
 
-/// AVX2 + FMA kernels in use (the deformation): as [`use_avx2`] and the
-/// CPU has FMA.
-pub(crate) fn use_avx2_fma() -> bool {
-    static U: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *U.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use_avx2() && std::arch::is_x86_feature_detected!("fma")
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
-        }
-    })
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// AVX2 kernels in use: the CPU has AVX2 and the environment variable
-/// SPOUTLAB_NO_AVX2 is unset (set it to check that the portable path gives
-/// bit-identical vectors).
-pub(crate) fn use_avx2() -> bool {
-    static U: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *U.get_or_init(|| {
-        #[cfg(target_arch = "x86_64")]
-        {
-            std::arch::is_x86_feature_detected!("avx2") && std::env::var_os("SPOUTLAB_NO_AVX2").is_none()
+    fn noise_image(w: usize, h: usize, seed: u64) -> Img {
+        let mut img = Img::new(w, h);
+        let mut s = seed;
+        for v in img.data.iter_mut() {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            *v = ((s >> 40) as f32) / 65536.0;
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            false
+        img
+    }
+
+    /// Mirror index into 0..n.
+    fn mirror(i: isize, n: usize) -> usize {
+        let p = 2 * (n as isize - 1);
+        let m = i.rem_euclid(p);
+        (if m >= n as isize { p - m } else { m }) as usize
+    }
+
+    /// The B-spline synthesis sum_k c_k beta(x - k) at pixel (x, y) of the
+    /// coefficients (mirror-extended), in f64.
+    fn synthesise(c: &Img, deg: usize, x: usize, y: usize) -> f64 {
+        let r = (deg as isize + 1) / 2;
+        let mut s = 0.0;
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let (kx, ky) = (mirror(x as isize + dx, c.w), mirror(y as isize + dy, c.h));
+                s += c.at(kx, ky) as f64 * bspline(deg, dx as f64) * bspline(deg, dy as f64);
+            }
         }
-    })
+        s
+    }
+
+    #[test]
+    fn prefiltered_coefficients_interpolate_the_image() {
+        // The defining property of the prefilter: the B-spline built on the
+        // coefficients passes through every pixel value, borders included
+        // (mirror extension). f32 recursion and the 1e-7 truncation of the
+        // causal initialisation: agreement to ~1e-5 of the value range (1).
+        let img = noise_image(45, 37, 9);
+        for (it, deg) in [(Interp::Cubic, 3usize), (Interp::Quintic, 5)] {
+            let mut c = Img::default();
+            prefilter_into(it, &img, &mut c);
+            assert_eq!((c.w, c.h), (img.w, img.h));
+            let mut worst = 0f64;
+            for y in 0..img.h {
+                for x in 0..img.w {
+                    worst = worst.max((synthesise(&c, deg, x, y) - img.at(x, y) as f64).abs());
+                }
+            }
+            assert!(worst < 2e-5, "{it:?}: worst interpolation residual {worst}");
+        }
+        let mut c = Img::default();
+        prefilter_into(Interp::Linear, &img, &mut c);
+        assert_eq!(c, img, "linear interpolation samples the image itself");
+    }
+
+    #[test]
+    fn prefilter_is_identical_with_and_without_simd() {
+        // 70 rows: two full 32-row strips and a partial one
+        let img = noise_image(83, 70, 4);
+        for it in [Interp::Cubic, Interp::Quintic] {
+            let (mut a, mut b) = (Img::default(), Img::default());
+            crate::simd::with_enabled(true, || prefilter_into(it, &img, &mut a));
+            crate::simd::with_enabled(false, || prefilter_into(it, &img, &mut b));
+            assert!(a.data.iter().zip(&b.data).all(|(x, y)| x.to_bits() == y.to_bits()), "{it:?}");
+        }
+    }
+
+    #[test]
+    fn grid_field_is_exact_on_linear_fields_and_constant_outside() {
+        let xs: Vec<f64> = (0..5).map(|i| 15.5 + 16.0 * i as f64).collect();
+        let ys: Vec<f64> = (0..4).map(|j| 15.5 + 16.0 * j as f64).collect();
+        let f = |x: f64, y: f64| (0.3 + 0.02 * x - 0.01 * y, -1.0 + 0.005 * x + 0.03 * y);
+        let mut u = Vec::new();
+        let mut v = Vec::new();
+        for &y in &ys {
+            for &x in &xs {
+                u.push(f(x, y).0);
+                v.push(f(x, y).1);
+            }
+        }
+        let g = GridField { xs: xs.clone(), ys: ys.clone(), u, v };
+        for (x, y) in [(15.5, 15.5), (20.25, 33.0), (60.0, 50.1), (79.5, 63.5), (47.5, 31.5)] {
+            let (a, b) = g.at(x, y);
+            let (ea, eb) = f(x, y);
+            assert!((a - ea).abs() < 1e-12 && (b - eb).abs() < 1e-12, "({x}, {y}): {a}, {b} vs {ea}, {eb}");
+        }
+        // beyond the outermost vectors: the value at the nearest edge
+        assert_eq!(g.at(0.0, 20.0), g.at(15.5, 20.0));
+        assert_eq!(g.at(200.0, 100.0), g.at(79.5, 63.5));
+        assert_eq!(locate(&xs, 31.5), (1, 0.0));
+        assert_eq!(locate(&xs, 39.5), (1, 0.5));
+    }
+
+    #[test]
+    fn interpolation_names_parse() {
+        assert_eq!("quintic".parse::<Interp>(), Ok(Interp::Quintic));
+        assert_eq!("spline".parse::<Interp>().unwrap_err().to_string(), "unknown interpolation `spline`, expected linear, cubic or quintic");
+    }
 }

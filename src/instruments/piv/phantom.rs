@@ -1,4 +1,5 @@
-//! Known-motion phantoms of a real bed snapshot (`spoutlab piv phantom`):
+//! Known-motion phantoms of a real bed snapshot (`spoutlab piv phantom`;
+//! docs/piv.md, "Validation"):
 //! frame A is a snapshot of a finished run (truth.h5), frame B the same
 //! beads moved by a prescribed motion, so the displacement of every bead is
 //! known exactly. Both frames go through the case's PIV emulator (render,
@@ -22,15 +23,18 @@
 //!   camera's frame separation): the run's real velocities without the
 //!   collisions within the pair.
 
-use super::analyze::Grid;
-use super::camera::{render, Bead};
-use super::emulator::{build, PhantomBead};
+use super::emulate::{render, Bead};
+use super::grid::Grid;
+use super::instrument::{build, PhantomBead};
+use super::score::PivMetrics;
 use crate::error::InputError;
-use crate::instruments::FloatMetrics;
+use crate::io::table::fmt::Fixed;
+use crate::io::table::TableWriter;
 use anyhow::{Context, Result};
-use std::fmt::Write as _;
+use serde::Serialize;
 use std::path::Path;
 
+/// A prescribed motion, px per pair in image axes.
 #[derive(Debug, Clone, Copy)]
 pub enum Motion {
     Shift { dx: f64, dy: f64 },
@@ -76,7 +80,7 @@ fn centre_field(m: Motion, x: [f64; 2]) -> Option<[f64; 2]> {
 /// Run the phantom: snapshot nearest `time_s` of `truth_h5`, the case's
 /// `[instruments.piv]` emulator, outputs under `out` (out/piv, out/plots,
 /// out/report.json). Returns the report's PIV metrics.
-pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time_s: f64, motion: Motion, out: &Path) -> Result<FloatMetrics> {
+pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time_s: f64, motion: Motion, out: &Path) -> Result<PivMetrics> {
     let case = crate::config::load::load_case(case_path, overrides)?;
     let table = case.instruments.get("piv").ok_or_else(|| InputError::new(case_path, "instruments.piv", "the case has no PIV instrument"))?;
     let mut em = build(case_path, &case, table, "instruments.piv")?;
@@ -89,10 +93,7 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
         .min_by(|a, b| (a.time_s - time_s).abs().total_cmp(&(b.time_s - time_s).abs()))
         .ok_or_else(|| InputError::new(truth_h5, "particles", "no snapshot"))?;
     let rho = case.species.first().map(|s| s.density_kg_m3).unwrap_or(2500.0);
-    let depth_m = match &case.domain {
-        crate::config::case::Domain::Box { size_m, .. } => size_m[1],
-        _ => unreachable!("build() accepts only a box"),
-    };
+    let depth_m = em.optics().depth_m;
     let mut a = Vec::with_capacity(snap.id.len());
     let mut b = Vec::with_capacity(snap.id.len());
     let mut disp = Vec::with_capacity(snap.id.len());
@@ -113,13 +114,13 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
     let beads = |v: &[PhantomBead]| -> Vec<Bead> {
         v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect()
     };
-    let mode = if table.get("mode").and_then(|m| m.as_str()) == Some("max") { super::camera::RenderMode::Max } else { super::camera::RenderMode::Occlusion };
+    let mode = em.optics().mode;
     let ra = render(&cam, &beads(&a), depth_m, mode, 1);
     let rb = render(&cam, &beads(&b), depth_m, mode, 1);
     let set = em.settings();
     let g = Grid::new(cam.width_px, cam.height_px, set.window, set.overlap);
     let w = cam.width_px;
-    let mut csv = String::from("pair,x_px,y_px,exact_dx_px,exact_dy_px,centre_dx_px,centre_dy_px\n");
+    let mut rows = Vec::with_capacity(g.len());
     for j in 0..g.ny {
         for i in 0..g.nx {
             let (x0, y0) = (g.x0 + i * g.step, g.y0 + j * g.step);
@@ -137,22 +138,63 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
                 }
             }
             let cf = centre_field(motion, [g.xc(i), g.yc(j)]);
-            let f = |v: Option<f64>| v.filter(|x| x.is_finite()).map(|x| format!("{x:.6}")).unwrap_or_default();
+            let f = |v: Option<f64>| v.filter(|x| x.is_finite()).map(Fixed::<6>);
             let ex = if sw > 0.0 { (Some(su / sw), Some(sv / sw)) } else { (None, None) };
-            let _ = writeln!(csv, "0,{:.2},{:.2},{},{},{},{}", g.xc(i), g.yc(j), f(ex.0), f(ex.1), f(cf.map(|c| c[0])), f(cf.map(|c| c[1])));
+            rows.push(PhantomRow {
+                pair: 0,
+                x_px: Fixed(g.xc(i)),
+                y_px: Fixed(g.yc(j)),
+                exact_dx_px: f(ex.0),
+                exact_dy_px: f(ex.1),
+                centre_dx_px: f(cf.map(|c| c[0])),
+                centre_dy_px: f(cf.map(|c| c[1])),
+            });
         }
     }
     em.push_pair(snap.time_s, &a, snap.time_s + dt, &b);
     let dir = out.join("piv");
     let plots = out.join("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
-    let mut rep = FloatMetrics::default();
-    em.finish_pairs(&dir, &plots, &mut rep)?;
-    crate::io::atomic::write_atomic(&dir.join("phantom_truth.csv"), csv.as_bytes())?;
+    let rep = em.finish_pairs(&dir, &plots)?;
+    let mut t = TableWriter::create(&dir.join("phantom_truth.csv"))?;
+    for r in &rows {
+        t.row(r)?;
+    }
+    t.finish()?;
     let js = serde_json::json!({
         "phantom": format!("{motion:?}"), "case": case_path.display().to_string(), "truth_h5": truth_h5.display().to_string(),
-        "snapshot_time_s": snap.time_s, "metrics": rep.metrics,
+        "snapshot_time_s": snap.time_s, "metrics": crate::report::metrics_of(&rep),
     });
     crate::io::atomic::write_atomic(&out.join("report.json"), serde_json::to_string_pretty(&js)?.as_bytes())?;
     Ok(rep)
+}
+
+/// One row of phantom_truth.csv: IA centre (px), the exact visible truth
+/// from the motion formula and the continuum field at the centre (px).
+#[derive(Serialize)]
+struct PhantomRow {
+    pair: usize,
+    x_px: Fixed<2>,
+    y_px: Fixed<2>,
+    exact_dx_px: Option<Fixed<6>>,
+    exact_dy_px: Option<Fixed<6>>,
+    centre_dx_px: Option<Fixed<6>>,
+    centre_dy_px: Option<Fixed<6>>,
+}
+
+/// The headline scores of a phantom run, one per line, and where it wrote.
+pub fn print_summary(m: &PivMetrics, out: &Path) {
+    let v = m.scores.as_ref().map(|s| &s.vectors);
+    let get = |f: fn(&super::score::VectorMetrics) -> f64| v.map(f).unwrap_or(f64::NAN);
+    for (k, x) in [
+        ("piv_rms_px", get(|v| v.piv_rms_px)),
+        ("piv_bias_u_px", get(|v| v.piv_bias_u_px)),
+        ("piv_bias_v_px", get(|v| v.piv_bias_v_px)),
+        ("piv_frac_within_0p1px", get(|v| v.piv_frac_within_0p1px)),
+        ("piv_frac_within_0p5px", get(|v| v.piv_frac_within_0p5px)),
+        ("piv_valid_fraction", get(|v| v.piv_valid_fraction)),
+    ] {
+        println!("{k} {x:.4}");
+    }
+    println!("wrote {}/piv, {}/report.json", out.display(), out.display());
 }

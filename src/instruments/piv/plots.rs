@@ -1,9 +1,12 @@
-//! PIV/DIA plots: vector field, error map, eps_3D scatter with the [3.3]
-//! fit curve (thesis Fig. 3.3), bed-mass error vs B (Fig. 3.4), flux profile.
+//! PIV/DIA plots of a run (docs/piv.md, "Figures"): vector field, error
+//! map, peak locking, eps_3D scatter with the [3.3] fit curve, bed-mass
+//! error vs B [3.4]-[3.5], flux profile [3.6].
 
-use super::analyze::{Grid, VectorField};
+use super::analyse::VectorField;
 use super::camera::CameraDef;
-use crate::instruments::dia;
+use super::grid::Grid;
+use super::score::PeakLocking;
+use crate::instruments::dia::analyse::eps3d;
 use crate::plot::{chart, heatmap, Axes, Series};
 use anyhow::{anyhow, Result};
 use plotters::prelude::*;
@@ -51,22 +54,33 @@ pub fn grid_map(path: &Path, title: &str, g: &Grid, vals: &[f64], w: usize, h: u
     heatmap(path, title, "x (px)", "height above frame bottom (px)", &flipped, g.ny, g.nx, (0.0, w as f64), (0.0, h as f64), vmin, vmax)
 }
 
-#[allow(clippy::too_many_arguments)]
-pub fn emulator_plots(
-    plots: &Path,
-    vf: &VectorField,
-    vis: &[[f64; 2]],
-    cam: &CameraDef,
-    e2: &[f64],
-    e3: &[f64],
-    (a, b, b_adj): (f64, f64, f64),
-    mass_err: &dyn Fn(f64) -> f64,
-    b_lo: f64,
-    phi_m: &[f64],
-    phi_t: &[f64],
-    g: &Grid,
-    lock: &[(f64, usize)],
-) -> Result<()> {
+/// The data of a run's figures.
+pub struct RunFigures<'a> {
+    /// Vectors of pair 0 and their visible truth, px.
+    pub vf: &'a VectorField,
+    pub vis: &'a [[f64; 2]],
+    pub cam: &'a CameraDef,
+    /// eps_2D and true eps_3D of every IA of every pair.
+    pub eps2d: &'a [f64],
+    pub eps3d_true: &'a [f64],
+    /// A, B of [3.3] and the B adjusted to the bed mass.
+    pub a: f64,
+    pub b: f64,
+    pub b_adjusted: f64,
+    /// Bed-mass error E(B) [3.5] (fraction).
+    pub mass_error: &'a dyn Fn(f64) -> f64,
+    /// Lower end of the B axis.
+    pub b_lo: f64,
+    /// Flux [3.6] per IA, measured and true, m/s.
+    pub flux_meas: &'a [f64],
+    pub flux_true: &'a [f64],
+    pub locking: &'a PeakLocking,
+}
+
+/// Write the run's figures into `plots`.
+pub fn emulator_plots(plots: &Path, f: &RunFigures) -> Result<()> {
+    let RunFigures { vf, vis, cam, eps2d: e2, eps3d_true: e3, a, b, b_adjusted: b_adj, mass_error, b_lo, flux_meas: phi_m, flux_true: phi_t, locking } = *f;
+    let g = &vf.grid;
     std::fs::create_dir_all(plots)?;
     let (w, h) = (cam.width_px, cam.height_px);
     let vmax = vf.u.iter().chain(vf.v.iter()).map(|x| x.abs()).fold(0.0, f64::max).max(1e-6);
@@ -78,7 +92,7 @@ pub fn emulator_plots(
     // eps3D scatter + fit
     let pts: Vec<(f64, f64)> = e2.iter().zip(e3).map(|(x, y)| (*x, *y)).collect();
     let emax = e2.iter().cloned().fold(0.0, f64::max).max(0.05);
-    let curve = |bb: f64| -> Vec<(f64, f64)> { (0..=200).map(|i| emax * i as f64 / 200.0).map(|x| (x, dia::eps3d(x, a, bb))).collect() };
+    let curve = |bb: f64| -> Vec<(f64, f64)> { (0..=200).map(|i| emax * i as f64 / 200.0).map(|x| (x, eps3d(x, a, bb))).collect() };
     chart(
         &plots.join("dia_eps3d_fit.png"),
         &format!("DIA: true eps_3D vs eps_2D, fit A = {a:.3}, B = {b:.3} [3.3]"),
@@ -87,7 +101,7 @@ pub fn emulator_plots(
         &[Series::markers("IAs", pts), Series::line(format!("fit B = {b:.3}"), curve(b)), Series::line(format!("B adjusted = {b_adj:.3}"), curve(b_adj))],
         Axes::default(),
     )?;
-    let bs: Vec<(f64, f64)> = (0..=200).map(|i| b_lo + (3.0 * b.max(b_lo) - b_lo) * i as f64 / 200.0).map(|bb| (bb, 100.0 * mass_err(bb))).collect();
+    let bs: Vec<(f64, f64)> = (0..=200).map(|i| b_lo + (3.0 * b.max(b_lo) - b_lo) * i as f64 / 200.0).map(|bb| (bb, 100.0 * mass_error(bb))).collect();
     chart(
         &plots.join("dia_bed_mass_error_vs_b.png"),
         "DIA: bed-mass error E vs B [3.4-3.5]",
@@ -118,7 +132,7 @@ pub fn emulator_plots(
         &[Series::line("PIV + DIA", pm), Series::line("true (bulk)", pt)],
         Axes::default(),
     )?;
-    let lk: Vec<(f64, f64)> = lock.iter().enumerate().filter(|(_, l)| l.1 > 0).map(|(i, l)| ((i as f64 + 0.5) / 10.0, l.0 / l.1 as f64)).collect();
+    let lk: Vec<(f64, f64)> = locking.bins.iter().enumerate().filter(|(_, l)| l.1 > 0).map(|(i, l)| ((i as f64 + 0.5) / 10.0, l.0 / l.1 as f64)).collect();
     chart(
         &plots.join("piv_peak_locking.png"),
         "PIV error vs fractional true displacement",

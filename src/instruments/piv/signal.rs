@@ -1,4 +1,5 @@
-//! Low-signal interrogation windows (validation before the median test).
+//! Low-signal interrogation windows (docs/piv.md, "Analysis"): the
+//! validation step before the median test.
 //!
 //! A window whose grey-level standard deviation in frame A or in frame B
 //! is below a threshold holds no particle image, only camera noise (the
@@ -8,13 +9,13 @@
 //! normalised median test among equally random neighbours and is smoothed
 //! into the predictor of the neighbouring bead windows. Flagged windows
 //! are treated like empty ones: excluded from the neighbours of the median
-//! test and replaced from valid neighbours (validate.rs).
+//! test and replaced from valid neighbours (`validate.rs`).
 //!
 //! The threshold is a multiple of the camera's noise standard deviation
 //! (the emulator derives it from its camera model; an experimentalist
 //! reads it off a dark frame): 0 switches the test off.
 
-use super::analyze::Grid;
+use super::grid::Grid;
 use super::image::Img;
 use rayon::prelude::*;
 
@@ -42,7 +43,7 @@ pub fn low_signal(a: &Img, b: &Img, g: &Grid, min_std: f64) -> Vec<bool> {
     (0..g.nx * g.ny)
         .into_par_iter()
         .map(|k| {
-            let (x0, y0) = (g.x0 + (k % g.nx) * g.step, g.y0 + (k / g.nx) * g.step);
+            let (x0, y0) = g.origin(k);
             window_std(a, x0, y0, g.win) < min_std || window_std(b, x0, y0, g.win) < min_std
         })
         .collect()

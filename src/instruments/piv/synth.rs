@@ -1,7 +1,7 @@
 //! `spoutlab piv synth`: analytic tracer-image pairs with exact truth
 //! (standard Monte-Carlo synthetic PIV, Raffel et al. 2018, ch. 6).
 //!
-//! Conventions (shared with the analysis and `interface.md`): pixel
+//! Conventions (shared with the analysis, docs/piv.md "Conventions"): pixel
 //! (row r, col c) is the unit square centred at (x = c, y = r); x right,
 //! y down; displacements in px per frame pair, defined at the pair's
 //! midpoint: a particle at midpoint X is drawn at X - d(X)/2 in frame A and
@@ -14,10 +14,13 @@
 //! (tabulated quantiles of 16-bit uniforms, tails cut at 4.3 sigma), then
 //! rounding and clipping to the bit depth.
 
-use super::image::Img;
+use super::image::{write_npy_field, write_u16, Img};
+use crate::error::InputError;
+use anyhow::Result;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 
 /// An analytic displacement field, px per frame pair.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
@@ -116,25 +119,31 @@ impl Default for SynthParams {
 }
 
 impl SynthParams {
-    pub fn check(&self) -> Result<(), String> {
+    /// Check the parameters (bad values name their `piv synth` flag).
+    pub fn check(&self) -> Result<(), InputError> {
+        let bad = |flag: &str, m: String| Err(InputError::arg(flag, m));
         if self.width < 16 || self.height < 16 || self.width > 20000 || self.height > 20000 {
-            return Err(format!("image size {} x {} must be 16..20000 px", self.width, self.height));
+            return bad("--width/--height", format!("image size {} x {} must be 16..20000 px", self.width, self.height));
         }
         if !(self.ppp > 0.0 && self.ppp <= 1.0) {
-            return Err(format!("ppp {} must be in (0, 1]", self.ppp));
+            return bad("--ppp", format!("ppp {} must be in (0, 1]", self.ppp));
         }
         if !(self.diameter >= 0.5 && self.diameter <= 30.0) {
-            return Err(format!("diameter {} px must be in [0.5, 30]", self.diameter));
+            return bad("--diameter", format!("diameter {} px must be in [0.5, 30]", self.diameter));
         }
         if ![8, 12, 16].contains(&self.bits) {
-            return Err(format!("bits {} must be 8, 12 or 16", self.bits));
+            return bad("--bits", format!("bits {} must be 8, 12 or 16", self.bits));
         }
         for (n, v) in [("imax", self.imax), ("noise", self.noise), ("background", self.background)] {
             if !(0.0..=1.0).contains(&v) {
-                return Err(format!("{n} {v} must be in [0, 1]"));
+                return bad(&format!("--{n}"), format!("{n} {v} must be in [0, 1]"));
             }
         }
-        Ok(())
+        match self.field {
+            Field::Lamb { rc, .. } if !(rc > 0.0) => bad("--rc", "must be > 0".into()),
+            Field::Shear { wavelength, .. } if !(wavelength > 0.0) => bad("--wavelength", "must be > 0".into()),
+            _ => Ok(()),
+        }
     }
 }
 
@@ -438,4 +447,74 @@ pub fn truth_field(p: &SynthParams) -> Vec<[f64; 2]> {
         }
     }
     out
+}
+
+/// `spoutlab piv synth --bench N [--bench-write DIR]`: a throughput
+/// benchmark (`crate::bench::piv`).
+#[derive(Debug, Clone)]
+pub struct SynthBench {
+    pub params: SynthParams,
+    /// Pairs generated (seeds seed, seed + 1, ...).
+    pub pairs: usize,
+    /// Also write each pair as 16-bit TIFFs here.
+    pub write_dir: Option<PathBuf>,
+    pub prefix: String,
+}
+
+/// `spoutlab piv synth`: write PREFIX_a.EXT, PREFIX_b.EXT (16-bit TIFF or
+/// PNG), PREFIX_truth.npy and PREFIX_meta.json into `out_dir`.
+pub fn write_pair(p: &SynthParams, out_dir: &Path, prefix: &str, ext: &str) -> Result<()> {
+    let sw = crate::runtime::clock::Stopwatch::start();
+    let pair = generate(p);
+    let tgen = sw.elapsed().wall_s;
+    let base = out_dir.join(prefix);
+    let name = |s: &str| PathBuf::from(format!("{}_{s}", base.display()));
+    write_u16(&name(&format!("a.{ext}")), &pair.a)?;
+    write_u16(&name(&format!("b.{ext}")), &pair.b)?;
+    write_npy_field(&name("truth.npy"), p.width, p.height, &truth_field(p))?;
+    let meta = serde_json::json!({
+        "generator": "spoutlab piv synth", "version": env!("CARGO_PKG_VERSION"), "params": p,
+        "particles_incl_margin": pair.particles,
+        "convention": "pixel (r,c) centred at (x=c,y=r), x right, y down; particle at midpoint X drawn at X-d/2 in A and X+d/2 in B; truth = d at the midpoint, px per pair",
+    });
+    crate::io::atomic::write_atomic(&name("meta.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    println!(
+        "wrote {}_a.{ext}, _b.{ext}, _truth.npy, _meta.json ({} particles incl. margin, generated in {:.1} ms)",
+        base.display(),
+        pair.particles,
+        tgen * 1e3
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn erf_matches_known_values() {
+        // erf(0.5), erf(1), erf(3): the series and the continued fraction
+        // converge to ~1e-16; allow a few rounding steps of the sums
+        for (x, e) in [(0.5, 0.520_499_877_813_046_5), (1.0, 0.842_700_792_949_714_9), (3.0, 0.999_977_909_503_001_4)] {
+            assert!((erf64(x) - e).abs() < 1e-14, "erf({x}) = {}", erf64(x));
+            assert_eq!(erf64(-x), -erf64(x));
+        }
+    }
+
+    #[test]
+    fn a_pixel_integrated_particle_holds_its_total_intensity() {
+        // sum over pixels of one particle image = i0 * 2 pi sigma^2 (the
+        // integral of the Gaussian), for any sub-pixel position: the stamp
+        // reaches >= 4 sigma from the centre (loss < 1e-4) and the profile
+        // table's interpolation error is < 2e-6
+        let sigma = 0.75;
+        let prof = Profiles::new(sigma);
+        for (x, y) in [(10.0, 10.0), (10.3, 9.6), (9.5, 10.49)] {
+            let mut img = Img::new(21, 21);
+            stamp_gaussians(&mut img, &[Blob { x, y, i0: 1000.0 }], &prof);
+            let total: f64 = img.data.iter().map(|v| *v as f64).sum();
+            let exact = 1000.0 * 2.0 * std::f64::consts::PI * sigma * sigma;
+            assert!((total - exact).abs() < 1e-3 * exact, "({x}, {y}): {total} vs {exact}");
+        }
+    }
 }

@@ -1,5 +1,5 @@
-//! Ground truth per interrogation area of an emulated frame pair
-//! (instruments.md, PIV "Ground truth per IA"):
+//! Ground truth per interrogation area (IA) of an emulated frame pair
+//! (docs/piv.md, "Ground truth"), px per pair in image axes:
 //! (a) "visible" displacement: the mean displacement A -> B of the beads
 //!     visible in the IA, weighted by the pixels they cover (frame A's
 //!     visible pixels and frame B's, pooled), px in image axes;
@@ -15,8 +15,9 @@
 //! a bead moves with its centre: (a) is the exact mean image motion of the
 //! IA's visible pixels.
 
-use super::analyze::Grid;
-use super::camera::{Bead, CameraDef, Rendered};
+use super::camera::CameraDef;
+use super::emulate::{Bead, Rendered};
+use super::grid::Grid;
 use std::collections::HashMap;
 
 /// Per-IA truth, in the grid's row-major order (NaN where no bead).
@@ -62,7 +63,8 @@ pub struct Frame<'a> {
     pub rendered: &'a Rendered,
 }
 
-fn ia_mean(vals: &[f32], w: usize, x0: usize, y0: usize, n: usize) -> f64 {
+/// Mean of a per-pixel quantity over the IA (x0, y0, n) (row-major, width w).
+pub fn ia_mean(vals: &[f32], w: usize, x0: usize, y0: usize, n: usize) -> f64 {
     let mut s = 0f64;
     for r in y0..y0 + n {
         s += vals[r * w + x0..r * w + x0 + n].iter().map(|v| *v as f64).sum::<f64>();
@@ -187,7 +189,21 @@ pub fn ia_truth(cam: &CameraDef, g: &Grid, a: &Frame, b: &Frame, depth_m: f64) -
     t
 }
 
-/// Mean of a per-pixel quantity over IA (x0, y0, n) (row-major, width w).
-pub fn ia_mean_f32(vals: &[f32], w: usize, x0: usize, y0: usize, n: usize) -> f64 {
-    ia_mean(vals, w, x0, y0, n)
+/// The bed the IAs of `g` cover in one frame: the mass of the beads whose
+/// projected centres lie in the covered region (kg) and the region's
+/// volume (m^3; frame area / M^2 times the depth D, m), the "weighed" bed
+/// of the DIA bed-mass check [3.4]-[3.5].
+pub fn covered_bed(cam: &CameraDef, g: &Grid, beads: &[Bead], mass: &[f64], depth_m: f64) -> (f64, f64) {
+    let m = cam.magnification_px_per_m;
+    let n = g.win;
+    let (cx0, cy0) = (g.x0 as f64 - 0.5, g.y0 as f64 - 0.5);
+    let (cx1, cy1) = (cx0 + ((g.nx - 1) * g.step + n) as f64, cy0 + ((g.ny - 1) * g.step + n) as f64);
+    let mut m_real = 0.0;
+    for (i, b) in beads.iter().enumerate() {
+        let (px, py) = cam.project(b.x, b.z);
+        if px >= cx0 && px < cx1 && py >= cy0 && py < cy1 {
+            m_real += mass[i];
+        }
+    }
+    (m_real, (cx1 - cx0) / m * (cy1 - cy0) / m * depth_m)
 }

@@ -1,5 +1,6 @@
 //! Normalised median test (Westerweel & Scarano 2005, Exp. Fluids 39:1096)
-//! and median replacement of the vectors it rejects.
+//! and median replacement of the vectors it rejects (docs/piv.md,
+//! "Analysis"). Displacements in px.
 //!
 //! For vector 0 with its 3 x 3 neighbours i (excluding itself and vectors
 //! already known invalid): u_m = median(u_i), r_m = median(|u_i - u_m|),
