@@ -2,8 +2,9 @@
 """PIV on emulated frames: spoutlab vs OpenPIV 0.26 windef, scored against the
 same per-IA truth, with an error table by region and by displacement.
 
-Usage (peer venv: numpy, scipy, imageio, openpiv):
-    $PEERS_ENV/venv/bin/python scripts/piv_emu_compare.py RUN_DIR [--openpiv] [--truth vis|bulk]
+Usage (an environment with OpenPIV 0.26 from PyPI, see scripts/piv_openpiv.py;
+matplotlib for --map):
+    ~/.venvs/openpiv/bin/python scripts/piv_emu_compare.py RUN_DIR [--openpiv] [--truth vis|bulk]
         [--md OUT.md] [--map OUT.png]
 
 RUN_DIR is a finished `spoutlab run` output (RUN_DIR/piv/ia_truth.csv,
@@ -12,59 +13,33 @@ RUN_DIR/piv/frames/pair_KKK_{a,b}.tif) or a `spoutlab piv phantom` output
 ia_truth.csv; the truth is vis_dx_px, vis_dy_px (the "visible" truth,
 pixel-weighted over the visible bead surfaces of the IA in both frames).
 
---openpiv runs OpenPIV 0.26 on the same TIFF frames with the peer's settings
-(/work/shared/peers/piv/run_openpiv.py make_settings: windef 64 -> 32 -> 32,
-50% overlap, symmetric deformation, cubic image interpolation, Gaussian
-3-point fit, peak2mean s/n >= 1, local median 3, localmean replacement).
-NB it goes through OpenPIV's batch path (windef.first_pass ->
-typical_validation -> replace_outliers with the settings' filter ->
-windef.multipass_img_deform), which is what windef.piv() does, because
-windef.simple_multipass (the peer driver's entry point) replaces the
-first-pass outliers with the filter's defaults, leaves NaN vectors of empty
-windows in place and then fails ("Something happened in the validation")
-on these frames (black freeboard). OpenPIV's windows are the same as ours
+--openpiv runs OpenPIV 0.26 on the same TIFF frames with the settings of
+scripts/piv_openpiv.py (windef 64 -> 32 -> 32, 50% overlap, symmetric
+deformation, cubic image interpolation, Gaussian 3-point fit, peak2mean
+s/n >= 1, local median 3, localmean replacement), through OpenPIV's batch
+path (windef.first_pass -> typical_validation -> replace_outliers ->
+windef.multipass_img_deform, what windef.piv() does): windef.simple_multipass
+replaces the first-pass outliers with the filter's defaults, leaves NaN
+vectors of empty windows in place and then fails ("Something happened in
+the validation") on these frames (black freeboard). OpenPIV's windows are the same as ours
 (window k covers columns 16k .. 16k+31 for 608 / 1280 px frames), so each
 OpenPIV vector is scored against the truth of the same IA (matched on the
 window's first pixel).
 """
 import argparse
-import contextlib
-import glob
-import io
 import os
 import sys
 
 import numpy as np
 
-PEER = "/work/shared/peers/piv"
-
-
-def load_truth(run):
-    d = np.genfromtxt(os.path.join(run, "piv", "ia_truth.csv"), delimiter=",", names=True)
-    return d
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
 def run_openpiv(fa, fb, windows="64,32,32", overlaps="32,16,16"):
-    sys.path.insert(0, PEER)
-    import run_openpiv as R  # the peer's settings, unchanged
-    from openpiv import windef, validation, filters, tools
+    import piv_openpiv
 
-    args = argparse.Namespace(windows=windows, overlaps=overlaps, subpixel="gaussian", interp_order=3, backend="auto")
-    s = R.make_settings(args)
-    with contextlib.redirect_stdout(io.StringIO()):
-        x, y, u, v, s2n = windef.first_pass(fa, fb, s)
-        m = np.zeros_like(u, dtype=bool)
-        u = np.ma.masked_array(u, mask=m)
-        v = np.ma.masked_array(v, mask=m)
-        fl = validation.typical_validation(u, v, s2n, s)
-        u, v = filters.replace_outliers(u, v, fl, method=s.filter_method, max_iter=s.max_filter_iteration, kernel_size=s.filter_kernel_size)
-        for i in range(1, s.num_iterations):
-            x, y, u, v, _gm, fl = windef.multipass_img_deform(fa, fb, i, x, y, u, v, s)
-    u = np.ma.fix_invalid(u, fill_value=0.0).data
-    v = np.ma.fix_invalid(v, fill_value=0.0).data
-    # multipass_img_deform works in image coordinates (v > 0 down) until
-    # simple_multipass's final transform, which we do not apply.
-    return np.asarray(x), np.asarray(y), u, v, np.asarray(fl, dtype=bool)
+    s = piv_openpiv.settings(tuple(int(w) for w in windows.split(",")), tuple(int(o) for o in overlaps.split(",")))
+    return piv_openpiv.analyse(fa, fb, s)
 
 
 def regions(d):
@@ -93,7 +68,7 @@ def main():
     ap.add_argument("run")
     ap.add_argument("--openpiv", action="store_true")
     ap.add_argument("--truth", choices=["vis", "bulk"], default="vis")
-    ap.add_argument("--windows", default="64,32,32", help="OpenPIV passes (peer default 64,32,32)")
+    ap.add_argument("--windows", default="64,32,32", help="OpenPIV passes (default 64,32,32)")
     ap.add_argument("--overlaps", default="32,16,16")
     ap.add_argument("--md")
     ap.add_argument("--map")

@@ -145,8 +145,8 @@ fn median_test_replaces_planted_outliers_and_keeps_good_vectors() {
     u[bad[0]] += 5.0;
     v[bad[1]] -= 3.0;
     let flags = median_test(&u, &v, nx, ny, &vec![false; nx * ny], 0.1, 2.0);
-    for k in 0..nx * ny {
-        assert_eq!(flags[k], bad.contains(&k), "vector {k}");
+    for (k, f) in flags.iter().enumerate() {
+        assert_eq!(*f, bad.contains(&k), "vector {k}");
     }
     replace_flagged(&mut u, &mut v, nx, ny, &flags);
     for k in 0..nx * ny {

@@ -61,9 +61,18 @@ fn moved(cam: &CameraDef, b: &Bead, f: &dyn Fn([f64; 2]) -> [f64; 2]) -> ([f64; 
     (d, Bead { x: b.x + d[0] / M, z: b.z - d[1] / M, ..*b })
 }
 
+/// The emulator's truth per IA and the exact visible truth.
+struct PhantomTruth {
+    vis: Vec<[f64; 2]>,
+    exact: Vec<[f64; 2]>,
+    bulk: Vec<[f64; 2]>,
+    spread: Vec<f64>,
+    eps: Vec<f64>,
+}
+
 /// Renders A and B = motion(A), returns the emulator's truth and the
 /// exact pixel-weighted truth computed here from the motion formula.
-fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<f64>, Vec<f64>) {
+fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> PhantomTruth {
     let cam = camera(192, 256);
     let a = bed(192.0 / M, 0.0, 256.0 / M, 20000, 7);
     assert!(a.len() > 150, "phantom bed too sparse: {}", a.len());
@@ -98,7 +107,7 @@ fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, V
             exact.push(if n > 0.0 { [su / n, sv / n] } else { [f64::NAN; 2] });
         }
     }
-    (t.vis, exact, t.bulk, t.vis_spread, t.eps_true)
+    PhantomTruth { vis: t.vis, exact, bulk: t.bulk, spread: t.vis_spread, eps: t.eps_true }
 }
 
 /// Rigid shift: every visible pixel moves by (dx, dy), so the visible and
@@ -108,7 +117,7 @@ fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, V
 #[test]
 fn visible_truth_of_a_rigid_shift_is_the_shift() {
     let (dx, dy) = (2.3, -1.6);
-    let (vis, exact, bulk, spread, eps) = phantom(&|p| [p[0] + dx, p[1] + dy]);
+    let PhantomTruth { vis, exact, bulk, spread, eps } = phantom(&|p| [p[0] + dx, p[1] + dy]);
     let mut n = 0;
     for k in 0..vis.len() {
         if vis[k][0].is_finite() {
@@ -136,7 +145,7 @@ fn visible_truth_of_a_rigid_shift_is_the_shift() {
 fn visible_truth_of_a_rotation_is_the_pixel_weighted_bead_motion() {
     let (c, s) = (1f64.to_radians().cos(), 1f64.to_radians().sin());
     let (cx, cy) = (95.5, 127.5);
-    let (vis, exact, _bulk, spread, _eps) = phantom(&|p| {
+    let PhantomTruth { vis, exact, spread, .. } = phantom(&|p| {
         let (x, y) = (p[0] - cx, p[1] - cy);
         [cx + c * x - s * y, cy + s * x + c * y]
     });

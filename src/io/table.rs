@@ -376,6 +376,19 @@ pub mod fmt {
     }
 }
 
+impl<'a> Row<'a> {
+    /// The header's names (empty when the table has none).
+    pub fn header(&self) -> &'a [String] {
+        self.header
+    }
+
+    /// Index of the header column `name` (case-insensitive), or an error
+    /// naming the header line.
+    pub fn column(&self, name: &str) -> Result<usize, InputError> {
+        self.header.iter().position(|h| h.eq_ignore_ascii_case(name)).ok_or_else(|| InputError::new(self.path, "header", format!("no column `{name}`")))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::fmt::{Fixed, Sci, SciShort};
@@ -447,18 +460,5 @@ mod tests {
         w.row(&Rec { t_ms: Fixed(0.25), n: 3 }).unwrap();
         w.finish().unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "t_ms,n\n0.2,3\n");
-    }
-}
-
-impl<'a> Row<'a> {
-    /// The header's names (empty when the table has none).
-    pub fn header(&self) -> &'a [String] {
-        self.header
-    }
-
-    /// Index of the header column `name` (case-insensitive), or an error
-    /// naming the header line.
-    pub fn column(&self, name: &str) -> Result<usize, InputError> {
-        self.header.iter().position(|h| h.eq_ignore_ascii_case(name)).ok_or_else(|| InputError::new(self.path, "header", format!("no column `{name}`")))
     }
 }

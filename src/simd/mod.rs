@@ -147,6 +147,64 @@ impl Lanes for Scalar {
     }
 }
 
+/// Slice loads and stores for kernels generic over [`Lanes`] that read and
+/// write memory: `load` takes the first `N` values of a slice, `store`
+/// writes `N` values.
+pub trait LanesMem: Lanes {
+    fn load(self, s: &[f32]) -> Self::F32;
+    fn store(self, v: Self::F32, s: &mut [f32]);
+}
+
+impl LanesMem for Scalar {
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> f32 {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, v: f32, s: &mut [f32]) {
+        s[0] = v;
+    }
+}
+
+/// A kernel written once over [`LanesMem`], run by [`dispatch`] on the best
+/// lanes available. A kernel is a value whose `run` is `#[inline(always)]`,
+/// so that on AVX2 its whole body is inlined into the frame compiled for
+/// AVX2 + FMA and every vector operation becomes one instruction (a closure
+/// passed to [`Avx2::run`] is inlined only when LLVM finds it cheap; a
+/// large kernel body left outside the frame calls each intrinsic as a
+/// function).
+pub trait Kernel {
+    type Output;
+    fn run<L: LanesMem>(self, l: L) -> Self::Output;
+}
+
+/// A kernel that needs AVX2 itself (shuffles, integer lanes, gathers of
+/// tap rows): run by [`Avx2::call`] in the AVX2 + FMA frame, with the
+/// token. `run` must be `#[inline(always)]` (see [`Kernel`]).
+pub trait Avx2Kernel {
+    type Output;
+    fn run(self, t: Avx2) -> Self::Output;
+}
+
+/// Run `k` with AVX2 lanes where [`level`] allows it, else with [`Scalar`]
+/// (the same values: the bit-identity contract).
+#[inline]
+pub fn dispatch<K: Kernel>(k: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(t) = Avx2::get() {
+        struct OnAvx2<K>(K);
+        impl<K: Kernel> Avx2Kernel for OnAvx2<K> {
+            type Output = K::Output;
+            #[inline(always)]
+            fn run(self, t: Avx2) -> K::Output {
+                self.0.run(t)
+            }
+        }
+        return t.call(OnAvx2(k));
+    }
+    k.run(Scalar)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -174,24 +232,5 @@ mod tests {
             });
             assert_eq!(out, scalar, "AVX2 lanes must match the scalar path bit for bit");
         }
-    }
-}
-
-/// Slice loads and stores for kernels generic over [`Lanes`] that read and
-/// write memory: `load` takes the first `N` values of a slice, `store`
-/// writes `N` values.
-pub trait LanesMem: Lanes {
-    fn load(self, s: &[f32]) -> Self::F32;
-    fn store(self, v: Self::F32, s: &mut [f32]);
-}
-
-impl LanesMem for Scalar {
-    #[inline(always)]
-    fn load(self, s: &[f32]) -> f32 {
-        s[0]
-    }
-    #[inline(always)]
-    fn store(self, v: f32, s: &mut [f32]) {
-        s[0] = v;
     }
 }

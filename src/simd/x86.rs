@@ -353,3 +353,17 @@ impl super::LanesMem for Avx2 {
         v.store(s)
     }
 }
+
+impl Avx2 {
+    /// Run the kernel `k` in a frame compiled for AVX2 + FMA; its
+    /// `#[inline(always)]` body is inlined there (see [`super::Kernel`]).
+    #[inline]
+    pub fn call<K: super::Avx2Kernel>(self, k: K) -> K::Output {
+        #[target_feature(enable = "avx2,fma")]
+        fn frame<K: super::Avx2Kernel>(t: Avx2, k: K) -> K::Output {
+            k.run(t)
+        }
+        // SAFETY: the token proves the CPU has AVX2 and FMA.
+        unsafe { frame(self, k) }
+    }
+}

@@ -44,7 +44,7 @@ pub fn normalised(frame: &[f32], flat: &[f32], dark: &[f32]) -> Vec<f32> {
 
 /// eps_3D from eps_2D by [3.3] with its cap.
 pub fn eps3d(e2: f64, a: f64, b: f64) -> f64 {
-    if !(e2 > 0.0) {
+    if e2.is_nan() || e2 <= 0.0 {
         return 0.0;
     }
     if e2 >= EPS_CAP * b / (a + EPS_CAP) {
@@ -80,7 +80,7 @@ pub fn fit_ab(e2: &[f64], e3: &[f64]) -> Result<(f64, f64, f64), FitError> {
     let mut a = (r1 * s22 - r2 * s12) / det;
     let mut b = (s11 * r2 - s12 * r1) / det;
     let emax = use_.iter().map(|&k| e2[k]).fold(0.0, f64::max);
-    if !(a > 0.0) || !(b > emax) {
+    if !(a > 0.0 && b > emax) {
         a = a.abs().max(0.1);
         b = b.max(emax * 1.2);
     }

@@ -25,12 +25,10 @@ use super::score::score_against_field;
 use super::settings::{Settings, SettingsError};
 use super::signal::low_signal;
 use super::validate::{median_test, replace_flagged};
+pub use super::vectors::VectorField;
 use crate::error::InputError;
-use crate::io::table::fmt::Fixed;
-use crate::io::table::TableWriter;
 use anyhow::Result;
-use serde::Serialize;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use thiserror::Error;
 
 /// Why an analysis did not run.
@@ -42,52 +40,6 @@ pub enum AnalysisError {
     Settings(#[from] SettingsError),
     #[error("non-finite displacement after validation (internal error)")]
     NonFinite,
-}
-
-/// Vectors of the final pass.
-#[derive(Debug, Clone)]
-pub struct VectorField {
-    pub grid: Grid,
-    /// Window centres, px (pixel-centre convention, x right, y down).
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    /// Displacement A -> B, px per frame pair.
-    pub u: Vec<f64>,
-    pub v: Vec<f64>,
-    /// true = measured and accepted; false = replaced (median test, empty
-    /// or low-signal window).
-    pub valid: Vec<bool>,
-    /// Per pass: (window px, vectors, replaced fraction).
-    pub passes: Vec<(usize, usize, f64)>,
-    /// Windows of the direct-correlation passes that fell back to the FFT.
-    pub fft_fallback: usize,
-}
-
-/// One line of a vector table (`docs/piv.md`, "Files").
-#[derive(Serialize)]
-struct VectorRow {
-    x_px: Fixed<2>,
-    y_px: Fixed<2>,
-    dx_px: Fixed<5>,
-    dy_px: Fixed<5>,
-    valid: u8,
-}
-
-impl VectorField {
-    /// Write the table `x_px,y_px,dx_px,dy_px,valid`.
-    pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let mut t = TableWriter::create(path)?;
-        for k in 0..self.x.len() {
-            t.row(&VectorRow { x_px: Fixed(self.x[k]), y_px: Fixed(self.y[k]), dx_px: Fixed(self.u[k]), dy_px: Fixed(self.v[k]), valid: self.valid[k] as u8 })?;
-        }
-        t.finish()
-    }
-
-    /// Fraction of the vectors replaced.
-    pub fn replaced_fraction(&self) -> f64 {
-        let n = self.x.len();
-        (n - self.valid.iter().filter(|v| **v).count()) as f64 / n as f64
-    }
 }
 
 /// Image buffers of an analysis (B-spline coefficients per kind, deformed
@@ -207,7 +159,7 @@ fn predictor(prev: &PassResult, smooth: bool) -> GridField {
 /// divides the window and the step.
 fn first_pass(a: &Img, b: &Img, grid: &Grid, set: &Settings, fft_fallback: &mut usize) -> Vec<Peak> {
     let q = set.first_bin;
-    if !(q > 1 && grid.win % q == 0 && grid.step % q == 0) {
+    if !(q > 1 && grid.win.is_multiple_of(q) && grid.step.is_multiple_of(q)) {
         return correlate_grid(a, b, grid, None, set.unbias);
     }
     // the binned grid: the first pass's, or with `first_refine` every
@@ -296,9 +248,9 @@ fn deformed_pass(
     deform_pair(ca, cb, it, pred, da, db);
     let (xs, ys) = (grid.xs(), grid.ys());
     let mut base = Vec::with_capacity(grid.len());
-    for j in 0..grid.ny {
-        for i in 0..grid.nx {
-            base.push(if set.window_mean_predictor { window_mean(pred, grid, i, j) } else { pred.at(xs[i], ys[j]) });
+    for (j, &y) in ys.iter().enumerate() {
+        for (i, &x) in xs.iter().enumerate() {
+            base.push(if set.window_mean_predictor { window_mean(pred, grid, i, j) } else { pred.at(x, y) });
         }
     }
     let peaks = correlate_pass(da, db, grid, None, set.direct, Fit { plus: set.direct_plus, unbias: set.unbias }, fft_fallback);

@@ -68,13 +68,13 @@ impl CameraDef {
         if !(8..=16).contains(&self.bits) {
             return bad("bits", format!("{} must be 8..16", self.bits));
         }
-        if !(self.frame_rate_hz > 0.0) {
+        if self.frame_rate_hz.is_nan() || self.frame_rate_hz <= 0.0 {
             return bad("frame_rate_hz", "must be > 0".into());
         }
         if !(self.exposure_s >= 0.0 && self.exposure_s <= 1.0 / self.frame_rate_hz) {
             return bad("exposure_s", format!("{} s must be in [0, 1/frame_rate]", self.exposure_s));
         }
-        if !(self.magnification_px_per_m > 0.0) {
+        if self.magnification_px_per_m.is_nan() || self.magnification_px_per_m <= 0.0 {
             return bad("magnification_px_per_m", "must be > 0".into());
         }
         if !(self.front_brightness > 0.0 && self.front_brightness <= 1.0) {
@@ -86,10 +86,10 @@ impl CameraDef {
         if !(self.background >= 0.0 && self.background < 0.5) {
             return bad("background", "must be in [0, 0.5)".into());
         }
-        if !(self.read_noise_dn >= 0.0) || !(self.gain_e_per_dn >= 0.0) {
+        if !(self.read_noise_dn >= 0.0 && self.gain_e_per_dn >= 0.0) {
             return bad("read_noise_dn/gain_e_per_dn", "must be >= 0".into());
         }
-        if self.illumination_gradient.iter().any(|g| !(g.abs() < 1.0)) || !(self.vignetting >= 0.0 && self.vignetting < 1.0) {
+        if self.illumination_gradient.iter().any(|g| g.is_nan() || g.abs() >= 1.0) || !(self.vignetting >= 0.0 && self.vignetting < 1.0) {
             return bad("illumination_gradient/vignetting", "must be in (-1, 1) / [0, 1)".into());
         }
         Ok(())

@@ -18,9 +18,9 @@
 //! once over [`Lanes`], so the value of every lag is bit-identical with
 //! SIMD on or off.
 
+use crate::simd::{dispatch, Kernel, LanesMem};
 #[cfg(target_arch = "x86_64")]
-use crate::simd::Avx2;
-use crate::simd::{LanesMem, Scalar};
+use crate::simd::{Avx2, Avx2Kernel};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
@@ -60,10 +60,17 @@ impl Peak {
 /// n x n complex transpose `dst[c][r] = src[r][c]`.
 fn transpose(n: usize, src: &[Complex32], dst: &mut [Complex32]) {
     #[cfg(target_arch = "x86_64")]
-    if n % 4 == 0 {
+    if n.is_multiple_of(4) {
         if let Some(t) = Avx2::get() {
-            t.run(|| transpose_blocks4(t, n, src, dst));
-            return;
+            struct K<'a>(usize, &'a [Complex32], &'a mut [Complex32]);
+            impl Avx2Kernel for K<'_> {
+                type Output = ();
+                #[inline(always)]
+                fn run(self, t: Avx2) {
+                    transpose_blocks4(t, self.0, self.1, self.2)
+                }
+            }
+            return t.call(K(n, src, dst));
         }
     }
     const B: usize = 8;
@@ -232,7 +239,7 @@ pub fn find_peak(plane: &[f32], n: usize, max_lag: usize, unbias: bool) -> Peak 
             }
         }
     }
-    if bi == usize::MAX || !(best > 0.0) || !best.is_finite() {
+    if bi == usize::MAX || !(best > 0.0 && best.is_finite()) {
         return Peak::NONE;
     }
     let lag = |i: usize| -> isize {
@@ -317,11 +324,23 @@ fn lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, bw: usi
 const LAGS_3X3: [usize; 9] = [0, 1, 2, 3, 4, 5, 6, 7, 8];
 const LAGS_PLUS: [usize; 5] = [1, 3, 4, 5, 7];
 
+/// [`lags`] on the best lanes available.
+fn lags_dispatch<const K: usize>(a: &Win, b: &[f32], n: usize, bw: usize, offs: [(usize, usize); K]) -> [f32; K] {
+    struct Lags<'a, const K: usize>(&'a Win<'a>, &'a [f32], usize, usize, [(usize, usize); K]);
+    impl<const K: usize> Kernel for Lags<'_, K> {
+        type Output = [f32; K];
+        #[inline(always)]
+        fn run<L: LanesMem>(self, l: L) -> [f32; K] {
+            lags(l, self.0, self.1, self.2, self.3, self.4)
+        }
+    }
+    dispatch(Lags(a, b, n, bw, offs))
+}
+
 /// The first sweep: the lags `qs` of the 3 x 3 neighbourhood of lag 0,
 /// `out[q]` for q in `qs`, NaN where not evaluated.
-#[inline(always)]
-fn first_lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, m: usize, qs: [usize; K]) -> [f32; 9] {
-    let v = lags(l, a, b, n, n + 2 * m, qs.map(|q| (m - 1 + q % 3, m - 1 + q / 3)));
+fn first_lags<const K: usize>(a: &Win, b: &[f32], n: usize, m: usize, qs: [usize; K]) -> [f32; 9] {
+    let v = lags_dispatch(a, b, n, n + 2 * m, qs.map(|q| (m - 1 + q % 3, m - 1 + q / 3)));
     let mut out = [f32::NAN; 9];
     for (i, q) in qs.iter().enumerate() {
         out[*q] = v[i];
@@ -330,11 +349,10 @@ fn first_lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, m
 }
 
 /// The climb from lag 0 (see [`direct_peak`]).
-#[inline(always)]
-fn climb<L: LanesMem>(l: L, a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
+fn climb(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
     let bw = n + 2 * m;
     let side = 2 * m + 1;
-    let first = if fit.plus { first_lags(l, a, b, n, m, LAGS_PLUS) } else { first_lags(l, a, b, n, m, LAGS_3X3) };
+    let first = if fit.plus { first_lags(a, b, n, m, LAGS_PLUS) } else { first_lags(a, b, n, m, LAGS_3X3) };
     let mut cache = [f32::NAN; 81];
     debug_assert!(side * side <= cache.len());
     for q in 0..9 {
@@ -345,7 +363,7 @@ fn climb<L: LanesMem>(l: L, a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) ->
         let (ix, iy) = ((lx + m as isize) as usize, (ly + m as isize) as usize);
         let k = iy * side + ix;
         if cache[k].is_nan() {
-            cache[k] = lags(l, a, b, n, bw, [(ix, iy)])[0];
+            cache[k] = lags_dispatch(a, b, n, bw, [(ix, iy)])[0];
         }
         cache[k]
     };
@@ -371,7 +389,7 @@ fn climb<L: LanesMem>(l: L, a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) ->
             }
         }
         if bx == cx && by == cy {
-            if !(c0 > 0.0) || !c0.is_finite() {
+            if !(c0 > 0.0 && c0.is_finite()) {
                 return None;
             }
             let c0 = c0 as f64;
@@ -402,11 +420,7 @@ fn climb<L: LanesMem>(l: L, a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) ->
 /// [`find_peak`].
 pub fn direct_peak(a: &Win, b: &[f32], n: usize, m: usize, fit: Fit) -> Option<Peak> {
     assert!(n > 0 && a.stride >= n && a.data.len() >= (n - 1) * a.stride + n && b.len() >= (n + 2 * m) * (n + 2 * m) && (2..=4).contains(&m));
-    #[cfg(target_arch = "x86_64")]
-    if let Some(t) = Avx2::get() {
-        return t.run(|| climb(t, a, b, n, m, fit));
-    }
-    climb(Scalar, a, b, n, m, fit)
+    climb(a, b, n, m, fit)
 }
 
 /// Options of the direct correlation's peak search and fit.

@@ -22,7 +22,7 @@
 use super::image::Img;
 use super::interp::{locate, GridField, Interp};
 #[cfg(target_arch = "x86_64")]
-use crate::simd::{Avx2, F32x4, F32x8};
+use crate::simd::{Avx2, Avx2Kernel, F32x4, F32x8};
 use crate::simd::{Lanes, Scalar};
 use rayon::prelude::*;
 
@@ -33,25 +33,8 @@ use rayon::prelude::*;
 /// for one f32 and for eight AVX2 lanes.
 #[inline(always)]
 pub(crate) fn bspline_weights<L: Lanes, const K: usize>(l: L, t: L::F32) -> [L::F32; K] {
-    let c = |x: f32| l.splat(x);
-    let s = l.sub(c(1.0), t);
-    let mut w = [c(0.0); K];
-    // inner taps of the quintic:
-    // w1(t) = 13/60 - 5/12 t + 1/6 t^2 + 1/6 t^3 - 1/6 t^4 + 1/24 t^5,
-    // w2(t) = 11/20 - 1/2 t^2 + 1/4 t^4 - 1/12 t^5
-    let p1 = |x: L::F32| {
-        let q = l.mul_add(x, c(1.0 / 24.0), c(-1.0 / 6.0));
-        let q = l.mul_add(x, q, c(1.0 / 6.0));
-        let q = l.mul_add(x, q, c(1.0 / 6.0));
-        let q = l.mul_add(x, q, c(-5.0 / 12.0));
-        l.mul_add(x, q, c(13.0 / 60.0))
-    };
-    let p2 = |x: L::F32| {
-        let x2 = l.mul(x, x);
-        let q = l.mul_add(x, c(-1.0 / 12.0), c(0.25));
-        let q = l.mul_add(x2, q, c(-0.5));
-        l.mul_add(x2, q, c(11.0 / 20.0))
-    };
+    let s = l.sub(l.splat(1.0), t);
+    let mut w = [l.splat(0.0); K];
     match K {
         2 => {
             w[0] = s;
@@ -59,23 +42,43 @@ pub(crate) fn bspline_weights<L: Lanes, const K: usize>(l: L, t: L::F32) -> [L::
         }
         4 => {
             // beta3: (1-t)^3/6, 2/3 - t^2 (2 - t)/2, mirror, t^3/6
-            w[0] = l.mul(l.mul(l.mul(s, s), s), c(1.0 / 6.0));
-            w[1] = l.mul_add(l.mul(l.mul(c(-0.5), t), t), l.sub(c(2.0), t), c(2.0 / 3.0));
-            w[2] = l.mul_add(l.mul(l.mul(c(-0.5), s), s), l.sub(c(2.0), s), c(2.0 / 3.0));
-            w[3] = l.mul(l.mul(l.mul(t, t), t), c(1.0 / 6.0));
+            w[0] = l.mul(l.mul(l.mul(s, s), s), l.splat(1.0 / 6.0));
+            w[1] = l.mul_add(l.mul(l.mul(l.splat(-0.5), t), t), l.sub(l.splat(2.0), t), l.splat(2.0 / 3.0));
+            w[2] = l.mul_add(l.mul(l.mul(l.splat(-0.5), s), s), l.sub(l.splat(2.0), s), l.splat(2.0 / 3.0));
+            w[3] = l.mul(l.mul(l.mul(t, t), t), l.splat(1.0 / 6.0));
         }
         _ => {
             // beta5: w0 = (1-t)^5/120, w3 = w2(1-t), w4 = w1(1-t), w5 = t^5/120
             let (s2, t2) = (l.mul(s, s), l.mul(t, t));
-            w[0] = l.mul(l.mul(l.mul(s2, s2), s), c(1.0 / 120.0));
-            w[1] = p1(t);
-            w[2] = p2(t);
-            w[3] = p2(s);
-            w[4] = p1(s);
-            w[5] = l.mul(l.mul(l.mul(t2, t2), t), c(1.0 / 120.0));
+            w[0] = l.mul(l.mul(l.mul(s2, s2), s), l.splat(1.0 / 120.0));
+            w[1] = quintic_w1(l, t);
+            w[2] = quintic_w2(l, t);
+            w[3] = quintic_w2(l, s);
+            w[4] = quintic_w1(l, s);
+            w[5] = l.mul(l.mul(l.mul(t2, t2), t), l.splat(1.0 / 120.0));
         }
     }
     w
+}
+
+/// Inner tap of the quintic, Horner form:
+/// w1(t) = 13/60 - 5/12 t + 1/6 t^2 + 1/6 t^3 - 1/6 t^4 + 1/24 t^5.
+#[inline(always)]
+fn quintic_w1<L: Lanes>(l: L, x: L::F32) -> L::F32 {
+    let q = l.mul_add(x, l.splat(1.0 / 24.0), l.splat(-1.0 / 6.0));
+    let q = l.mul_add(x, q, l.splat(1.0 / 6.0));
+    let q = l.mul_add(x, q, l.splat(1.0 / 6.0));
+    let q = l.mul_add(x, q, l.splat(-5.0 / 12.0));
+    l.mul_add(x, q, l.splat(13.0 / 60.0))
+}
+
+/// Central tap of the quintic: w2(t) = 11/20 - 1/2 t^2 + 1/4 t^4 - 1/12 t^5.
+#[inline(always)]
+fn quintic_w2<L: Lanes>(l: L, x: L::F32) -> L::F32 {
+    let x2 = l.mul(x, x);
+    let q = l.mul_add(x, l.splat(-1.0 / 12.0), l.splat(0.25));
+    let q = l.mul_add(x2, q, l.splat(-0.5));
+    l.mul_add(x2, q, l.splat(11.0 / 20.0))
 }
 
 /// Mirror index into 0..n (the prefilter's boundary convention).
@@ -95,13 +98,27 @@ fn mirror(i: isize, n: isize) -> usize {
     m as usize
 }
 
-/// One pixel at column col of row r, sampled at (col + s du, r + s dv):
+/// One output row of one frame: the coefficient image `c`, row `r`, the
+/// taps left of floor(x) `off`, the sign `s` (-1/2 for frame A, +1/2 for
+/// B) and the predictor of every column of the row (`du`, `dv`, px).
+#[derive(Clone, Copy)]
+struct RowJob<'a> {
+    c: &'a Img,
+    r: usize,
+    off: isize,
+    s: f32,
+    du: &'a [f32],
+    dv: &'a [f32],
+}
+
+/// The pixel at column col, sampled at (col + s du, r + s dv):
 /// a[l] = sum_j wy_j c(y0 + j, x0 + l) (j ascending, from 0, fused
 /// multiply-adds), value = a_0 wx_0 + a_1 wx_1 + ... (l ascending): the
 /// reference order every SIMD block reproduces.
 #[inline(always)]
-fn pixel<const K: usize>(c: &Img, col: usize, r: usize, off: isize, s: f32, du: f32, dv: f32) -> f32 {
-    let (sx, sy) = (s * du, s * dv);
+fn pixel<const K: usize>(job: &RowJob, col: usize) -> f32 {
+    let RowJob { c, r, off, s, .. } = *job;
+    let (sx, sy) = (s * job.du[col], s * job.dv[col]);
     let (fx, fy) = (sx.floor(), sy.floor());
     let wx = bspline_weights::<Scalar, K>(Scalar, sx - fx);
     let wy = bspline_weights::<Scalar, K>(Scalar, sy - fy);
@@ -109,10 +126,10 @@ fn pixel<const K: usize>(c: &Img, col: usize, r: usize, off: isize, s: f32, du: 
     let y0 = r as isize + fy as isize - off;
     let (w, h) = (c.w as isize, c.h as isize);
     let mut a = [0f32; K];
-    for j in 0..K {
+    for (j, wyj) in wy.iter().enumerate() {
         let row = mirror(y0 + j as isize, h) * c.w;
-        for l in 0..K {
-            a[l] = wy[j].mul_add(c.data[row + mirror(x0 + l as isize, w)], a[l]);
+        for (l, al) in a.iter_mut().enumerate() {
+            *al = wyj.mul_add(c.data[row + mirror(x0 + l as isize, w)], *al);
         }
     }
     let mut v = a[0] * wx[0];
@@ -124,9 +141,9 @@ fn pixel<const K: usize>(c: &Img, col: usize, r: usize, off: isize, s: f32, du: 
 
 /// Sample one output row of one frame (scalar path), pixels from..w.
 #[inline(always)]
-fn row_scalar<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], from: usize, out: &mut [f32]) {
-    for col in from..c.w {
-        out[col] = pixel::<K>(c, col, r, off, s, du[col], dv[col]);
+fn row_scalar<const K: usize>(job: &RowJob, from: usize, out: &mut [f32]) {
+    for (col, o) in out.iter_mut().enumerate().take(job.c.w).skip(from) {
+        *o = pixel::<K>(job, col);
     }
 }
 
@@ -136,8 +153,8 @@ fn row_scalar<const K: usize>(c: &Img, r: usize, off: isize, s: f32, du: &[f32],
 /// same arithmetic).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn row_avx2<const K: usize>(t: Avx2, c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], out: &mut [f32]) {
+fn row_avx2<const K: usize>(t: Avx2, job: &RowJob, out: &mut [f32]) {
+    let RowJob { c, r, off, s, du, dv } = *job;
     let w = c.w;
     let full = w / 8 * 8;
     let lanes = if K <= 4 { 4 } else { 8 };
@@ -158,7 +175,7 @@ fn row_avx2<const K: usize>(t: Avx2, c: &Img, r: usize, off: isize, s: f32, du: 
         let bad = zero.gt(x0).or(x0.gt(xmax)).or(zero.gt(y0).or(y0.gt(ymax)));
         if bad.byte_mask() != 0 {
             for p in 0..8 {
-                out[c0 + p] = pixel::<K>(c, c0 + p, r, off, s, du[c0 + p], dv[c0 + p]);
+                out[c0 + p] = pixel::<K>(job, c0 + p);
             }
             continue;
         }
@@ -229,7 +246,7 @@ fn row_avx2<const K: usize>(t: Avx2, c: &Img, r: usize, off: isize, s: f32, du: 
         };
         v.store(&mut out[c0..]);
     }
-    row_scalar::<K>(c, r, off, s, du, dv, full, out);
+    row_scalar::<K>(job, full, out);
 }
 
 /// The predictor expanded to image columns: `u[j * w + c]` is the field
@@ -274,16 +291,23 @@ impl Expanded {
 
 /// Sample one row of one frame with K taps on the best lanes available.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn row<const K: usize>(simd: bool, c: &Img, r: usize, off: isize, s: f32, du: &[f32], dv: &[f32], out: &mut [f32]) {
+fn row<const K: usize>(simd: bool, job: &RowJob, out: &mut [f32]) {
     #[cfg(target_arch = "x86_64")]
     if simd {
         if let Some(t) = Avx2::get() {
-            return t.run(|| row_avx2::<K>(t, c, r, off, s, du, dv, out));
+            struct Row<'a, const K: usize>(&'a RowJob<'a>, &'a mut [f32]);
+            impl<const K: usize> Avx2Kernel for Row<'_, K> {
+                type Output = ();
+                #[inline(always)]
+                fn run(self, t: Avx2) {
+                    row_avx2::<K>(t, self.0, self.1)
+                }
+            }
+            return t.call(Row::<K>(job, out));
         }
     }
     let _ = simd;
-    row_scalar::<K>(c, r, off, s, du, dv, 0, out)
+    row_scalar::<K>(job, 0, out)
 }
 
 /// Deform both frames of a pair by -/+ half the predictor `field` (px):
@@ -308,11 +332,12 @@ fn deform_pair_on(simd: bool, ca: &Img, cb: &Img, interp: Interp, field: &GridFi
         || (vec![0f32; w], vec![0f32; w]),
         |(du, dv), (r, (ra, rb))| {
             ex.row(&field.ys, r, du, dv);
-            for (coef, s, out) in [(ca, -0.5f32, ra), (cb, 0.5f32, rb)] {
+            for (c, s, out) in [(ca, -0.5f32, ra), (cb, 0.5f32, rb)] {
+                let job = RowJob { c, r, off, s, du: &du[..], dv: &dv[..] };
                 match k {
-                    2 => row::<2>(simd, coef, r, off, s, du, dv, out),
-                    4 => row::<4>(simd, coef, r, off, s, du, dv, out),
-                    _ => row::<6>(simd, coef, r, off, s, du, dv, out),
+                    2 => row::<2>(simd, &job, out),
+                    4 => row::<4>(simd, &job, out),
+                    _ => row::<6>(simd, &job, out),
                 }
             }
         },

@@ -69,8 +69,8 @@ pub fn render(cam: &CameraDef, beads: &[Bead], depth_m: f64, mode: RenderMode, b
             continue;
         }
         let r1 = (r1 as usize).min(h - 1);
-        for bi in r0 / band..=r1 / band {
-            bins[bi].push(k as u32);
+        for bin in &mut bins[r0 / band..=r1 / band] {
+            bin.push(k as u32);
         }
     }
     let illum: Vec<f32> = (0..w * h).map(|i| cam.illumination(i % w, i / w) as f32).collect();

@@ -147,16 +147,16 @@ pub(super) fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) 
     if cfg.pairs == 0 || cfg.pairs > 1000 {
         return Err(InputError::new(path, format!("{field}.pairs"), "must be 1..1000"));
     }
-    if !(cfg.start_s >= 0.0) || !(cfg.pair_every_s > 2.0 * cam.dt()) {
+    if !(cfg.start_s >= 0.0 && cfg.pair_every_s > 2.0 * cam.dt()) {
         return Err(InputError::new(path, format!("{field}.pair_every_s"), format!("must exceed two frame separations ({} s)", 2.0 * cam.dt())));
     }
     if cfg.blur_samples == 0 || cfg.blur_samples > 64 {
         return Err(InputError::new(path, format!("{field}.blur_samples"), "must be 1..64"));
     }
-    if !(cfg.median_threshold > 0.0) {
+    if cfg.median_threshold.is_nan() || cfg.median_threshold <= 0.0 {
         return Err(InputError::new(path, format!("{field}.median_threshold"), "must be > 0"));
     }
-    if cfg.min_window_std.is_some_and(|m| !(m >= 0.0)) {
+    if cfg.min_window_std.is_some_and(|m| m.is_nan() || m < 0.0) {
         return Err(InputError::new(path, format!("{field}.min_window_std"), "must be >= 0 (grey levels)"));
     }
     let set = Settings { window: cfg.window, overlap: cfg.overlap, passes: cfg.passes, ..Settings::default() };

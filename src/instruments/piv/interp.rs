@@ -16,7 +16,7 @@
 
 use super::image::Img;
 #[cfg(target_arch = "x86_64")]
-use crate::simd::{Avx2, F32x8};
+use crate::simd::{Avx2, Avx2Kernel, F32x8};
 use rayon::prelude::*;
 use thiserror::Error;
 
@@ -85,7 +85,7 @@ impl Interp {
         match self {
             Interp::Linear => &[],
             Interp::Cubic => &[-0.267_949_2],
-            Interp::Quintic => &[-0.430_575_35, -0.043_096_288],
+            Interp::Quintic => &[-0.430_575_35, -0.043_096_29],
         }
     }
 
@@ -143,8 +143,15 @@ pub fn prefilter_into(interp: Interp, img: &Img, out: &mut Img) {
             #[cfg(target_arch = "x86_64")]
             if strip.len() == ROWS * w {
                 if let Some(t) = Avx2::get() {
-                    t.run(|| strip_avx2(t, strip, w, buf, poles));
-                    return;
+                    struct Strip<'a>(&'a mut [f32], usize, &'a mut [f32], &'a [f32]);
+                    impl Avx2Kernel for Strip<'_> {
+                        type Output = ();
+                        #[inline(always)]
+                        fn run(self, t: Avx2) {
+                            strip_avx2(t, self.0, self.1, self.2, self.3)
+                        }
+                    }
+                    return t.call(Strip(strip, w, buf, poles));
                 }
             }
             let nr = strip.len() / w;
@@ -174,9 +181,12 @@ const ROWS: usize = 32;
 #[inline(always)]
 fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]) {
     let full = w / 8 * 8;
+    let mut m = [t.zero8(); 8];
     for x0 in (0..full).step_by(8) {
         for g in 0..ROWS / 8 {
-            let m: [F32x8; 8] = std::array::from_fn(|q| t.load(&strip[(g * 8 + q) * w + x0..]));
+            for (q, v) in m.iter_mut().enumerate() {
+                *v = t.load(&strip[(g * 8 + q) * w + x0..]);
+            }
             for (i, v) in F32x8::transpose8(m).iter().enumerate() {
                 v.store(&mut buf[(x0 + i) * ROWS + g * 8..]);
             }
@@ -192,7 +202,9 @@ fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f3
     }
     for x0 in (0..full).step_by(8) {
         for g in 0..ROWS / 8 {
-            let m: [F32x8; 8] = std::array::from_fn(|i| t.load(&buf[(x0 + i) * ROWS + g * 8..]));
+            for (i, v) in m.iter_mut().enumerate() {
+                *v = t.load(&buf[(x0 + i) * ROWS + g * 8..]);
+            }
             for (q, v) in F32x8::transpose8(m).iter().enumerate() {
                 v.store(&mut strip[(g * 8 + q) * w + x0..]);
             }
@@ -210,11 +222,17 @@ fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f3
 fn recurse_poles(d: &mut [f32], lanes: usize, n: usize, poles: &[f32]) {
     #[cfg(target_arch = "x86_64")]
     if let Some(t) = Avx2::get() {
-        return t.run(|| {
-            for &z in poles {
-                recurse_interleaved(d, lanes, n, z);
+        struct Poles<'a>(&'a mut [f32], usize, usize, &'a [f32]);
+        impl Avx2Kernel for Poles<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn run(self, _: Avx2) {
+                for &z in self.3 {
+                    recurse_interleaved(self.0, self.1, self.2, z);
+                }
             }
-        });
+        }
+        return t.call(Poles(d, lanes, n, poles));
     }
     for &z in poles {
         recurse_interleaved(d, lanes, n, z);

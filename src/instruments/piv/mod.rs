@@ -6,7 +6,7 @@
 //!
 //! - `emulate` (with `camera`): truth snapshots -> frames;
 //! - `analyse` (with `settings`, `grid`, `pass`, `window`, `correlate`,
-//!   `deform`, `interp`, `signal`, `validate`): frames -> vectors;
+//!   `deform`, `interp`, `signal`, `validate`): frames -> `vectors`;
 //! - `truth`: per-IA ground truth of emulated frames; `score`: vectors,
 //!   DIA and flux against it, the typed metrics;
 //! - `instrument`: the instrument a run drives; `phantom`: known-motion
@@ -35,6 +35,7 @@ pub mod signal;
 pub mod synth;
 pub mod truth;
 pub mod validate;
+pub mod vectors;
 pub mod window;
 
 use super::Instrument;

@@ -43,7 +43,7 @@ pub fn quiver(path: &Path, title: &str, vf: &VectorField, w: usize, h: usize, sc
 }
 
 /// Heat map of a per-IA quantity on the grid (row 0 = top of the image).
-pub fn grid_map(path: &Path, title: &str, g: &Grid, vals: &[f64], w: usize, h: usize, vmin: f64, vmax: f64) -> Result<()> {
+pub fn grid_map(path: &Path, title: &str, g: &Grid, vals: &[f64], w: usize, h: usize, (vmin, vmax): (f64, f64)) -> Result<()> {
     // heatmap() draws row 0 at the bottom; flip
     let mut flipped = vec![f64::NAN; vals.len()];
     for j in 0..g.ny {
@@ -88,7 +88,7 @@ pub fn emulator_plots(plots: &Path, f: &RunFigures) -> Result<()> {
     let err: Vec<f64> = (0..vf.x.len())
         .map(|k| if vis[k][0].is_finite() { ((vf.u[k] - vis[k][0]).powi(2) + (vf.v[k] - vis[k][1]).powi(2)).sqrt() } else { f64::NAN })
         .collect();
-    grid_map(&plots.join("piv_error_map.png"), "|PIV - visible truth| (px), pair 0", g, &err, w, h, 0.0, 1.0)?;
+    grid_map(&plots.join("piv_error_map.png"), "|PIV - visible truth| (px), pair 0", g, &err, w, h, (0.0, 1.0))?;
     // eps3D scatter + fit
     let pts: Vec<(f64, f64)> = e2.iter().zip(e3).map(|(x, y)| (*x, *y)).collect();
     let emax = e2.iter().cloned().fold(0.0, f64::max).max(0.05);

@@ -4,9 +4,9 @@
 //! ([`PivMetrics`], serialised into report.json with
 //! `crate::report::metrics_of`).
 
-use super::analyse::VectorField;
 use super::image::TruthField;
 use super::truth::IaTruth;
+use super::vectors::VectorField;
 use crate::score::{correlation, error_stats, valid_fraction};
 use serde::{Serialize, Serializer};
 

@@ -37,7 +37,7 @@ fn window_std(im: &Img, x0: usize, y0: usize, n: usize) -> f64 {
 /// `a` or `b` is below `min_std` (grey levels). Deterministic for any
 /// thread count (per-window values, no reduction across windows).
 pub fn low_signal(a: &Img, b: &Img, g: &Grid, min_std: f64) -> Vec<bool> {
-    if !(min_std > 0.0) {
+    if min_std.is_nan() || min_std <= 0.0 {
         return vec![false; g.nx * g.ny];
     }
     (0..g.nx * g.ny)

@@ -140,8 +140,8 @@ impl SynthParams {
             }
         }
         match self.field {
-            Field::Lamb { rc, .. } if !(rc > 0.0) => bad("--rc", "must be > 0".into()),
-            Field::Shear { wavelength, .. } if !(wavelength > 0.0) => bad("--wavelength", "must be > 0".into()),
+            Field::Lamb { rc, .. } if rc.is_nan() || rc <= 0.0 => bad("--rc", "must be > 0".into()),
+            Field::Shear { wavelength, .. } if wavelength.is_nan() || wavelength <= 0.0 => bad("--wavelength", "must be > 0".into()),
             _ => Ok(()),
         }
     }

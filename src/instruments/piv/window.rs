@@ -12,12 +12,11 @@
 //! of the rows (n mod 8 values per row, in order).
 //!
 //! The kernels are written once, generic over [`Lanes`] (one f32 or eight
-//! AVX2 lanes per vector): a chunk of 8 values is `8 / L::N` vectors.
+//! AVX2 lanes per vector: a chunk of 8 values is `8 / L::N` vectors) and
+//! run through `crate::simd::dispatch`.
 
 use super::image::Img;
-#[cfg(target_arch = "x86_64")]
-use crate::simd::Avx2;
-use crate::simd::{Lanes, LanesMem, Scalar};
+use crate::simd::{dispatch, Kernel, Lanes, LanesMem};
 
 /// Four accumulators of 8 lanes (`8 / L::N` vectors each; the unused
 /// entries of the arrays are never read) and the scalar tail.
@@ -161,11 +160,15 @@ fn extract_with<L: LanesMem>(l: L, img: &Img, x0: isize, y0: isize, n: usize, ou
 /// outside the image are clamped to the border), subtract its mean;
 /// returns its variance, grey levels^2.
 pub fn extract(img: &Img, x0: isize, y0: isize, n: usize, out: &mut [f32]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(t) = Avx2::get() {
-        return t.run(|| extract_with(t, img, x0, y0, n, out));
+    struct K<'a>(&'a Img, isize, isize, usize, &'a mut [f32]);
+    impl Kernel for K<'_> {
+        type Output = f64;
+        #[inline(always)]
+        fn run<L: LanesMem>(self, l: L) -> f64 {
+            extract_with(l, self.0, self.1, self.2, self.3, self.4)
+        }
     }
-    extract_with(Scalar, img, x0, y0, n, out)
+    dispatch(K(img, x0, y0, n, out))
 }
 
 #[inline(always)]
@@ -205,24 +208,28 @@ fn extract_periodic_with<L: LanesMem>(l: L, img: &Img, x0: usize, y0: usize, n: 
 /// Returns the window's variance (same mean and variance as [`extract`]).
 pub fn extract_periodic(img: &Img, x0: usize, y0: usize, n: usize, m: usize, out: &mut [f32]) -> f64 {
     assert!(m <= n, "padding {m} exceeds the window {n}");
-    #[cfg(target_arch = "x86_64")]
-    if let Some(t) = Avx2::get() {
-        return t.run(|| extract_periodic_with(t, img, x0, y0, n, m, out));
+    struct K<'a>(&'a Img, usize, usize, usize, usize, &'a mut [f32]);
+    impl Kernel for K<'_> {
+        type Output = f64;
+        #[inline(always)]
+        fn run<L: LanesMem>(self, l: L) -> f64 {
+            extract_periodic_with(l, self.0, self.1, self.2, self.3, self.4, self.5)
+        }
     }
-    extract_periodic_with(Scalar, img, x0, y0, n, m, out)
+    dispatch(K(img, x0, y0, n, m, out))
 }
 
 #[inline(always)]
 fn stats_with<L: LanesMem>(l: L, img: &Img, x0: usize, y0: usize, n: usize) -> (f32, f64) {
-    let row = |r: usize| &img.data[(y0 + r) * img.w + x0..(y0 + r) * img.w + x0 + n];
+    let window = &img.data[y0 * img.w + x0..(y0 + n - 1) * img.w + x0 + n];
     let mut acc = Acc::new(l);
     for r in 0..n {
-        acc.add_row(l, row(r), false);
+        acc.add_row(l, &window[r * img.w..r * img.w + n], false);
     }
     let mean = acc.sum(l) / (n * n) as f32;
     let mut sq = Acc::new(l);
     for r in 0..n {
-        sq.add_row_centred_sq(l, row(r), mean);
+        sq.add_row_centred_sq(l, &window[r * img.w..r * img.w + n], mean);
     }
     (mean, sq.sum(l) as f64 / (n * n) as f64)
 }
@@ -231,11 +238,15 @@ fn stats_with<L: LanesMem>(l: L, img: &Img, x0: usize, y0: usize, n: usize) -> (
 /// without copying it: the values [`extract`] gives (its centred copy holds
 /// exactly `x - mean`).
 pub fn stats_inside(img: &Img, x0: usize, y0: usize, n: usize) -> (f32, f64) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(t) = Avx2::get() {
-        return t.run(|| stats_with(t, img, x0, y0, n));
+    struct K<'a>(&'a Img, usize, usize, usize);
+    impl Kernel for K<'_> {
+        type Output = (f32, f64);
+        #[inline(always)]
+        fn run<L: LanesMem>(self, l: L) -> (f32, f64) {
+            stats_with(l, self.0, self.1, self.2, self.3)
+        }
     }
-    stats_with(Scalar, img, x0, y0, n)
+    dispatch(K(img, x0, y0, n))
 }
 
 #[cfg(test)]
