@@ -35,6 +35,10 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
+def load_truth(run):
+    return np.genfromtxt(os.path.join(run, "piv", "ia_truth.csv"), delimiter=",", names=True)
+
+
 def run_openpiv(fa, fb, windows="64,32,32", overlaps="32,16,16"):
     import piv_openpiv
 

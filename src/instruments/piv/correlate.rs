@@ -283,27 +283,30 @@ fn sum8(s: &[f32; 8]) -> f32 {
 /// order + the tail.
 #[inline(always)]
 fn lags<L: LanesMem, const K: usize>(l: L, a: &Win, b: &[f32], n: usize, bw: usize, offs: [(usize, usize); K]) -> [f32; K] {
-    let ch = n / 8;
     let mut acc = [[l.splat(0.0); 8]; K];
     let mut tail = [0f32; K];
     let am = a.mean;
     let amv = l.splat(am);
     for y in 0..n {
-        let ar = &a.data[y * a.stride..y * a.stride + n];
-        let brows: [&[f32]; K] = offs.map(|(ox, oy)| &b[(y + oy) * bw + ox..(y + oy) * bw + ox + n]);
-        for c in 0..ch {
-            let a8 = &ar[c * 8..c * 8 + 8];
+        let (a8, at) = a.data[y * a.stride..y * a.stride + n].as_chunks::<8>();
+        let mut b8: [&[[f32; 8]]; K] = [&[]; K];
+        let mut bt: [&[f32]; K] = [&[]; K];
+        for i in 0..K {
+            let (ox, oy) = offs[i];
+            (b8[i], bt[i]) = b[(y + oy) * bw + ox..(y + oy) * bw + ox + n].as_chunks::<8>();
+            assert_eq!(b8[i].len(), a8.len());
+        }
+        for (c, x) in a8.iter().enumerate() {
             for q in 0..8 / L::N {
-                let aa = l.sub(l.load(&a8[q * L::N..]), amv);
+                let aa = l.sub(l.load(&x[q * L::N..]), amv);
                 for i in 0..K {
-                    let b8 = &brows[i][c * 8..c * 8 + 8];
-                    acc[i][q] = l.mul_add(aa, l.load(&b8[q * L::N..]), acc[i][q]);
+                    acc[i][q] = l.mul_add(aa, l.load(&b8[i][c][q * L::N..]), acc[i][q]);
                 }
             }
         }
         for i in 0..K {
-            for c in ch * 8..n {
-                tail[i] = (ar[c] - am).mul_add(brows[i][c], tail[i]);
+            for (xa, xb) in at.iter().zip(bt[i]) {
+                tail[i] = (xa - am).mul_add(*xb, tail[i]);
             }
         }
     }

@@ -181,14 +181,20 @@ const ROWS: usize = 32;
 #[inline(always)]
 fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f32]) {
     let full = w / 8 * 8;
-    let mut m = [t.zero8(); 8];
-    for x0 in (0..full).step_by(8) {
+    // buf in chunks of 8: chunk (x * ROWS + g * 8) / 8 = x * ROWS / 8 + g
+    let per_x = ROWS / 8;
+    {
+        let (bufc, _) = buf.as_chunks_mut::<8>();
         for g in 0..ROWS / 8 {
-            for (q, v) in m.iter_mut().enumerate() {
-                *v = t.load(&strip[(g * 8 + q) * w + x0..]);
-            }
-            for (i, v) in F32x8::transpose8(m).iter().enumerate() {
-                v.store(&mut buf[(x0 + i) * ROWS + g * 8..]);
+            let rows: [&[[f32; 8]]; 8] = std::array::from_fn(|q| strip[(g * 8 + q) * w..(g * 8 + q) * w + full].as_chunks::<8>().0);
+            for xc in 0..full / 8 {
+                let mut m = [t.zero8(); 8];
+                for q in 0..8 {
+                    m[q] = t.load(&rows[q][xc][..]);
+                }
+                for (i, v) in F32x8::transpose8(m).iter().enumerate() {
+                    v.store(&mut bufc[(xc * 8 + i) * per_x + g][..]);
+                }
             }
         }
     }
@@ -200,13 +206,18 @@ fn strip_avx2(t: Avx2, strip: &mut [f32], w: usize, buf: &mut [f32], poles: &[f3
     for &z in poles {
         recurse_interleaved(buf, ROWS, w, z);
     }
-    for x0 in (0..full).step_by(8) {
+    {
+        let (bufc, _) = buf.as_chunks::<8>();
         for g in 0..ROWS / 8 {
-            for (i, v) in m.iter_mut().enumerate() {
-                *v = t.load(&buf[(x0 + i) * ROWS + g * 8..]);
-            }
-            for (q, v) in F32x8::transpose8(m).iter().enumerate() {
-                v.store(&mut strip[(g * 8 + q) * w + x0..]);
+            for xc in 0..full / 8 {
+                let mut m = [t.zero8(); 8];
+                for i in 0..8 {
+                    m[i] = t.load(&bufc[(xc * 8 + i) * per_x + g][..]);
+                }
+                for (q, v) in F32x8::transpose8(m).iter().enumerate() {
+                    let o = (g * 8 + q) * w + xc * 8;
+                    v.store(&mut strip[o..o + 8]);
+                }
             }
         }
     }

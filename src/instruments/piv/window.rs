@@ -34,7 +34,7 @@ impl<L: LanesMem> Acc<L> {
 
     /// Add the 8 values of `x` to accumulator `u`, squared first when `sq`.
     #[inline(always)]
-    fn add8(&mut self, l: L, u: usize, x: &[f32], sq: bool) {
+    fn add8(&mut self, l: L, u: usize, x: &[f32; 8], sq: bool) {
         for q in 0..8 / L::N {
             let v = l.load(&x[q * L::N..]);
             let v = if sq { l.mul(v, v) } else { v };
@@ -45,16 +45,16 @@ impl<L: LanesMem> Acc<L> {
     /// Add the values of `row` (squared when `sq`).
     #[inline(always)]
     fn add_row(&mut self, l: L, row: &[f32], sq: bool) {
-        let ch = row.len() / 8;
+        let (chunks, tail) = row.as_chunks::<8>();
+        let ch = chunks.len();
         for c4 in (0..ch).step_by(4) {
             for u in 0..4 {
                 if c4 + u < ch {
-                    let k = (c4 + u) * 8;
-                    self.add8(l, u, &row[k..k + 8], sq);
+                    self.add8(l, u, &chunks[c4 + u], sq);
                 }
             }
         }
-        for x in &row[ch * 8..] {
+        for x in tail {
             self.tail += if sq { x * x } else { *x };
         }
     }
@@ -62,12 +62,15 @@ impl<L: LanesMem> Acc<L> {
     /// [`Acc::add_row`] of `src` while copying it into `dst` (one load per chunk).
     #[inline(always)]
     fn add_row_copy(&mut self, l: L, src: &[f32], dst: &mut [f32]) {
-        let ch = src.len() / 8;
+        assert_eq!(src.len(), dst.len());
+        let (chunks, tail) = src.as_chunks::<8>();
+        let (out, out_tail) = dst.as_chunks_mut::<8>();
+        let ch = chunks.len();
+        assert_eq!(out.len(), ch);
         for c4 in (0..ch).step_by(4) {
             for u in 0..4 {
                 if c4 + u < ch {
-                    let k = (c4 + u) * 8;
-                    let (x, o) = (&src[k..k + 8], &mut dst[k..k + 8]);
+                    let (x, o) = (&chunks[c4 + u], &mut out[c4 + u]);
                     for q in 0..8 / L::N {
                         let v = l.load(&x[q * L::N..]);
                         l.store(v, &mut o[q * L::N..]);
@@ -76,7 +79,7 @@ impl<L: LanesMem> Acc<L> {
                 }
             }
         }
-        for (o, x) in dst[ch * 8..src.len()].iter_mut().zip(&src[ch * 8..]) {
+        for (o, x) in out_tail.iter_mut().zip(tail) {
             *o = *x;
             self.tail += *x;
         }
@@ -85,12 +88,13 @@ impl<L: LanesMem> Acc<L> {
     /// Add the centred values `row - mean`, squared (without storing them).
     #[inline(always)]
     fn add_row_centred_sq(&mut self, l: L, row: &[f32], mean: f32) {
-        let ch = row.len() / 8;
+        let (chunks, tail) = row.as_chunks::<8>();
+        let ch = chunks.len();
         let mv = l.splat(mean);
         for c4 in (0..ch).step_by(4) {
             for u in 0..4 {
                 if c4 + u < ch {
-                    let x = &row[(c4 + u) * 8..(c4 + u) * 8 + 8];
+                    let x = &chunks[c4 + u];
                     for q in 0..8 / L::N {
                         let v = l.sub(l.load(&x[q * L::N..]), mv);
                         self.a[u][q] = l.add(self.a[u][q], l.mul(v, v));
@@ -98,7 +102,7 @@ impl<L: LanesMem> Acc<L> {
                 }
             }
         }
-        for x in &row[ch * 8..] {
+        for x in tail {
             let d = x - mean;
             self.tail += d * d;
         }
@@ -180,15 +184,18 @@ fn extract_periodic_with<L: LanesMem>(l: L, img: &Img, x0: usize, y0: usize, n: 
         let sr = (r + n - m) % n;
         let src = &img.data[(y0 + sr) * img.w + x0..(y0 + sr) * img.w + x0 + n];
         let dst = &mut out[r * bw..(r + 1) * bw];
-        for i in 0..m {
-            dst[i] = src[n - m + i];
-            dst[m + n + i] = src[i];
+        let (left, rest) = dst.split_at_mut(m);
+        for (d, v) in left.iter_mut().zip(&src[n - m..]) {
+            *d = *v;
+        }
+        for (d, v) in rest[n..].iter_mut().zip(&src[..m]) {
+            *d = *v;
         }
         // the window proper (rows m..m+n) enters the mean once
         if (m..m + n).contains(&r) {
-            acc.add_row_copy(l, src, &mut dst[m..m + n]);
+            acc.add_row_copy(l, src, &mut rest[..n]);
         } else {
-            dst[m..m + n].copy_from_slice(src);
+            rest[..n].copy_from_slice(src);
         }
     }
     let mean = acc.sum(l) / (n * n) as f32;
