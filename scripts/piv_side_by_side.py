@@ -77,8 +77,9 @@ def main():
         peer = f"{sum(r[1]['rms_total'] for r in uni) / len(uni):.4f}" if uni[0][1] else "-"
         print(f"\nuniform ppp {ppp}, s = 0..2 px: mean RMS OpenPIV {peer} px, spoutlab {ours:.4f} px")
     if a.python:
-        worse = [r[0] for r in rows if r[2]["rms_total"] > r[1]["rms_total"] + 1e-12]
-        print("pairs where spoutlab's RMS is not below OpenPIV's:", worse or "none")
+        # 1e-6 px: at s = 0 both are exact up to f32 rounding (spoutlab ~1e-7 px)
+        worse = [r[0] for r in rows if r[2]["rms_total"] > r[1]["rms_total"] + 1e-6]
+        print("pairs where spoutlab's RMS exceeds OpenPIV's by more than 1e-6 px:", worse or "none")
 
 
 if __name__ == "__main__":

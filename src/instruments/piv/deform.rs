@@ -423,9 +423,10 @@ mod tests {
         // B-splines of degree 3 and 5 reproduce polynomials up to their
         // degree exactly (approximation order 4 and 6). Away from the
         // borders (20 px: the mirror boundary's influence decays as
-        // |z|^20 < 5e-8) the deformed frames must equal the quadratic at
-        // x -/+ d/2; what is left is f32 rounding of values ~200 over 36
-        // taps (~1e-4).
+        // |z|^20 < 5e-8) the deformed frames times the coefficient scale
+        // must equal the quadratic at x -/+ d/2; what is left is f32
+        // rounding of values ~200 through the prefilter and 36 taps
+        // (~1e-4 relative).
         let (w, h) = (72, 56);
         let p = |x: f64, y: f64| 100.0 + 0.5 * x + 0.3 * y + 0.01 * x * x - 0.005 * x * y + 0.002 * y * y;
         let mut img = Img::new(w, h);
@@ -441,15 +442,16 @@ mod tests {
             super::super::interp::prefilter_into(it, &img, &mut coef);
             let (mut a, mut b) = (Img::default(), Img::default());
             deform_pair(&coef, &coef, it, &field, &mut a, &mut b);
+            let scale = it.coefficient_scale() as f64;
             let mut worst = 0f64;
             for r in 20..h - 20 {
                 for c in 20..w - 20 {
                     let (x, y) = (c as f64, r as f64);
-                    worst = worst.max((a.at(c, r) as f64 - p(x - du / 2.0, y - dv / 2.0)).abs());
-                    worst = worst.max((b.at(c, r) as f64 - p(x + du / 2.0, y + dv / 2.0)).abs());
+                    worst = worst.max((scale * a.at(c, r) as f64 - p(x - du / 2.0, y - dv / 2.0)).abs());
+                    worst = worst.max((scale * b.at(c, r) as f64 - p(x + du / 2.0, y + dv / 2.0)).abs());
                 }
             }
-            assert!(worst < 2e-3, "{it:?}: worst error {worst} grey levels");
+            assert!(worst < 2e-2, "{it:?}: worst error {worst} grey levels");
         }
     }
 }

@@ -93,10 +93,21 @@ impl Interp {
     pub fn needs_prefilter(self) -> bool {
         !self.poles().is_empty()
     }
+
+    /// The factor between exact B-spline coefficients and those of
+    /// [`prefilter_into`]: the gain prod (1 - z)(1 - 1/z) of one axis
+    /// (cubic 6, quintic 120; 1 for Linear). The prefilter applies the gain
+    /// along the columns only, so the coefficients, and every frame sampled
+    /// from them, are the image's divided by this constant, which the
+    /// correlation (mean-free, peak position) does not see.
+    pub fn coefficient_scale(self) -> f32 {
+        self.poles().iter().map(|z| (1.0 - z) * (1.0 - 1.0 / z)).product()
+    }
 }
 
 /// Prefilter an image into B-spline coefficients for `interp` (a copy for
-/// Linear), into `out` (resized; its buffer is reused). Columns: the
+/// Linear), divided by [`Interp::coefficient_scale`], into `out` (resized;
+/// its buffer is reused). Columns: the
 /// recursion runs down blocks of 64 columns at once (one block buffer
 /// reused; sequential: callers filter the two frames of a pair in
 /// parallel); rows: strips of 32 rows are interleaved column-major so the
@@ -375,21 +386,24 @@ mod tests {
     #[test]
     fn prefiltered_coefficients_interpolate_the_image() {
         // The defining property of the prefilter: the B-spline built on the
-        // coefficients passes through every pixel value, borders included
-        // (mirror extension). f32 recursion and the 1e-7 truncation of the
-        // causal initialisation: agreement to ~1e-5 of the value range (1).
+        // coefficients (times the coefficient scale) passes through every
+        // pixel value, borders included (mirror extension). f32 recursions
+        // on values up to ~3e4 (the quintic's column gain 120 times 256)
+        // and the 1e-7 truncation of the causal initialisation: a few ulp,
+        // below 4e-5 of the value range (256).
         let img = noise_image(45, 37, 9);
         for (it, deg) in [(Interp::Cubic, 3usize), (Interp::Quintic, 5)] {
             let mut c = Img::default();
             prefilter_into(it, &img, &mut c);
             assert_eq!((c.w, c.h), (img.w, img.h));
+            let scale = it.coefficient_scale() as f64;
             let mut worst = 0f64;
             for y in 0..img.h {
                 for x in 0..img.w {
-                    worst = worst.max((synthesise(&c, deg, x, y) - img.at(x, y) as f64).abs());
+                    worst = worst.max((scale * synthesise(&c, deg, x, y) - img.at(x, y) as f64).abs());
                 }
             }
-            assert!(worst < 2e-5, "{it:?}: worst interpolation residual {worst}");
+            assert!(worst < 1e-2, "{it:?}: worst interpolation residual {worst}");
         }
         let mut c = Img::default();
         prefilter_into(Interp::Linear, &img, &mut c);
