@@ -1,4 +1,4 @@
-//! PIV/DIA plots of a run (docs/piv.md, "Figures"): vector field, error
+//! PIV/DIA plots of a run (docs/piv.md, "Files"): vector field, error
 //! map, peak locking, eps_3D scatter with the [3.3] fit curve, bed-mass
 //! error vs B [3.4]-[3.5], flux profile [3.6].
 
