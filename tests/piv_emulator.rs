@@ -1,13 +1,16 @@
-//! PIV emulator ground truth against known-motion phantoms (issue 4,
-//! session 4): a random bed of opaque 3 mm beads (21 px images) rendered,
+//! PIV emulator ground truth against known-motion phantoms (docs/piv.md,
+//! "Ground truth"): a random bed of opaque 3 mm beads (21 px images) rendered,
 //! then rendered again after a rigid shift or a rigid rotation, where the
 //! displacement of every bead, hence of every visible pixel, is known
 //! exactly. Also the low-signal window flag (particle-free windows).
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use spoutlab::instruments::piv::analyze::{analyze, Grid, Settings};
-use spoutlab::instruments::piv::camera::{expose, render, Bead, CameraDef, RenderMode};
+use spoutlab::instruments::piv::analyse::analyse;
+use spoutlab::instruments::piv::camera::CameraDef;
+use spoutlab::instruments::piv::emulate::{expose, render, Bead, RenderMode};
+use spoutlab::instruments::piv::grid::Grid;
+use spoutlab::instruments::piv::settings::Settings;
 use spoutlab::instruments::piv::truth::{ia_truth, Frame};
 
 const M: f64 = 6988.5; // px/m, the quickstart camera's
@@ -58,9 +61,18 @@ fn moved(cam: &CameraDef, b: &Bead, f: &dyn Fn([f64; 2]) -> [f64; 2]) -> ([f64; 
     (d, Bead { x: b.x + d[0] / M, z: b.z - d[1] / M, ..*b })
 }
 
+/// The emulator's truth per IA and the exact visible truth.
+struct PhantomTruth {
+    vis: Vec<[f64; 2]>,
+    exact: Vec<[f64; 2]>,
+    bulk: Vec<[f64; 2]>,
+    spread: Vec<f64>,
+    eps: Vec<f64>,
+}
+
 /// Renders A and B = motion(A), returns the emulator's truth and the
 /// exact pixel-weighted truth computed here from the motion formula.
-fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<[f64; 2]>, Vec<f64>, Vec<f64>) {
+fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> PhantomTruth {
     let cam = camera(192, 256);
     let a = bed(192.0 / M, 0.0, 256.0 / M, 20000, 7);
     assert!(a.len() > 150, "phantom bed too sparse: {}", a.len());
@@ -95,7 +107,7 @@ fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, V
             exact.push(if n > 0.0 { [su / n, sv / n] } else { [f64::NAN; 2] });
         }
     }
-    (t.vis, exact, t.bulk, t.vis_spread, t.eps_true)
+    PhantomTruth { vis: t.vis, exact, bulk: t.bulk, spread: t.vis_spread, eps: t.eps_true }
 }
 
 /// Rigid shift: every visible pixel moves by (dx, dy), so the visible and
@@ -105,7 +117,7 @@ fn phantom(f: &dyn Fn([f64; 2]) -> [f64; 2]) -> (Vec<[f64; 2]>, Vec<[f64; 2]>, V
 #[test]
 fn visible_truth_of_a_rigid_shift_is_the_shift() {
     let (dx, dy) = (2.3, -1.6);
-    let (vis, exact, bulk, spread, eps) = phantom(&|p| [p[0] + dx, p[1] + dy]);
+    let PhantomTruth { vis, exact, bulk, spread, eps } = phantom(&|p| [p[0] + dx, p[1] + dy]);
     let mut n = 0;
     for k in 0..vis.len() {
         if vis[k][0].is_finite() {
@@ -133,7 +145,7 @@ fn visible_truth_of_a_rigid_shift_is_the_shift() {
 fn visible_truth_of_a_rotation_is_the_pixel_weighted_bead_motion() {
     let (c, s) = (1f64.to_radians().cos(), 1f64.to_radians().sin());
     let (cx, cy) = (95.5, 127.5);
-    let (vis, exact, _bulk, spread, _eps) = phantom(&|p| {
+    let PhantomTruth { vis, exact, spread, .. } = phantom(&|p| {
         let (x, y) = (p[0] - cx, p[1] - cy);
         [cx + c * x - s * y, cy + s * x + c * y]
     });
@@ -164,7 +176,7 @@ fn particle_free_windows_are_flagged() {
     let thr = 5.0 * cam.background_noise_dn();
     assert!((thr - 5.0 * (9.0f64 + 0.01 * 4095.0 / 4.0).sqrt()).abs() < 1e-9);
     let set = Settings { min_window_std: thr, ..Settings::default() };
-    let vf = analyze(&fa, &fb, &set).expect("analysis");
+    let vf = analyse(&fa, &fb, &set).expect("analysis");
     let g = &vf.grid;
     for j in 0..g.ny {
         for i in 0..g.nx {

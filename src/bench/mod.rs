@@ -6,3 +6,4 @@ pub mod dem;
 pub mod ect;
 pub mod gas;
 pub mod pept;
+pub mod piv;

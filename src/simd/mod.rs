@@ -13,8 +13,10 @@
 //!   runs it.
 //! - [`Lanes`] abstracts "one f32" and "eight f32" so a kernel is written
 //!   once, generic over the lane type, and instantiated for [`Scalar`] and
-//!   for [`Avx2`] inside a function compiled with `#[target_feature(enable =
-//!   "avx2,fma")]` (see [`Avx2::run`]).
+//!   for [`Avx2`]: a [`Kernel`] value run by [`dispatch`] (or an
+//!   [`Avx2Kernel`] run by `Avx2::call`) has its `#[inline(always)]` body
+//!   compiled inside a function built with `#[target_feature(enable =
+//!   "avx2,fma")]`; auto-vectorised scalar loops use [`simd_multiversion!`].
 //!
 //! Contract: every SIMD kernel performs the same correctly rounded
 //! operations in the same order as its scalar counterpart (fused
@@ -25,8 +27,6 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 #[cfg(target_arch = "x86_64")]
 mod x86;
-#[cfg(target_arch = "x86_64")]
-pub use x86::WithAvx2;
 #[cfg(target_arch = "x86_64")]
 pub use x86::{F32x4, F32x8, F64x4, I32x8};
 
@@ -179,6 +179,64 @@ impl Lanes for Scalar {
     }
 }
 
+/// Slice loads and stores for kernels generic over [`Lanes`] that read and
+/// write memory: `load` takes the first `N` values of a slice, `store`
+/// writes `N` values.
+pub trait LanesMem: Lanes {
+    fn load(self, s: &[f32]) -> Self::F32;
+    fn store(self, v: Self::F32, s: &mut [f32]);
+}
+
+impl LanesMem for Scalar {
+    #[inline(always)]
+    fn load(self, s: &[f32]) -> f32 {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, v: f32, s: &mut [f32]) {
+        s[0] = v;
+    }
+}
+
+/// A kernel written once over [`LanesMem`], run by [`dispatch`] on the best
+/// lanes available. A kernel is a value whose `run` is `#[inline(always)]`,
+/// so that on AVX2 its whole body is inlined into the frame compiled for
+/// AVX2 + FMA and every vector operation becomes one instruction (a closure
+/// called from such a frame is inlined only when LLVM finds it cheap; a
+/// large kernel body left outside the frame calls each intrinsic as a
+/// function).
+pub trait Kernel {
+    type Output;
+    fn run<L: LanesMem>(self, l: L) -> Self::Output;
+}
+
+/// A kernel that needs AVX2 itself (shuffles, integer lanes, gathers of
+/// tap rows): run by [`Avx2::call`] in the AVX2 + FMA frame, with the
+/// token. `run` must be `#[inline(always)]` (see [`Kernel`]).
+pub trait Avx2Kernel {
+    type Output;
+    fn run(self, t: Avx2) -> Self::Output;
+}
+
+/// Run `k` with AVX2 lanes where [`level`] allows it, else with [`Scalar`]
+/// (the same values: the bit-identity contract).
+#[inline]
+pub fn dispatch<K: Kernel>(k: K) -> K::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(t) = Avx2::get() {
+        struct OnAvx2<K>(K);
+        impl<K: Kernel> Avx2Kernel for OnAvx2<K> {
+            type Output = K::Output;
+            #[inline(always)]
+            fn run(self, t: Avx2) -> K::Output {
+                self.0.run(t)
+            }
+        }
+        return t.call(OnAvx2(k));
+    }
+    k.run(Scalar)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -198,13 +256,19 @@ mod tests {
         with_enabled(false, || assert_eq!(level(), Level::Scalar));
         #[cfg(target_arch = "x86_64")]
         if let Some(t) = Avx2::get() {
-            let mut out = vec![0f32; 16];
-            t.run(|| {
-                for (o, x) in out.chunks_exact_mut(8).zip(xs.chunks_exact(8)) {
-                    horner(t, t.load(x)).store(o);
+            struct Horner<'a>(&'a [f32]);
+            impl Avx2Kernel for Horner<'_> {
+                type Output = Vec<f32>;
+                #[inline(always)]
+                fn run(self, t: Avx2) -> Vec<f32> {
+                    let mut out = vec![0f32; self.0.len()];
+                    for (o, x) in out.chunks_exact_mut(8).zip(self.0.chunks_exact(8)) {
+                        horner(t, t.load(x)).store(o);
+                    }
+                    out
                 }
-            });
-            assert_eq!(out, scalar, "AVX2 lanes must match the scalar path bit for bit");
+            }
+            assert_eq!(t.call(Horner(&xs)), scalar, "AVX2 lanes must match the scalar path bit for bit");
         }
     }
 }

@@ -6,3 +6,4 @@ pub mod dem_step;
 pub mod ect;
 pub mod fluidization;
 pub mod pept;
+pub mod piv;

@@ -111,7 +111,7 @@ fn scalar_panel(mr: usize, a: &[f32], b: &[f32], out: &mut [f32], base: Option<&
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use super::LANES;
-    use crate::simd::{Avx2, WithAvx2};
+    use crate::simd::{Avx2, Avx2Kernel};
 
     /// One panel of `mr` rows (1..=6), run in an AVX2 + FMA frame.
     struct Panel<'a> {
@@ -123,7 +123,7 @@ mod avx {
         scale: f32,
     }
 
-    impl WithAvx2 for Panel<'_> {
+    impl Avx2Kernel for Panel<'_> {
         type Output = ();
         #[inline(always)]
         fn run(self, t: Avx2) {
@@ -140,7 +140,7 @@ mod avx {
     }
 
     pub fn panel(t: Avx2, mr: usize, a: &[f32], b: &[f32], out: &mut [f32], base: Option<&[f32]>, scale: f32) {
-        t.vectorize(Panel { mr, a, b, out, base, scale })
+        t.call(Panel { mr, a, b, out, base, scale })
     }
 
     /// MR rows x 16 lanes: 2 MR accumulators, one broadcast per two FMAs.

@@ -697,7 +697,7 @@ struct Tiles {
 fn project_orbits(simd: Option<Avx2>, g0: &mut [f32], g1: &mut [f32], g2: &mut [f32], g3: &mut [f32]) {
     match simd {
         #[cfg(target_arch = "x86_64")]
-        Some(t) => t.vectorize(Project { g: [g0, g1, g2, g3] }),
+        Some(t) => t.call(Project { g: [g0, g1, g2, g3] }),
         _ => project_lanes(g0, g1, g2, g3),
     }
 }
@@ -711,7 +711,7 @@ struct Project<'a> {
 }
 
 #[cfg(target_arch = "x86_64")]
-impl crate::simd::WithAvx2 for Project<'_> {
+impl crate::simd::Avx2Kernel for Project<'_> {
     type Output = ();
     #[inline(always)]
     fn run(self, _: Avx2) {
