@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# DEM throughput beside LIGGGHTS 3.8.0 (shared/peers/liggghts), back to back
+# DEM throughput beside LIGGGHTS 3.8.0 (Debian package `liggghts`), back to back
 # in one session, same deck (cases/bench/settle_pseudo2d.toml = in.settle):
 #   1. settle from the loose lattice for STEPS steps (default 20000 = 0.2 s:
 #      the free fall and the collapse), 1 rank / 1 thread;
@@ -13,7 +13,9 @@ set -euo pipefail
 OUT=${1:-/tmp/sbs_liggghts}
 STEPS=${2:-20000}
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-PEERS="$ROOT/../shared/peers/liggghts"
+# The LIGGGHTS decks and drivers (run_bed.sh, dump2data.py) live outside the
+# repository; point LIGGGHTS_PEER_DIR at them.
+PEERS="${LIGGGHTS_PEER_DIR:?set LIGGGHTS_PEER_DIR to the folder with run_bed.sh and dump2data.py}"
 export PEERS_ENV=${PEERS_ENV:-$HOME/.cache/spoutlab-peers}
 PY="$PEERS_ENV/venv/bin/python"
 export RUNS="$OUT/liggghts"

@@ -1,5 +1,5 @@
 //! Bad input gets exit status 2 and one line naming the file, the field and
-//! the problem (interface.md); never a panic.
+//! the problem (`docs/interface.md`); never a panic.
 
 use std::path::PathBuf;
 use std::process::Command;

@@ -1,4 +1,4 @@
-//! Coupling tests (physics.md 2): drag closures in the dilute limit, the
+//! Coupling tests (`docs/model.md`, Coupling): drag closures in the dilute limit, the
 //! terminal velocity of a single particle (free and periodic), mapped volume
 //! conservation at walls and corners, the frozen packed bed against the drag
 //! law, and fluidization (pressure drop = bed weight / area, u_mf).
@@ -339,7 +339,7 @@ fn packed_bed_curve_gives_u_mf_close_to_ergun_for_the_same_bed() {
     let kh = 0.5 * (lo + hi);
     let er_grad = |u: f64| (1.0 - eps) * beta_over_eps_s(DragChoice::ErgunWenYu, eps, u / eps, d, rho_f, MU) * u / (eps * eps);
     eprintln!(
-        "packed-bed curve {curve:?}; W/A = {w:.1} Pa; bed eps = {eps:.3}; u_mf measured (Koch-Hill) {umf:.3} m/s, Koch-Hill analytic at the same eps {kh:.3} m/s, Ergun at the same eps {ergun:.3} m/s, Wen-Yu {wy:.3} m/s, experiment (cases.md C) 1.90 m/s; \
+        "packed-bed curve {curve:?}; W/A = {w:.1} Pa; bed eps = {eps:.3}; u_mf measured (Koch-Hill) {umf:.3} m/s, Koch-Hill analytic at the same eps {kh:.3} m/s, Ergun at the same eps {ergun:.3} m/s, Wen-Yu {wy:.3} m/s, experiment (the seed thesis, scene C) 1.90 m/s; \
          at U = 1.6 m/s: -dp/dz Koch-Hill {:.0} Pa/m, Ergun {:.0} Pa/m, weight (1-eps)(rho_p-rho_f)g {c:.0} Pa/m",
         kh_grad(1.6),
         er_grad(1.6)

@@ -1,4 +1,4 @@
-//! Gas-phase tests (physics.md 1, 5): mass conservation, gas at rest, the
+//! Gas-phase tests (`docs/model.md`, Gas phase, Flow step): mass conservation, gas at rest, the
 //! time-step and solver guards (clear errors), extremes without NaN or a
 //! stall, solver agreement and thread-count independence.
 

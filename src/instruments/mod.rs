@@ -1,4 +1,4 @@
-//! Instrument emulators and their analyses (`instruments.md`). Each
+//! Instrument emulators and their analyses (`docs/instruments.md`). Each
 //! instrument has two halves kept apart: the emulator turns simulated truth
 //! into raw data, the analysis turns raw data (ours or a real instrument's)
 //! into measurements; scoring is where both meet.
@@ -16,7 +16,6 @@ use crate::config::Case;
 use crate::error::InputError;
 use crate::report::Metrics;
 use anyhow::Result;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 pub use crate::sim::{Observer, SampleContext};
@@ -27,19 +26,6 @@ pub trait Instrument: Observer {
     /// Write raw data and analysis results under `dir` (= run dir/<name>),
     /// plots under `plots`, and return the metrics for the report.
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics>;
-}
-
-/// Metrics collected by name (transitional: each instrument moves to a
-/// typed metrics struct serialised with [`crate::report::metrics_of`]).
-#[derive(Debug, Clone, Default)]
-pub struct FloatMetrics {
-    pub metrics: BTreeMap<String, f64>,
-}
-
-impl FloatMetrics {
-    pub fn into_metrics(self) -> Metrics {
-        crate::report::metrics_of(&self.metrics)
-    }
 }
 
 /// Build every instrument the case lists, in name order.
