@@ -82,8 +82,8 @@ impl Flow {
     /// Build the gas stage of a validated case around its DEM system: the
     /// gas checks that need the grid and the kernel run here.
     pub fn build(path: &Path, case: &Case, g: &GasCase, dem: &DemSystem) -> Result<Self, InputError> {
-        let gas = crate::gas::build::build(path, case, g)?;
         kernel::check_footprint(path, case, g)?;
+        let gas = crate::gas::build::build(path, case, g)?;
         let k = substeps(g.dt_flow_s, case.time.dt_coll_s).ok_or_else(|| InputError::new(path, "gas.dt_flow_s", "not a whole multiple of time.dt_coll_s"))?;
         let grid = &gas.grid;
         let top = grid.lo[2] + grid.n[2] as f64 * grid.h[2];
