@@ -25,14 +25,21 @@ fn box_walls(l: [f64; 3]) -> Vec<spoutlab::dem::walls::Wall> {
 #[test]
 fn elastic_frictionless_gas_conserves_energy() {
     // e_n = 1, mu = 0, no gravity: 64 spheres in a 2 cm box bounce for 1000
-    // collisions per particle at 50 steps per contact. Symplectic Euler has
-    // no secular energy drift; each collision's discretisation error (~1e-4
-    // relative at this step, see dem_collision) is random in sign and touches
-    // 2 of 64 particles, so the total drifts by well under the 0.5% asked.
+    // collisions per particle at 20.37 steps per contact (a step that does
+    // not divide the contact time). Each collision's impulse is exact to
+    // second order in the step whatever its phase, and its error is random in
+    // sign, so kinetic + spring energy stays within 1e-3.
     let l = law(1.0, 1.0, 0.0, 1.0e4, false);
-    let run = elastic_gas(&l, 50.0, 1000, Integrator::SymplecticEuler).unwrap();
-    assert!(run.collisions_per_particle >= 1000.0);
-    assert!(run.energy_drift.abs() < 0.005, "energy drift {:.3e} after {} collisions per particle", run.energy_drift, run.collisions_per_particle);
+    for integ in [Integrator::SymplecticEuler, Integrator::VelocityVerlet] {
+        let run = elastic_gas(&l, 20.37, 1000, integ).unwrap();
+        assert!(run.collisions_per_particle >= 1000.0);
+        assert!(
+            run.energy_drift.abs() < 1e-3,
+            "{integ:?}: energy drift {:.3e} after {} collisions per particle",
+            run.energy_drift,
+            run.collisions_per_particle
+        );
+    }
 }
 
 #[test]

@@ -120,8 +120,9 @@ enum EctCommand {
 
 #[derive(Subcommand)]
 enum SweepCommand {
-    /// Collision step (10 to 200 steps per contact) and integrator: restitution
-    /// error, energy drift and particle-steps per second, with extreme cases.
+    /// Collision step (the seed's ~13 to 100 steps per contact, over 25 contact
+    /// phases) and integrator: mean and largest restitution, e_t and sliding
+    /// impulse errors, energy drift and the cost per particle-step.
     DemStep {
         /// Output directory for dem_step.csv and dem_step*.png.
         #[arg(long, default_value = "runs/sweep_dem_step")]

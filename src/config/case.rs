@@ -125,10 +125,17 @@ pub struct PairLaw {
     pub mu: f64,
     /// Normal spring stiffness, N/m.
     pub k_n: f64,
-    /// Tangential spring stiffness: a number in N/m, or "two_sevenths"
-    /// (k_t = 2/7 k_n, the default), or "matched" (the Deen et
-    /// al. 2007 choice k_t = 2/7 k_n (pi^2 + ln^2 e_t)/(pi^2 + ln^2 e_n),
-    /// which makes a sticking contact return exactly e_t).
+    /// Tangential spring stiffness, what a sticking contact then returns:
+    /// - "matched" (default): the stiffness for which a sticking contact
+    ///   returns e_t exactly: the tangential damped half-period equals the
+    ///   compressive phase of the normal contact (the Deen et al. 2007 rule
+    ///   with the friction-free tensile end of a damped contact left out;
+    ///   equal to "deen" as e_n -> 1);
+    /// - "deen": 2/7 k_n (pi^2 + ln^2 e_t)/(pi^2 + ln^2 e_n), which returns
+    ///   e_t only when e_n is close to 1 (e.g. 0.406 for e_t = 0.33 at
+    ///   e_n = 0.5, 0.335 at e_n = 0.97);
+    /// - "two_sevenths": 2/7 k_n (e.g. 0.371 for e_t = 0.33 at e_n = 0.97);
+    /// - a number, N/m.
     #[serde(default)]
     pub k_t: Option<TangentialStiffness>,
 }
@@ -145,6 +152,7 @@ pub enum TangentialStiffness {
 pub enum TangentialRule {
     TwoSevenths,
     Matched,
+    Deen,
 }
 
 /// How particles are put into the domain at t = 0.

@@ -16,6 +16,7 @@
 //! fixed tree, so results are bit-identical for any thread count.
 
 use crate::dem::contact::{contact_force, Contact, History, LawConst, PairForce, V3};
+use crate::dem::damping::DampingTable;
 use crate::dem::neighbor::NeighborList;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
@@ -76,9 +77,9 @@ impl DemSystem {
 
     /// Pack the pair loop's per-particle records. The stored velocities lag
     /// the positions by half a step (symplectic Euler = leapfrog): the
-    /// dash-pots use them plus half a kick of the last force (second-order
-    /// damping), the tangential spring is integrated with the stored ones,
-    /// as the positions are.
+    /// dash-pots use them plus half a kick of the last force (the contact
+    /// law centres them, `contact.rs`), the tangential spring is integrated
+    /// with the stored ones, as the positions are.
     fn pack(&mut self) {
         let half = 0.5 * self.dt;
         let p = &self.p;
@@ -86,17 +87,23 @@ impl DemSystem {
         self.kin_x.resize(n, KinX::default());
         self.kin_m.resize(n, KinM::default());
         self.own.resize(n, Own::default());
-        self.kin_x.par_iter_mut().zip(self.kin_m.par_iter_mut()).enumerate().with_min_len(1024).for_each(|(i, (kx, km))| {
-            let r = p.radius[i];
-            *kx = KinX { x: p.pos[i], r };
-            *km = KinM {
-                m: p.mass[i],
-                v: p.vel[i],
-                wr: p.omega[i] * r,
-                dv: p.force[i] * (half * p.inv_mass[i]),
-                dwr: p.torque[i] * (half * p.inv_inertia[i] * r),
-            };
-        });
+        self.reach.resize(n, 0.0);
+        let v_max = self.kin_x.par_iter_mut().zip(self.kin_m.par_iter_mut()).zip(self.reach.par_iter_mut()).enumerate().with_min_len(1024).map(
+            |(i, ((kx, km), reach))| {
+                let r = p.radius[i];
+                *kx = KinX { x: p.pos[i], r };
+                let dv = p.force[i] * (half * p.inv_mass[i]);
+                *km = KinM { m: p.mass[i], v: p.vel[i], wr: p.omega[i] * r, dv, dwr: p.torque[i] * (half * p.inv_inertia[i] * r) };
+                // The normal approach rate of a contact is (v_a - v_b) . n (the
+                // spin terms are normal to n), so a particle closes a gap by at
+                // most |v| dt/2 within the kick window; the margin covers rounding.
+                *reach = (p.vel[i] + dv).norm() * half * REACH_MARGIN;
+                *reach
+            },
+        );
+        // The largest reach (order-independent, so the same for any thread
+        // count) screens the pairs first: 2 max(reach) for two particles.
+        self.contact_reach = 2.0 * v_max.reduce(|| 0.0, f64::max);
     }
 
     /// Pair forces, each pair once, by its lower index; fills the pairs'
@@ -113,6 +120,9 @@ impl DemSystem {
             g: self.gravity,
             mono: self.mono,
             dt: self.dt,
+            reach: self.contact_reach,
+            reach_of: &self.reach,
+            damping: &self.pp_damping,
         };
         let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf(&c, lo, hi, pieces) };
         let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
@@ -147,6 +157,9 @@ impl DemSystem {
             drag_u: &self.drag_gas_vel,
             track: self.track_wall_force,
             kick,
+            reach_of: &self.reach,
+            mono: self.mono,
+            wall_damping: &self.pw_damping,
         };
         let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut { gather_leaf(&c, lo, hi, pieces) };
         let pieces = (
@@ -173,6 +186,9 @@ impl DemSystem {
     }
 }
 
+/// Relative margin on a particle's reach for rounding in the approach rate.
+const REACH_MARGIN: f64 = 1.0 + 1.0e-9;
+
 /// Pieces of the pair loop's arrays one leaf task owns.
 type PairPieces<'a> = (Pairs<'a, History>, Pairs<'a, PairForce>, Pairs<'a, u8>, Rows<'a, Own>);
 
@@ -186,12 +202,17 @@ struct PairIn<'a> {
     g: V3,
     mono: Option<Mono>,
     dt: f64,
+    /// Largest gap (m) at which any pair can touch within half a step.
+    reach: f64,
+    /// Per particle, how far (m) it can move within half a step.
+    reach_of: &'a [f64],
+    damping: &'a DampingTable,
 }
 
 /// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`).
 #[inline(always)]
 fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
-    let PairIn { kx, km, partner, start, pp, g, mono, dt } = *c;
+    let PairIn { kx, km, partner, start, pp, g, mono, dt, reach, reach_of, damping } = *c;
     let base = start[lo] as usize;
     let mut worst = Worst::NONE;
     let mut started = 0u64;
@@ -212,29 +233,39 @@ fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pa
             let d = b.x - a.x;
             let rs = a.r + b.r;
             let dist2 = d.norm_squared();
-            if dist2 >= rs * rs {
-                // Touch memory only when the pair was in contact
-                // (`act` is 1 exactly when the history is active).
-                if act[k] != 0 {
-                    *h = History::default();
-                    *o = PairForce::default();
+            if dist2 >= rs * rs && act[k] == 0 {
+                // Apart and not in contact at the last evaluation: skip
+                // unless the two can close the gap within half a step.
+                let far = rs + reach;
+                if dist2 >= far * far {
+                    continue;
                 }
-                act[k] = 0;
-                continue;
+                let near = rs + (reach_of[i] + reach_of[j as usize]);
+                if dist2 >= near * near {
+                    continue;
+                }
             }
-            act[k] = 1;
             let bm = &km[j as usize];
             let dist = dist2.sqrt();
             let nrm = d / dist;
             let delta = rs - dist;
-            let sqrt_m = match mono {
-                Some(c) => c.sqrt_m_ab,
-                None => (am.m * bm.m / (am.m + bm.m)).sqrt(),
+            let pm = match mono {
+                Some(c) => c.pp,
+                None => damping.pair_mass(am.m * bm.m / (am.m + bm.m)),
             };
             let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
             let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
-            started += (!h.is_active()) as u64;
-            let pf = contact_force(&pp, &Contact { n: nrm, delta, v_ab, v_drift, sqrt_m }, h, dt);
+            let was_active = act[k] != 0;
+            let Some(pf) = contact_force(&pp, &Contact { n: nrm, delta, v_ab, v_drift, active: was_active }, &pm, h, dt) else {
+                // Touch memory only when the pair was in contact.
+                if act[k] != 0 {
+                    *o = PairForce::default();
+                }
+                act[k] = 0;
+                continue;
+            };
+            act[k] = 1;
+            started += (!was_active) as u64;
             *o = pf;
             fs += pf.force;
             nct += pf.n_cross_ft;
@@ -288,6 +319,10 @@ struct GatherIn<'a> {
     drag_u: &'a [V3],
     track: bool,
     kick: Option<(f64, f64)>,
+    /// Per particle, how far (m) it can move within half a step.
+    reach_of: &'a [f64],
+    mono: Option<Mono>,
+    wall_damping: &'a DampingTable,
 }
 
 /// The gather (and fused kick-drift) on particles `lo..hi` (see
@@ -299,7 +334,7 @@ fn gather_leaf_body(
     hi: usize,
     (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces,
 ) -> GatherOut {
-    let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick } = *c;
+    let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick, reach_of, mono, wall_damping } = *c;
     let mut worst = Worst::NONE;
     let mut contacts = 0usize;
     let mut started = 0u64;
@@ -332,15 +367,25 @@ fn gather_leaf_body(
             let wi = bits.trailing_zeros() as usize;
             bits &= bits - 1;
             let slot = &mut hrow[wi];
-            match walls[wi].gap(&x, ri) {
-                Some(gap) if gap.distance < ri => {
+            let contact = match walls[wi].gap(&x, ri + reach_of[i]) {
+                Some(gap) => {
                     let delta = ri - gap.distance;
                     let v_i = v + f_prev * (half * p.inv_mass[i]);
                     let w_i = w + t_prev * (half * p.inv_inertia[i]);
                     let v_ab = v_i + (w_i * ri).cross(&gap.normal);
                     let v_drift = v + (w * ri).cross(&gap.normal);
-                    started += (!slot.is_active()) as u64;
-                    let pf = contact_force(&pw, &Contact { n: gap.normal, delta, v_ab, v_drift, sqrt_m: p.mass[i].sqrt() }, slot, dt);
+                    let was_active = slot.is_active();
+                    let pm = match mono {
+                        Some(c) => c.pw,
+                        None => wall_damping.pair_mass(p.mass[i]),
+                    };
+                    contact_force(&pw, &Contact { n: gap.normal, delta, v_ab, v_drift, active: was_active }, &pm, slot, dt).map(|pf| (pf, delta, was_active))
+                }
+                None => None,
+            };
+            match contact {
+                Some((pf, delta, was_active)) => {
+                    started += (!was_active) as u64;
                     fs += pf.force;
                     ts += pf.n_cross_ft * ri;
                     if track {
@@ -352,7 +397,7 @@ fn gather_leaf_body(
                         worst = Worst { value: ratio, a: i as u32, b: u32::MAX - wi as u32 };
                     }
                 }
-                _ => {
+                None => {
                     if slot.is_active() {
                         *slot = History::default();
                     }

@@ -2,6 +2,7 @@
 //! and integration (`docs/model.md`, sections Particle motion and Contacts).
 
 pub mod contact;
+pub mod damping;
 pub mod forces;
 pub mod neighbor;
 pub(crate) mod packed;

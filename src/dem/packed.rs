@@ -2,6 +2,8 @@
 //! [`super::DemSystem`], filled by `forces.rs`): what the pair loop reads of
 //! each partner, and what it sums per particle.
 
+use crate::dem::contact::PairMass;
+use crate::dem::damping::DampingTable;
 use crate::V3;
 
 /// What every listed pair reads of a partner: position x (m), radius r (m).
@@ -31,19 +33,21 @@ pub(crate) struct Own {
     pub nct: V3,
 }
 
-/// Constants of a monodisperse system (all masses and radii equal):
-/// sqrt(m_ab) with m_ab = m m / (m + m) (sqrt(kg)), and the diameter (m).
+/// Constants of a monodisperse system (all masses and radii equal): the
+/// pair-mass constants of particle pairs (m_ab = m/2) and of wall contacts
+/// (m_ab = m), and the diameter (m).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Mono {
-    pub sqrt_m_ab: f64,
+    pub pp: PairMass,
+    pub pw: PairMass,
     pub d: f64,
 }
 
 impl Mono {
     /// The constants when every particle has the same mass and radius.
-    pub fn of(mass: &[f64], radius: &[f64]) -> Option<Mono> {
+    pub fn of(mass: &[f64], radius: &[f64], pp: &DampingTable, pw: &DampingTable) -> Option<Mono> {
         let (m, r) = (*mass.first()?, *radius.first()?);
         let same = mass.iter().all(|&x| x == m) && radius.iter().all(|&x| x == r);
-        same.then(|| Mono { sqrt_m_ab: (m * m / (m + m)).sqrt(), d: 2.0 * r })
+        same.then(|| Mono { pp: pp.pair_mass(m * m / (m + m)), pw: pw.pair_mass(m), d: 2.0 * r })
     }
 }

@@ -80,6 +80,13 @@ pub fn run_impact(sys: &mut DemSystem, gap: impl Fn(&DemSystem) -> f64, vn: impl
         }
         g_prev = g;
     }
+    // The kick window of the next evaluation may still hold the last part
+    // of the contact: step until no contact is left (free flight after).
+    if !t_end.is_nan() {
+        for _ in 0..4 {
+            sys.step()?;
+        }
+    }
     Ok(Impact {
         e_n: -vn(sys) / vn0,
         t_contact: t_end - t_start,
@@ -174,6 +181,12 @@ pub fn elastic_gas(l: &PairLaw, steps_per_contact: f64, collisions: u64, integ: 
     let n = sys.p.len() as u64;
     let t0 = std::time::Instant::now();
     while (2 * sys.stats.pp_collisions + sys.stats.pw_collisions) < collisions * n {
+        sys.step()?;
+    }
+    // Measure when no contact is under way: every particle is in free
+    // flight, so the stored velocities are the velocities at the time of the
+    // positions for either integrator and no energy sits in a spring.
+    while sys.pair_contacts() > 0 || sys.stats.wall_contacts > 0 {
         sys.step()?;
     }
     let wall_s = t0.elapsed().as_secs_f64();

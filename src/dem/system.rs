@@ -8,6 +8,7 @@
 
 use crate::config::case::Integrator;
 use crate::dem::contact::{History, LawConst};
+use crate::dem::damping::DampingTable;
 use crate::dem::neighbor::NeighborList;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
@@ -76,6 +77,15 @@ pub struct DemSystem {
     pub(super) kin_x: Vec<KinX>,
     pub(super) kin_m: Vec<KinM>,
     pub(super) own: Vec<Own>,
+    /// Largest gap (m) at which a pair can touch within half a step: the
+    /// twice the largest per-particle reach (set by each evaluation's pack).
+    pub(super) contact_reach: f64,
+    /// Per particle, how far (m) it can move within half a step: |v| dt/2
+    /// with v the velocity at the time of the positions.
+    pub(super) reach: Vec<f64>,
+    /// Step-consistent damping over the reduced masses present (pairs, walls).
+    pub(super) pp_damping: DampingTable,
+    pub(super) pw_damping: DampingTable,
     /// Constants of a monodisperse system, refreshed at each neighbour build.
     pub(super) mono: Option<Mono>,
     /// Per particle, the walls within reach (radius + skin) at the last
@@ -137,8 +147,25 @@ impl DemSystem {
             kin_m: Vec::new(),
             own: Vec::new(),
             mono: None,
+            pp_damping: DampingTable::empty(),
+            pw_damping: DampingTable::empty(),
+            contact_reach: 0.0,
+            reach: Vec::new(),
             max_disp_sq: 0.0,
             forces_valid: false,
+        }
+    }
+
+    /// Rebuild the damping tables when a particle mass lies outside them
+    /// (pairs: m_ab from m_min/2 to m_max/2; walls: m_min to m_max).
+    fn refresh_damping(&mut self) {
+        let (lo, hi) = self.p.mass.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &m| (a.min(m), b.max(m)));
+        if !(lo > 0.0 && hi.is_finite()) {
+            return;
+        }
+        if !(self.pw_damping.covers(lo) && self.pw_damping.covers(hi)) {
+            self.pp_damping = DampingTable::new(&self.pp, 0.5 * lo, 0.5 * hi, self.dt);
+            self.pw_damping = DampingTable::new(&self.pw, lo, hi, self.dt);
         }
     }
 
@@ -246,7 +273,8 @@ impl DemSystem {
                 *m = bits;
             });
             self.max_disp_sq = 0.0;
-            self.mono = Mono::of(&self.p.mass, &self.p.radius);
+            self.refresh_damping();
+            self.mono = Mono::of(&self.p.mass, &self.p.radius, &self.pp_damping, &self.pw_damping);
         }
         Ok(())
     }
