@@ -9,7 +9,10 @@ mod common;
 use common::law;
 use spoutlab::config::case::{Integrator, PairLaw};
 use spoutlab::dem::contact::LawConst;
-use spoutlab::dem::probe::{mass, pp_impact, pw_impact, pw_tangential_ratio, D};
+use spoutlab::dem::particles::Particles;
+use spoutlab::dem::probe::{self, mass, pp_impact, pw_impact, pw_tangential_ratio, D};
+use spoutlab::dem::walls::Wall;
+use spoutlab::V3;
 
 const INTEGRATORS: [Integrator; 2] = [Integrator::SymplecticEuler, Integrator::VelocityVerlet];
 
@@ -154,6 +157,46 @@ fn sticking_with_the_default_stiffness_returns_e_t() {
                     for ph in [0.07, 0.29, 0.53, 0.81] {
                         let ratio = pw_tangential_ratio(&l, spc, ph, 1.0, 0.1, integ).unwrap();
                         assert!((ratio - e_t).abs() <= 0.01 * e_t, "{integ:?} e_n={e_n} e_t={e_t}, {spc} steps, phase {ph}: ratio {ratio}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A sphere moving at 1 m/s along `dir` (unit) towards the wall point
+/// `touch`, its surface `(10 + phase)` steps of travel away. Returns e_n.
+fn curved_or_solid_wall_e_n(l: &PairLaw, wall: &Wall, touch: V3, dir: V3, spc: f64, ph: f64, integ: Integrator) -> f64 {
+    let (m, r) = (mass(D), D / 2.0);
+    let dt = LawConst::from_law(l).contact_time(m) / spc;
+    let mut p = Particles::default();
+    p.push(0, r, probe::RHO, touch - dir * (r + (10.0 + ph) * dt), dir);
+    let mut sys = probe::system(p, vec![wall.clone()], l, l, V3::zeros(), dt, integ, V3::zeros(), V3::repeat(0.2));
+    let imp = probe::run_impact(&mut sys, |s| (touch - s.p.pos[0]).dot(&dir) - r, |s| s.p.vel[0].dot(&dir), 1.0).unwrap();
+    imp.e_n
+}
+
+#[test]
+fn head_on_restitution_on_cylinder_and_solid_walls() {
+    // The inner surface of a vertical cylinder (radial impact) and the top
+    // and a side face of an internal solid box, at steps that do not divide
+    // the contact time: the same exactness as a plane.
+    let (cx, cy, radius) = (0.1, 0.1, 0.05);
+    let cyl = Wall::Cylinder { cx, cy, radius };
+    let boxw = Wall::Solid { min: V3::new(0.07, 0.07, 0.0), max: V3::new(0.13, 0.13, 0.04) };
+    for integ in INTEGRATORS {
+        for e in [0.2, 0.8, 0.97] {
+            let l = default_law(e, 0.33, 0.1);
+            for spc in [21.3, 37.9] {
+                for ph in [0.11, 0.47, 0.83] {
+                    let cases = [
+                        ("cylinder", &cyl, V3::new(cx + radius, cy, 0.1), V3::x()),
+                        ("box top", &boxw, V3::new(0.1, 0.1, 0.04), -V3::z()),
+                        ("box side", &boxw, V3::new(0.07, 0.1, 0.02), V3::x()),
+                    ];
+                    for (name, wall, touch, dir) in cases {
+                        let got = curved_or_solid_wall_e_n(&l, wall, touch, dir, spc, ph, integ);
+                        assert!((got - e).abs() <= 0.01 * e, "{name} {integ:?} e_n = {e}, {spc} steps per contact, phase {ph}: e_n {got}");
                     }
                 }
             }
