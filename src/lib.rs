@@ -34,4 +34,5 @@ pub mod runtime;
 pub mod score;
 pub mod sim;
 pub mod simd;
+pub mod study;
 pub mod sweep;

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 mod check;
+mod study;
 
 #[derive(Parser)]
 #[command(name = "spoutlab", version, about = "A virtual measurement lab for dense gas-solid flows (CFD-DEM + PIV/DIA, PEPT, ECT emulators)")]
@@ -16,6 +17,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Studies: a base case over a grid of overrides and seeds, run locally or on Slurm, resumable, gathered into one table.
+    Study {
+        #[command(subcommand)]
+        cmd: study::StudyCommand,
+    },
     /// Simulate a scene and run every instrument it lists.
     Run {
         /// Case file (TOML).
@@ -170,6 +176,7 @@ pub fn main() -> i32 {
 
 fn dispatch(cmd: Command) -> anyhow::Result<()> {
     match cmd {
+        Command::Study { cmd } => study::run(cmd),
         Command::Run { case, out, threads, seed, until, set } => {
             let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, quiet: false };
             let res = crate::run::run(&opts)?;
