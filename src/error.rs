@@ -18,6 +18,9 @@ pub struct InputError {
 /// The FILE part of an error about a command-line argument.
 pub const COMMAND_LINE: &str = "<command line>";
 
+/// The FILE part of an error about a file given as the empty string.
+pub const EMPTY_PATH: &str = "<empty path>";
+
 impl InputError {
     pub fn new(file: impl AsRef<Path>, field: impl Into<String>, problem: impl Into<String>) -> Self {
         InputError { file: file.as_ref().to_path_buf(), field: field.into(), problem: problem.into() }
@@ -28,13 +31,17 @@ impl InputError {
         Self::new(COMMAND_LINE, flag, problem)
     }
 
-    /// The one-line form; any newline an underlying parser produced is folded.
+    /// The one-line form; any line break an underlying parser produced is
+    /// folded, and an empty file name is shown as `<empty path>`.
     fn line(&self) -> String {
-        let problem = self.problem.replace('\n', " ");
+        let fold = |s: &str| s.split(['\n', '\r']).map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ");
+        let file = self.file.display().to_string();
+        let file = if file.is_empty() { EMPTY_PATH.to_string() } else { fold(&file) };
+        let problem = fold(&self.problem);
         if self.field.is_empty() {
-            format!("{}: {}", self.file.display(), problem)
+            format!("{file}: {problem}")
         } else {
-            format!("{}: {}: {}", self.file.display(), self.field, problem)
+            format!("{file}: {}: {problem}", fold(&self.field))
         }
     }
 }
@@ -72,6 +79,7 @@ mod tests {
         let e = InputError::new("a.toml", "time.dt_coll_s", "must be\npositive");
         assert_eq!(e.to_string(), "a.toml: time.dt_coll_s: must be positive");
         assert_eq!(InputError::new("a.csv", "", "empty").to_string(), "a.csv: empty");
+        assert_eq!(InputError::new("", "x", "bad\r\n\n  value").to_string(), "<empty path>: x: bad value");
         let chained = anyhow::Error::new(e).context("loading the case");
         assert_eq!(exit_code(&chained), 2);
         assert_eq!(exit_code(&anyhow::Error::new(NumericalError::new("NaN"))), 1);

@@ -40,6 +40,9 @@ pub struct Report {
     pub gas: Option<GasReport>,
     /// Warnings the run printed (too few steps per contact, ...).
     pub warnings: Vec<String>,
+    /// Files the run wrote into its folder (relative, sorted; the report
+    /// itself, written last as the completion mark, left out).
+    pub files: Vec<String>,
 }
 
 #[derive(Debug, Clone, Serialize, Default)]

@@ -9,8 +9,10 @@ use crate::dem::DemSystem;
 use crate::instruments::Instrument;
 use crate::report::{DemReport, Report};
 use crate::runtime::threads::{thread_count, with_pool};
+use crate::sim::run_dir::{self, RunDir};
+use crate::sim::state::{load_state, save_state};
 use crate::sim::{self, driver, Observer, Recorder, Simulation};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -24,6 +26,13 @@ pub struct RunOptions {
     pub seed: Option<u64>,
     pub until: Option<f64>,
     pub overrides: Vec<String>,
+    /// Replace another run's outputs in the folder instead of refusing.
+    pub force: bool,
+    /// Start from this saved particle state (`state.bin` or a `truth.h5`)
+    /// instead of the case's placement.
+    pub from_state: Option<PathBuf>,
+    /// Save the final particle state here (`state.bin` format).
+    pub save_state: Option<PathBuf>,
     /// Suppress progress output (tests).
     pub quiet: bool,
 }
@@ -97,11 +106,12 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     let t_wall = Instant::now();
     let path = &opts.case_path;
     let t0 = Instant::now();
-    let mut sim = Simulation::build(path, case)?;
+    let mut sim = build_simulation(path, case, opts.from_state.as_deref())?;
     let mut insts = crate::instruments::build_all(path, case)?;
     let setup_s = t0.elapsed().as_secs_f64();
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
-    std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+    let names: Vec<&str> = insts.iter().map(|i| i.name()).collect();
+    let run_dir = RunDir::prepare(&out_dir, &names, opts.force)?;
     let mut report = Report { case: case.name.clone(), version: env!("CARGO_PKG_VERSION").to_string(), threads, seed: case.seed, ..Default::default() };
     for w in warnings(case) {
         if !opts.quiet {
@@ -140,9 +150,26 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
 
     finish_instruments(&mut insts, &out_dir, &mut report)?;
     report.dem = Some(dem_report(case, &sim.dem, report.stages_s.get("dem").copied().unwrap_or(0.0)));
+    if let Some(p) = &opts.save_state {
+        save_state(p, &sim.dem)?;
+    }
+    report.files = run_dir.written();
     report.wall_time_s = t_wall.elapsed().as_secs_f64();
-    report.write(&out_dir.join("report.json"))?;
+    report.write(&out_dir.join(run_dir::REPORT))?;
     Ok(RunResult { report, out_dir, dem: sim.dem })
+}
+
+/// The scene's stages, its particles taken from a saved state when given
+/// (the gas stage is then built around the loaded bed).
+fn build_simulation(path: &Path, case: &Case, from_state: Option<&Path>) -> Result<Simulation> {
+    let mut sim = Simulation::build(path, case)?;
+    if let Some(state) = from_state {
+        load_state(state, &mut sim.dem)?;
+        if let (Some(g), Some(flow)) = (&case.gas, sim.flow.as_mut()) {
+            *flow = sim::Flow::build(path, case, g, &sim.dem)?;
+        }
+    }
+    Ok(sim)
 }
 
 /// Stage timings of the time loop: each instrument's sampling, gas and

@@ -122,3 +122,144 @@ fn bad_override() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("contact.pp.k_n"));
 }
+
+/// Run `spoutlab ARGS` in `dir`, killed after `limit_s` (a command that
+/// hangs fails the test instead of hanging it); exit code and stderr.
+fn run_limited(dir: &std::path::Path, args: &[&str], limit_s: u64) -> (Option<i32>, String) {
+    use std::time::{Duration, Instant};
+    std::fs::create_dir_all(dir).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
+        .args(args)
+        .current_dir(dir)
+        .env("SPOUTLAB_MEMORY_LIMIT_GB", "4")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            return (status.code(), err);
+        }
+        if start.elapsed() > Duration::from_secs(limit_s) {
+            let _ = child.kill();
+            let _ = child.wait();
+            return (None, format!("still running after {limit_s} s: killed"));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Exit 2 with one line `<command line>: FLAG: ...` naming `flag` and
+/// containing every needle; nothing written in `dir`.
+fn expect_bad_flag(tag: &str, args: &[&str], flag: &str, needles: &[&str]) {
+    let dir = std::env::temp_dir().join(format!("spoutlab-flags-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (code, err) = run_limited(&dir, args, 60);
+    assert_eq!(code, Some(2), "{args:?}: exit {code:?}, stderr: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {lines:?}");
+    let head = if flag.is_empty() { "<command line>: ".to_string() } else { format!("<command line>: {flag}: ") };
+    assert!(lines[0].starts_with(&head), "{args:?}: not `{head}...`: {}", lines[0]);
+    for n in needles {
+        assert!(lines[0].contains(n), "{args:?}: message lacks `{n}`: {}", lines[0]);
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.file_name()).collect();
+    assert!(left.is_empty(), "{args:?} wrote {left:?}");
+}
+
+#[test]
+fn thread_counts_beyond_the_limit_are_refused() {
+    let case = write_case("threads.toml", GOOD);
+    let case = case.to_str().unwrap();
+    expect_bad_flag("thr_run", &["run", case, "--out", "o", "--threads", "1000000"], "--threads", &["1..=1024"]);
+    expect_bad_flag("thr_big", &["run", case, "--out", "o", "--threads", "99999999999999999999999"], "--threads", &[]);
+    expect_bad_flag("thr_zero", &["pept", "locate", "lors.csv", "--out", "l.csv", "--threads", "0"], "--threads", &["1..=1024"]);
+    expect_bad_flag("thr_piv", &["piv", "analyze", "a.tif", "b.tif", "--out", "v.csv", "--threads", "4096"], "--threads", &["1..=1024"]);
+}
+
+#[test]
+fn pept_synth_rate_and_duration_are_bounded_before_any_work() {
+    expect_bad_flag("rate_neg", &["pept", "synth", "--out", "a", "--rate", "-5"], "--rate", &["> 0"]);
+    expect_bad_flag("rate_eq", &["pept", "synth", "--out", "a", "--rate=-5"], "--rate", &["> 0"]);
+    expect_bad_flag("rate_nan", &["pept", "synth", "--out", "a", "--rate", "NaN"], "--rate", &["finite"]);
+    expect_bad_flag("rate_zero", &["pept", "synth", "--out", "a", "--rate", "0"], "--rate", &["> 0"]);
+    expect_bad_flag(
+        "dur_huge",
+        &["pept", "synth", "--out", "a", "--duration-s", "1e9"],
+        "--activity-mbq/--duration-s",
+        &["needs about", "TB", "LoRs", "memory budget"],
+    );
+    expect_bad_flag(
+        "rate_huge",
+        &["pept", "synth", "--out", "a", "--rate", "1e12", "--duration-s", "10"],
+        "--rate/--duration-s",
+        &["needs about", "memory budget"],
+    );
+    expect_bad_flag("act_neg", &["pept", "synth", "--out", "a", "--activity-mbq", "-1"], "--activity-mbq", &["> 0"]);
+}
+
+#[test]
+fn nan_and_infinite_flags_are_refused_not_written() {
+    expect_bad_flag("piv_dx", &["piv", "synth", "--out-dir", "p", "--dx", "NaN", "--width", "64", "--height", "64"], "--dx", &["finite"]);
+    expect_bad_flag("pept_freq", &["pept", "synth", "--out", "a", "--freq", "NaN"], "--freq", &["finite"]);
+    expect_bad_flag("pept_inf", &["pept", "synth", "--out", "a", "--radius-mm", "inf"], "--radius-mm", &["finite"]);
+    expect_bad_flag("phantom_dx", &["piv", "phantom", "--case", "c.toml", "--truth", "t.h5", "--out", "q", "--dx", "NaN"], "--dx", &["finite"]);
+    expect_bad_flag("until", &["run", "c.toml", "--until", "nan"], "--until", &["finite"]);
+    expect_bad_flag("ect_noise", &["ect", "phantoms", "--sensor", "s.toml", "--out", "c.csv", "--noise", "NaN"], "--noise", &["finite"]);
+    expect_bad_flag("ect_noise_neg", &["ect", "phantoms", "--sensor", "s.toml", "--out", "c.csv", "--noise", "-1"], "--noise", &[">= 0"]);
+}
+
+#[test]
+fn values_that_would_spoil_an_analysis_are_refused() {
+    expect_bad_flag("median", &["piv", "analyze", "a.tif", "b.tif", "--out", "v.csv", "--median-threshold", "-1"], "--median-threshold", &["> 0"]);
+    expect_bad_flag("median0", &["piv", "analyze", "a.tif", "b.tif", "--out", "v.csv", "--median-threshold", "0"], "--median-threshold", &["> 0"]);
+    expect_bad_flag("minstd", &["piv", "analyze", "a.tif", "b.tif", "--out", "v.csv", "--min-std", "-3"], "--min-std", &[">= 0"]);
+    expect_bad_flag("maxerr", &["pept", "locate", "lors.csv", "--out", "l.csv", "--max-error-mm", "-1"], "--max-error-mm", &["> 0"]);
+    expect_bad_flag("cell", &["pept", "track", "loc.csv", "--out", "t", "--cell-mm", "-10"], "--cell-mm", &["> 0"]);
+}
+
+#[test]
+fn argument_errors_are_one_line_without_prefix() {
+    expect_bad_flag("missing", &["pept", "synth"], "", &["--out", "required"]);
+    expect_bad_flag("unknown", &["check", "x.toml", "--frobnicate"], "--frobnicate", &["unexpected argument"]);
+    expect_bad_flag("value", &["piv", "synth", "--width", "wide"], "--width", &["invalid value"]);
+}
+
+#[test]
+fn case_errors_have_no_prefix_and_a_file_part() {
+    let path = write_case("prefix.toml", &GOOD.replace("count = 100", "count = 0"));
+    let out = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("check").arg(&path).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.starts_with(&format!("{}: placement[0].count: ", path.display())), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_spoutlab")).args(["check", ""]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(!err.starts_with(':') && !err.starts_with("error"), "{err}");
+}
+
+#[test]
+fn huge_domains_are_refused_with_the_estimate_before_allocating() {
+    let random = GOOD.replace("size_m = [0.05, 0.015, 0.1]", "size_m = [1000.0, 1000.0, 1000.0]").replace("method = \"lattice\"", "method = \"random\"");
+    expect_bad("huge_random.toml", &random, &["placement", "needs about", "TB", "random-placement grid", "memory budget"]);
+    let gas = format!("{GOOD}\n[gas]\ncells = [4096, 4096, 4096]\ndt_flow_s = 5.0e-5\n");
+    expect_bad("huge_gas.toml", &gas, &["gas.cells", "needs about", "gas cells", "memory budget"]);
+    let many = GOOD.replace("size_m = [0.05, 0.015, 0.1]", "size_m = [1000.0, 1000.0, 1000.0]").replace("count = 100", "count = 10000000000000");
+    expect_bad("huge_count.toml", &many, &["placement", "needs about", "particles"]);
+    let snaps = GOOD.replace("end_s = 0.001", "end_s = 0.001\nsnapshot_every_s = 1e-12");
+    expect_bad("snapshots.toml", &snaps, &["time.snapshot_every_s", "snapshots"]);
+}
+
+#[test]
+fn check_refuses_what_run_refuses() {
+    expect_bad("unknown_inst.toml", &format!("{GOOD}\n[instruments.sonar]\nrate = 1.0\n"), &["instruments.sonar", "unknown instrument"]);
+    expect_bad("pept_field.toml", &format!("{GOOD}\n[instruments.pept]\nbogus_field = 1.0\n"), &["instruments.pept", "bogus_field"]);
+}
+
+#[test]
+fn dot_dot_case_name_cannot_leave_runs() {
+    expect_bad("dotdot.toml", &GOOD.replace("name = \"bad_input_probe\"", "name = \"..\""), &["name", "runs/"]);
+}

@@ -38,15 +38,12 @@ pub fn check(path: &Path, set: &[String]) -> anyhow::Result<()> {
     }
     let steps = (case.time.end_s / case.time.dt_coll_s).round() as u64;
     println!("  time: dt_coll = {:.4e} s, {} collision steps to t = {} s, integrator {:?}", case.time.dt_coll_s, steps, case.time.end_s, case.time.integrator);
-    // Per particle: ~19 f64 of state + ids; pairs: ~8 per particle with skin,
-    // 13 f64 each (history 6, force 6, partner + reverse index).
-    let per_particle = 19 * 8 + 8 + 8 * 13 * 8 + 6 * 6 * 8;
-    let snaps = if case.time.snapshot_every_s > 0.0 { (case.time.end_s / case.time.snapshot_every_s).floor() as usize + 2 } else { 1 };
+    let est = crate::config::resources::estimate(&case);
     println!(
         "  memory estimate: {:.1} MB in RAM, truth.h5 about {:.1} MB ({} particle snapshots)",
-        (n * per_particle) as f64 / 1e6,
-        (n * snaps * 14 * 8) as f64 / 1e6,
-        snaps
+        est.ram_bytes() / 1e6,
+        est.truth_bytes / 1e6,
+        est.snapshots
     );
     if let Some(g) = &case.gas {
         print_gas(&case, g);

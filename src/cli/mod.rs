@@ -24,17 +24,28 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: all cores); results do not depend on it.
-        #[arg(long)]
+        #[arg(long, value_parser = crate::runtime::limits::threads)]
         threads: Option<usize>,
         /// Override the case seed.
         #[arg(long)]
         seed: Option<u64>,
         /// Stop at this simulated time (s) instead of the case's end time.
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         until: Option<f64>,
         /// Override one case field by dotted path, e.g. --set contact.pp.e_n=0.8
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Replace the outputs of another run in the output folder (default: refuse).
+        #[arg(long)]
+        force: bool,
+        /// Start from a saved particle state (state.bin from --save-state, or
+        /// a truth.h5: its last snapshot) instead of the case's placement.
+        #[arg(long)]
+        from_state: Option<PathBuf>,
+        /// Save the final particle state (state.bin format), e.g. a filled and
+        /// settled bed for --from-state.
+        #[arg(long)]
+        save_state: Option<PathBuf>,
     },
     /// Validate a case without running it; print derived quantities.
     Check {
@@ -52,7 +63,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         warmup: u64,
         /// Thread counts to measure, comma separated.
-        #[arg(long, default_value = "1,2", value_delimiter = ',')]
+        #[arg(long, default_value = "1,2", value_delimiter = ',', value_parser = crate::runtime::limits::threads)]
         threads: Vec<usize>,
         /// Write the results as JSON here.
         #[arg(long)]
@@ -146,10 +157,13 @@ enum SweepCommand {
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
+        Err(e) if e.use_stderr() => {
+            eprintln!("{}", clap_error_line(&e));
+            return 2;
+        }
         Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
             let _ = e.print();
-            return code;
+            return 0;
         }
     };
     match dispatch(cli.command) {
@@ -159,7 +173,7 @@ pub fn main() -> i32 {
             if code == 2 {
                 // The input error itself is the one line.
                 let msg = e.chain().find_map(|c| c.downcast_ref::<crate::error::InputError>().map(|ie| ie.to_string())).unwrap_or_else(|| e.to_string());
-                eprintln!("error: {msg}");
+                eprintln!("{msg}");
             } else {
                 eprintln!("error: {e:#}");
             }
@@ -168,10 +182,27 @@ pub fn main() -> i32 {
     }
 }
 
+/// A command-line parsing error as one `<command line>: FLAG: PROBLEM`
+/// line: clap's message without its `error:` prefix, usage and hints
+/// folded into one line, the flag it names as FIELD.
+fn clap_error_line(e: &clap::Error) -> String {
+    use clap::error::{ContextKind, ContextValue};
+    let text = e.render().to_string();
+    let body: Vec<&str> =
+        text.lines().take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information")).map(str::trim).filter(|l| !l.is_empty()).collect();
+    let problem = body.join(" ");
+    let problem = problem.strip_prefix("error: ").unwrap_or(&problem);
+    let field = match e.get(ContextKind::InvalidArg) {
+        Some(ContextValue::String(s)) => s.split_whitespace().next().unwrap_or("").to_string(),
+        _ => String::new(),
+    };
+    crate::error::InputError::arg(field, problem).to_string()
+}
+
 fn dispatch(cmd: Command) -> anyhow::Result<()> {
     match cmd {
-        Command::Run { case, out, threads, seed, until, set } => {
-            let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, quiet: false };
+        Command::Run { case, out, threads, seed, until, set, force, from_state, save_state } => {
+            let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, force, from_state, save_state, quiet: false };
             let res = crate::run::run(&opts)?;
             print_run_summary(&res);
             Ok(())

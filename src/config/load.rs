@@ -27,6 +27,7 @@ pub fn parse_case(path: &Path, text: &str, overrides: &[String]) -> Result<Case,
         InputError::new(path, field, e.inner().to_string())
     })?;
     super::validate::validate(path, &case)?;
+    super::resources::check(path, &case)?;
     Ok(case)
 }
 

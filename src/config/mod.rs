@@ -1,11 +1,13 @@
 //! Case files: the TOML schema ([`case`], [`gas`]), reading with overrides
-//! ([`load`]) and the schema's own validation ([`validate`]). Nothing here
+//! ([`load`]) the schema's own validation ([`validate`]) and the resource
+//! estimates checked before anything is allocated ([`resources`]). Nothing here
 //! knows the physics: what needs a contact law, a grid or a kernel is checked
 //! by that module when the scene is built (`sim::Scene::build`).
 
 pub mod case;
 pub mod gas;
 pub mod load;
+pub mod resources;
 pub mod validate;
 
 pub use case::{diameter_bounds, domain_bounds, Case};

@@ -39,6 +39,9 @@ pub fn validate(path: &Path, case: &Case) -> R {
     if case.name.contains(['/', '\\']) {
         return Err(InputError::new(path, "name", "must not contain path separators"));
     }
+    if case.name == "." || case.name == ".." || case.name.chars().any(char::is_control) {
+        return Err(InputError::new(path, "name", format!("{:?} is not a folder name under runs/ (it names the default output folder)", case.name)));
+    }
     let solids = match &case.domain {
         Domain::Box { size_m, walls, solids } => {
             for (i, v) in size_m.iter().enumerate() {

@@ -12,6 +12,7 @@ pub mod driver;
 pub mod flow;
 pub mod plots;
 pub mod recorder;
+pub mod run_dir;
 pub mod stages;
 pub mod state;
 

@@ -43,7 +43,7 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Mesh levels as cells per radius.
-        #[arg(long, default_value = "20,40,80,160", value_delimiter = ',')]
+        #[arg(long, default_value = "20,40,80,160", value_delimiter = ',', allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         levels: Vec<f64>,
     },
     /// Forward capacitances (F/m x 1e12 = pF/m, 2D) of empty, full and the
@@ -54,10 +54,10 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
         /// Permittivity inside the phantoms and of the full frame (default: the sensor's full permittivity).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         eps_high: Option<f64>,
         /// Noise std on lambda (fraction of each pair's full - empty range).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         noise: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -71,7 +71,7 @@ pub enum Command {
         sensor: PathBuf,
         #[arg(long)]
         reference: PathBuf,
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         eps_high: Option<f64>,
         /// Write the per-pair table here (CSV).
         #[arg(long)]
@@ -93,10 +93,10 @@ pub struct ReconstructArgs {
     #[arg(long, default_value_t = 110)]
     pub iterations: usize,
     /// Landweber step (absolute; default 1.8 / sigma_max^2).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub relaxation: Option<f64>,
     /// Tikhonov mu in units of sigma_max^2.
-    #[arg(long, default_value_t = DEFAULT_TIKHONOV_REL)]
+    #[arg(long, default_value_t = DEFAULT_TIKHONOV_REL, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub mu_rel: f64,
     /// maxwell ([6.3]) | maxwell-garnett | parallel
     #[arg(long, default_value = "maxwell")]
@@ -113,10 +113,10 @@ pub struct ReconstructArgs {
     /// Noise std of the normalised capacitance, per pair (fraction of
     /// full - empty), for --discrepancy; default: estimated from repeated
     /// `empty`/`full` rows in CAPS.csv.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub noise: Option<f64>,
     /// Discrepancy factor tau (> 1 allows for the error of the linear model).
-    #[arg(long, default_value_t = DEFAULT_TAU)]
+    #[arg(long, default_value_t = DEFAULT_TAU, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub tau: f64,
     /// Also write mean/RMS maps, the central-row profile and plots here.
     #[arg(long)]
@@ -195,13 +195,35 @@ impl ReconstructArgs {
     }
 }
 
+/// A permittivity given on the command line must be positive.
+fn check_eps_high(eps_high: Option<f64>) -> Result<(), InputError> {
+    match eps_high {
+        Some(e) if !(e > 0.0) => Err(InputError::arg("--eps-high", format!("must be > 0, got {e}"))),
+        _ => Ok(()),
+    }
+}
+
 /// Run one of the instrument's subcommands.
 pub fn run(cmd: Command) -> Result<()> {
     match cmd {
         Command::Sensitivity { sensor, out, cache_dir } => super::sensitivity::sensitivity_command(&sensor, &out, &cache_dir),
         Command::Reconstruct(args) => reconstruct_command(&args.options()?),
-        Command::Convergence { sensor, out, levels } => super::convergence::convergence_command(&sensor, &out, &levels),
-        Command::Phantoms { sensor, out, eps_high, noise, seed } => super::phantoms::phantoms_command(&sensor, &out, eps_high, noise, seed),
-        Command::Compare { sensor, reference, eps_high, out } => super::compare::compare_command(&sensor, &reference, eps_high, out.as_deref()),
+        Command::Convergence { sensor, out, levels } => {
+            if let Some(l) = levels.iter().find(|l| !(**l >= 1.0)) {
+                return Err(InputError::arg("--levels", format!("cells per radius must be >= 1, got {l}")).into());
+            }
+            super::convergence::convergence_command(&sensor, &out, &levels)
+        }
+        Command::Phantoms { sensor, out, eps_high, noise, seed } => {
+            check_eps_high(eps_high)?;
+            if !(noise >= 0.0) {
+                return Err(InputError::arg("--noise", format!("must be >= 0, got {noise}")).into());
+            }
+            super::phantoms::phantoms_command(&sensor, &out, eps_high, noise, seed)
+        }
+        Command::Compare { sensor, reference, eps_high, out } => {
+            check_eps_high(eps_high)?;
+            super::compare::compare_command(&sensor, &reference, eps_high, out.as_deref())
+        }
     }
 }

@@ -99,7 +99,11 @@ pub fn read_csv(path: &Path, sensor: &Sensor) -> Result<Vec<f64>, InputError> {
         }
         for c in 0..npix {
             let v = row.str(c);
-            s.push(v.parse().map_err(|_| row.field_error(c, format!("not a number: `{v}`")))?);
+            let x: f64 = v.parse().map_err(|_| row.field_error(c, format!("not a number: `{v}`")))?;
+            if !x.is_finite() {
+                return Err(row.field_error(c, format!("not a finite number: `{v}`")));
+            }
+            s.push(x);
         }
         Ok(())
     })?;

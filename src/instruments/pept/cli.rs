@@ -69,13 +69,13 @@ pub struct LocateArgs {
     #[arg(long, default_value = "0.5")]
     pub fopt: Fopt,
     /// Worker threads (default: all cores); results do not depend on it.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::runtime::limits::threads)]
     pub threads: Option<usize>,
     /// Time unit of the file when its header does not say (t_ms / t_s); the `pept` library uses s.
     #[arg(long, value_enum, default_value = "ms")]
     pub time_unit: TimeUnit,
     /// Reject (valid = 0) locations with a larger error estimate, mm (default: 5 x the median).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub max_error_mm: Option<f64>,
     /// Also score against this true trajectory (t,x,y,z).
     #[arg(long)]
@@ -91,43 +91,43 @@ pub struct SynthArgs {
     pub path: PathKind,
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub duration_s: f64,
     /// Circle / helix radius, mm.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub radius_mm: f64,
     /// Revolutions per second (circle, helix).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub freq: f64,
     /// Rise per revolution (helix), mm.
-    #[arg(long, default_value_t = 50.0)]
+    #[arg(long, default_value_t = 50.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub pitch_mm: f64,
     /// Centre of the circle / helix start, or the static point, mm.
-    #[arg(long, num_args = 3, default_values_t = [0.0, 0.0, 0.0], allow_negative_numbers = true)]
+    #[arg(long, num_args = 3, default_values_t = [0.0, 0.0, 0.0], allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub centre_mm: Vec<f64>,
     /// Line start and end, mm.
-    #[arg(long, num_args = 3, default_values_t = [-50.0, 0.0, -100.0], allow_negative_numbers = true)]
+    #[arg(long, num_args = 3, default_values_t = [-50.0, 0.0, -100.0], allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub from_mm: Vec<f64>,
-    #[arg(long, num_args = 3, default_values_t = [50.0, 50.0, 100.0], allow_negative_numbers = true)]
+    #[arg(long, num_args = 3, default_values_t = [50.0, 50.0, 100.0], allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub to_mm: Vec<f64>,
     /// Detected LoRs per second at the path's start (sets the activity); overrides --activity-mbq.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub rate: Option<f64>,
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub activity_mbq: f64,
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub random_fraction: f64,
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub scatter_fraction: f64,
-    #[arg(long, default_value_t = 0.2)]
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub positron_range_mm: f64,
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub acollinearity_deg: f64,
     /// Camera definition (instruments/<name>.toml).
     #[arg(long, default_value = "pept_forte")]
     pub camera: String,
     /// Override the camera's hit blur FWHM, mm.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub fwhm_mm: Option<f64>,
     /// Time stamps in the LoR file: ms (interface) or s (pept library).
     #[arg(long, value_enum, default_value = "ms")]
@@ -161,17 +161,17 @@ pub struct TrackArgs {
     pub out: PathBuf,
     #[arg(long, value_enum, default_value = "ms")]
     pub time_unit: TimeUnit,
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub gap_factor: f64,
     #[arg(long, default_value_t = 2)]
     pub drop: usize,
     #[arg(long)]
     pub no_spline: bool,
     /// Map cell size, mm.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub cell_mm: f64,
     /// Column axis (x, y) for the (r, z) map, mm; default the mean tracer position.
-    #[arg(long, num_args = 2, allow_negative_numbers = true)]
+    #[arg(long, num_args = 2, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub axis_mm: Option<Vec<f64>>,
     /// True trajectory to score velocities against.
     #[arg(long)]
@@ -193,7 +193,7 @@ pub struct SweepArgs {
     pub fopts: Vec<Fopt>,
     #[arg(long, default_value_t = 0)]
     pub overlap: usize,
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::runtime::limits::threads)]
     pub threads: usize,
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
@@ -212,7 +212,7 @@ pub struct BenchArgs {
     pub overlap: usize,
     #[arg(long, default_value = "0.5")]
     pub fopt: Fopt,
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2", value_parser = crate::runtime::limits::threads)]
     pub threads: Vec<usize>,
     #[arg(long, default_value_t = 7)]
     pub repeat: usize,
@@ -235,6 +235,55 @@ fn check_fraction(flag: &str, v: f64) -> Result<(), InputError> {
     }
 }
 
+fn positive(flag: &str, v: f64) -> Result<(), InputError> {
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(InputError::arg(flag, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(flag: &str, v: f64) -> Result<(), InputError> {
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(InputError::arg(flag, format!("must be >= 0, got {v}")))
+    }
+}
+
+/// Bytes held per recorded LoR (the line, its kind, its time and the
+/// written row in flight), for the memory estimate of `pept synth`.
+const BYTES_PER_LOR: f64 = 96.0;
+/// Bytes per sample of the tracer path (sampled every 0.1 ms).
+const BYTES_PER_PATH_SAMPLE: f64 = 32.0;
+
+impl SynthArgs {
+    /// Ranges of the physical flags, and the memory estimate of the job:
+    /// the path sampled every 0.1 ms plus every recorded LoR (at most one
+    /// per decay, A t decays for activity A over duration t, or
+    /// `rate` x t when the rate is given).
+    fn check_limits(&self) -> Result<(), InputError> {
+        positive("--duration-s", self.duration_s)?;
+        positive("--activity-mbq", self.activity_mbq)?;
+        if let Some(r) = self.rate {
+            positive("--rate", r)?;
+        }
+        non_negative("--radius-mm", self.radius_mm)?;
+        non_negative("--positron-range-mm", self.positron_range_mm)?;
+        non_negative("--acollinearity-deg", self.acollinearity_deg)?;
+        if let Some(f) = self.fwhm_mm {
+            non_negative("--fwhm-mm", f)?;
+        }
+        let lors = match self.rate {
+            Some(r) => r * self.duration_s,
+            None => self.activity_mbq * 1e6 * self.duration_s,
+        };
+        let bytes = self.duration_s / 1e-4 * BYTES_PER_PATH_SAMPLE + lors * BYTES_PER_LOR;
+        let field = if self.rate.is_some() { "--rate/--duration-s" } else { "--activity-mbq/--duration-s" };
+        crate::runtime::limits::check_memory(crate::error::COMMAND_LINE, field, &format!("{lors:.3e} LoRs over {} s", self.duration_s), bytes)
+    }
+}
+
 /// Three values given in mm, in m.
 fn metres(v: &[f64]) -> [f64; 3] {
     [v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3]
@@ -246,6 +295,9 @@ fn timed(path: Option<PathBuf>, time_unit: TimeUnit) -> Option<TimedFile> {
 
 impl LocateArgs {
     fn job(self) -> Result<LocateJob, InputError> {
+        if let Some(e) = self.max_error_mm {
+            positive("--max-error-mm", e)?;
+        }
         let (sample, overlap) = (self.sample, self.overlap);
         if overlap >= sample || sample < 3 {
             return Err(InputError::arg("--overlap", format!("need 3 <= sample and overlap < sample (sample {sample}, overlap {overlap})")));
@@ -262,6 +314,7 @@ impl LocateArgs {
 
 impl SynthArgs {
     fn job(self) -> Result<SynthJob, InputError> {
+        self.check_limits()?;
         check_fraction("--random-fraction", self.random_fraction)?;
         check_fraction("--scatter-fraction", self.scatter_fraction)?;
         if self.random_fraction + self.scatter_fraction > 1.0 {
@@ -298,15 +351,17 @@ impl SynthArgs {
 }
 
 impl TrackArgs {
-    fn job(self) -> TrackJob {
-        TrackJob {
+    fn job(self) -> Result<TrackJob, InputError> {
+        positive("--gap-factor", self.gap_factor)?;
+        positive("--cell-mm", self.cell_mm)?;
+        Ok(TrackJob {
             locations: TimedFile { path: self.locations, time_unit: self.time_unit },
             out: self.out,
             opts: TrackOpts { gap_factor: self.gap_factor, drop: self.drop, spline: !self.no_spline, ..Default::default() },
             cell: self.cell_mm * 1e-3,
             axis: self.axis_mm.map(|a| [a[0] * 1e-3, a[1] * 1e-3]),
             truth: timed(self.truth, self.truth_time_unit),
-        }
+        })
     }
 }
 
@@ -326,7 +381,7 @@ pub fn run(cmd: Command) -> Result<()> {
             };
             println!("{}", score_file(&job)?.summary(what));
         }
-        Command::Track(a) => println!("{}", track_file(&a.job())?),
+        Command::Track(a) => println!("{}", track_file(&a.job()?)?),
     }
     Ok(())
 }

@@ -28,7 +28,7 @@ pub enum Command {
         #[arg(long, default_value_t = 32)]
         window: usize,
         /// Window overlap fraction.
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         overlap: f64,
         /// Passes: the first at 2 x window (see --first-window), the rest at window.
         #[arg(long, default_value_t = 3)]
@@ -77,24 +77,24 @@ pub enum Command {
         #[arg(long)]
         direct_3x3: bool,
         /// Normalised median test threshold (Westerweel & Scarano 2005).
-        #[arg(long, default_value_t = 2.0)]
+        #[arg(long, default_value_t = 2.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         median_threshold: f64,
         /// Flag windows whose grey-level standard deviation in either frame
         /// is below this (grey levels: ~5 x the camera noise; 0 = off):
         /// particle-free windows (signal.rs).
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         min_std: f64,
         /// Ground truth (.npy, float (H, W, 2), px at pixel centres): print bias and RMS.
         #[arg(long)]
         truth: Option<PathBuf>,
         /// Border excluded from scoring, px (default: the final window).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         border: Option<f64>,
         /// Time the analysis: 1 warm-up and this many timed runs.
         #[arg(long, default_value_t = 0)]
         repeat: usize,
         /// Worker threads (default all cores); the vectors do not depend on it.
-        #[arg(long)]
+        #[arg(long, value_parser = crate::runtime::limits::threads)]
         threads: Option<usize>,
         /// Append a JSON line with timings (and scores) to this file.
         #[arg(long)]
@@ -113,41 +113,41 @@ pub enum Command {
         #[arg(long, default_value_t = 608)]
         height: usize,
         /// Particles per pixel.
-        #[arg(long, default_value_t = 0.02)]
+        #[arg(long, default_value_t = 0.02, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         ppp: f64,
         /// Particle image e^-2 diameter, px.
-        #[arg(long, default_value_t = 3.0)]
+        #[arg(long, default_value_t = 3.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         diameter: f64,
         /// uniform | lamb | shear
         #[arg(long, default_value = "uniform")]
         field: String,
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = crate::runtime::limits::finite)]
         dx: f64,
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = crate::runtime::limits::finite)]
         dy: f64,
         /// Lamb-Oseen core radius, px.
-        #[arg(long, default_value_t = 120.0)]
+        #[arg(long, default_value_t = 120.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         rc: f64,
         /// Lamb-Oseen peak tangential displacement, px.
-        #[arg(long, default_value_t = 6.0, allow_hyphen_values = true)]
+        #[arg(long, default_value_t = 6.0, allow_hyphen_values = true, value_parser = crate::runtime::limits::finite)]
         vmax: f64,
         /// Shear amplitude, px.
-        #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
+        #[arg(long, default_value_t = 4.0, allow_hyphen_values = true, value_parser = crate::runtime::limits::finite)]
         amp: f64,
         /// Shear wavelength, px.
-        #[arg(long, default_value_t = 256.0)]
+        #[arg(long, default_value_t = 256.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         wavelength: f64,
         /// Bit depth of the data (8, 12 or 16); written as 16-bit TIFF (or PNG with --format png).
         #[arg(long, default_value_t = 16)]
         bits: u32,
         /// Peak intensity, fraction of full scale.
-        #[arg(long, default_value_t = 0.7)]
+        #[arg(long, default_value_t = 0.7, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         imax: f64,
         /// Read-noise std, fraction of full scale.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         noise: f64,
         /// Background, fraction of full scale.
-        #[arg(long, default_value_t = 0.0)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         background: f64,
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -177,29 +177,29 @@ pub enum Command {
         #[arg(long)]
         truth: PathBuf,
         /// Snapshot time, s (the nearest stored snapshot is used).
-        #[arg(long, default_value_t = 0.3)]
+        #[arg(long, default_value_t = 0.3, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         time: f64,
         /// shift | rotate | jet | ballistic.
         #[arg(long, default_value = "shift")]
         motion: String,
         /// shift: displacement, px per pair (image axes, y down).
-        #[arg(long, default_value_t = 2.3)]
+        #[arg(long, default_value_t = 2.3, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         dx: f64,
-        #[arg(long, default_value_t = -1.6)]
+        #[arg(long, default_value_t = -1.6, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         dy: f64,
         /// rotate: angle per pair, degrees, about (cx, cy) px (default image centre).
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         angle_deg: f64,
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         cx: Option<f64>,
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         cy: Option<f64>,
         /// jet: peak upward displacement (px), centre column (px), e-fold half-width (px).
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         amp: f64,
-        #[arg(long, default_value_t = 262.0)]
+        #[arg(long, default_value_t = 262.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         xc: f64,
-        #[arg(long, default_value_t = 30.0)]
+        #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
         width: f64,
         /// Case overrides, as for `spoutlab run` (e.g. 'instruments.piv.window=64').
         #[arg(long = "set")]
@@ -286,6 +286,7 @@ impl Command {
                 threads,
                 json,
             } => {
+                check_analyse_flags(median_threshold, min_std, border)?;
                 let offset = interp_intermediate == "offset";
                 let intermediate = if offset {
                     Interp::Cubic
@@ -360,6 +361,8 @@ impl Command {
                 }
             }
             Command::Phantom { case, truth, time, motion, dx, dy, angle_deg, cx, cy, amp, xc, width, set, out } => {
+                at_least("--time", time, 0.0)?;
+                above("--width", width, 0.0)?;
                 let motion = match motion.as_str() {
                     "shift" => Motion::Shift { dx, dy },
                     // default centre: the centre of a 608 x 1280 px frame
@@ -373,6 +376,36 @@ impl Command {
             Command::Sweep { out, quick } => Action::Sweep { out, quick },
         })
     }
+}
+
+/// `v > lo`, else an error naming `flag`.
+fn above(flag: &str, v: f64, lo: f64) -> Result<(), InputError> {
+    if v > lo {
+        Ok(())
+    } else {
+        Err(InputError::arg(flag, format!("must be > {lo}, got {v}")))
+    }
+}
+
+/// `v >= lo`, else an error naming `flag`.
+fn at_least(flag: &str, v: f64, lo: f64) -> Result<(), InputError> {
+    if v >= lo {
+        Ok(())
+    } else {
+        Err(InputError::arg(flag, format!("must be >= {lo}, got {v}")))
+    }
+}
+
+/// The analysis flags a range would silently spoil: a median threshold at
+/// or below zero replaces every vector, a negative standard deviation or
+/// border means nothing.
+fn check_analyse_flags(median_threshold: f64, min_std: f64, border: Option<f64>) -> Result<(), InputError> {
+    above("--median-threshold", median_threshold, 0.0)?;
+    at_least("--min-std", min_std, 0.0)?;
+    if let Some(b) = border {
+        at_least("--border", b, 0.0)?;
+    }
+    Ok(())
 }
 
 /// Run a command of this module.
