@@ -61,10 +61,24 @@ impl NumericalError {
     }
 }
 
-/// Exit status for an error chain: 2 when any cause is an [`InputError`].
+/// A run stopped by a signal (SIGINT, SIGTERM) after writing its outputs
+/// marked interrupted; exit 128 + the signal (130, 143).
+#[derive(Debug, Clone, Error)]
+#[error("interrupted by {name} at t = {time_s} s; truth.h5 and report.json (marked interrupted) written")]
+pub struct Interrupted {
+    pub signal: i32,
+    pub name: &'static str,
+    /// Simulated time reached, s.
+    pub time_s: f64,
+}
+
+/// Exit status for an error chain: 2 when any cause is an [`InputError`],
+/// 128 + the signal for an [`Interrupted`] run, else 1.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
     if err.chain().any(|c| c.downcast_ref::<InputError>().is_some()) {
         2
+    } else if let Some(i) = err.chain().find_map(|c| c.downcast_ref::<Interrupted>()) {
+        128 + i.signal
     } else {
         1
     }

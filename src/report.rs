@@ -43,6 +43,19 @@ pub struct Report {
     /// Files the run wrote into its folder (relative, sorted; the report
     /// itself, written last as the completion mark, left out).
     pub files: Vec<String>,
+    /// Present when a stop signal ended the run early.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub interrupted: Option<Interruption>,
+}
+
+/// How a run was cut short: its truth ends at `time_s`, the instruments'
+/// analyses were not run.
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Interruption {
+    /// `SIGINT` or `SIGTERM`.
+    pub signal: String,
+    /// Simulated time reached, s.
+    pub time_s: f64,
 }
 
 #[derive(Debug, Clone, Serialize, Default)]

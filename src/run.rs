@@ -6,8 +6,10 @@
 use crate::config::{load_case, Case};
 use crate::dem::timestep::{contact_times, warnings};
 use crate::dem::DemSystem;
+use crate::error::Interrupted;
 use crate::instruments::Instrument;
-use crate::report::{DemReport, Report};
+use crate::report::{DemReport, Interruption, Report};
+use crate::runtime::signals;
 use crate::runtime::threads::{thread_count, with_pool};
 use crate::sim::run_dir::{self, RunDir};
 use crate::sim::state::{load_state, save_state};
@@ -137,6 +139,9 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
         }
     };
     record_loop_stages(&mut report, &sim, &insts, &times, recorder.io_s);
+    if let Some(sig) = times.interrupted {
+        return finish_interrupted(sig, &mut sim, &mut recorder, report, &run_dir, t_wall);
+    }
 
     let t_io = Instant::now();
     recorder.finish(&mut sim)?;
@@ -157,6 +162,21 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     report.wall_time_s = t_wall.elapsed().as_secs_f64();
     report.write(&out_dir.join(run_dir::REPORT))?;
     Ok(RunResult { report, out_dir, dem: sim.dem })
+}
+
+/// A run a stop signal ended: the truth up to the time reached (its last
+/// snapshot and series end there), a report marked interrupted without
+/// the instruments' analyses, then the [`Interrupted`] error (exit 128 +
+/// the signal).
+fn finish_interrupted(sig: i32, sim: &mut Simulation, recorder: &mut Recorder, mut report: Report, run_dir: &RunDir, t_wall: Instant) -> Result<RunResult> {
+    recorder.finish(sim)?;
+    let name = signals::name(sig);
+    let time_s = sim.time();
+    report.interrupted = Some(Interruption { signal: name.to_string(), time_s });
+    report.files = run_dir.written();
+    report.wall_time_s = t_wall.elapsed().as_secs_f64();
+    report.write(&run_dir.path.join(run_dir::REPORT))?;
+    Err(Interrupted { signal: sig, name, time_s }.into())
 }
 
 /// The scene's stages, its particles taken from a saved state when given

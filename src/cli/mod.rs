@@ -203,6 +203,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
     match cmd {
         Command::Run { case, out, threads, seed, until, set, force, from_state, save_state } => {
             let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, force, from_state, save_state, quiet: false };
+            crate::runtime::signals::install()?;
             let res = crate::run::run(&opts)?;
             print_run_summary(&res);
             Ok(())

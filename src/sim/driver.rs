@@ -19,12 +19,16 @@ pub struct LoopTimes {
     pub advance_s: f64,
     /// Sampling each observer, in the order given.
     pub observers_s: Vec<f64>,
+    /// The stop signal that ended the loop early (after a whole block of
+    /// steps), if one arrived ([`crate::runtime::signals`]).
+    pub interrupted: Option<i32>,
 }
 
 /// Step `sim` to `end_s` (s): a snapshot at the start and every
 /// `snapshot_every_s` after it (when that is positive), series points, and
 /// each observer at multiples of its interval (also at t = 0). `progress`
-/// gets the simulated time after every block.
+/// gets the simulated time after every block. A stop signal ends the loop
+/// after the block in progress (`LoopTimes::interrupted`).
 pub fn run(
     sim: &mut Simulation,
     end_s: f64,
@@ -41,7 +45,7 @@ pub fn run(
     let series_every = up((total / SERIES_POINTS).max(1));
     let next_multiple = |s: u64, every: u64| s.checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
     let obs_every: Vec<u64> = observers.iter().map(|o| up(((o.sample_interval_s() / dt).round() as u64).max(1))).collect();
-    let mut times = LoopTimes { advance_s: 0.0, observers_s: vec![0.0; observers.len()] };
+    let mut times = LoopTimes { advance_s: 0.0, observers_s: vec![0.0; observers.len()], interrupted: None };
 
     recorder.sample_series(sim);
     if snap_every > 0 {
@@ -66,6 +70,10 @@ pub fn run(
         }
         sample_due(observers, &obs_every, &mut times.observers_s, s, sim)?;
         progress(sim.time());
+        if let Some(sig) = crate::runtime::signals::requested() {
+            times.interrupted = Some(sig);
+            break;
+        }
     }
     Ok(times)
 }

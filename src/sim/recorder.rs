@@ -26,6 +26,8 @@ pub struct Recorder {
     pub series: TimeSeries,
     /// Wall time spent writing, s.
     pub io_s: f64,
+    /// Simulated time of the last snapshot written, s.
+    last_snapshot_s: Option<f64>,
 }
 
 fn fields(p: &crate::dem::particles::Particles) -> ParticleFields<'_> {
@@ -48,7 +50,7 @@ impl Recorder {
             Some(p) => Some(TruthWriter::create(p, case, seed)?),
             None => None,
         };
-        Ok(Recorder { truth, series: TimeSeries::default(), io_s: 0.0 })
+        Ok(Recorder { truth, series: TimeSeries::default(), io_s: 0.0, last_snapshot_s: None })
     }
 
     /// Append a point to the time series.
@@ -66,20 +68,27 @@ impl Recorder {
         if let Some(f) = sim.flow.as_mut() {
             write_gas_snapshot(f, t, sim.dem.time)?;
         }
+        self.last_snapshot_s = Some(sim.dem.time);
         self.io_s += t_io.elapsed().as_secs_f64();
         Ok(())
     }
 
-    /// The final snapshot, the series and the pressure-drop series; the file
-    /// moves to its final name.
+    /// The final snapshot (unless the last one is of this very state, as
+    /// when a stop signal ends the loop at a snapshot time), the series and
+    /// the pressure-drop series; the file moves to its final name.
     pub fn finish(&mut self, sim: &mut Simulation) -> Result<()> {
         let Some(mut t) = self.truth.take() else { return Ok(()) };
-        t.write_particles(sim.dem.time, &fields(&sim.dem.p))?;
+        let fresh = self.last_snapshot_s != Some(sim.dem.time);
+        if fresh {
+            t.write_particles(sim.dem.time, &fields(&sim.dem.p))?;
+        }
         t.write_series("time_s", &self.series.t, "s")?;
         t.write_series("kinetic_energy", &self.series.ke, "J")?;
         t.write_series("bed_height", &self.series.h, "m")?;
         if let Some(f) = sim.flow.as_mut() {
-            write_gas_snapshot(f, &mut t, sim.dem.time)?;
+            if fresh {
+                write_gas_snapshot(f, &mut t, sim.dem.time)?;
+            }
             t.write_series("pressure_time_s", &f.dp_t, "s")?;
             t.write_series("pressure_drop_pa", &f.dp, "Pa")?;
         }
