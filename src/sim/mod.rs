@@ -8,6 +8,7 @@
 //!   emulators) at their own sample times.
 //! - [`plots`] draws the run's own figures.
 
+pub mod checkpoint;
 pub mod driver;
 pub mod flow;
 pub mod plots;
