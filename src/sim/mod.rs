@@ -8,10 +8,12 @@
 //!   emulators) at their own sample times.
 //! - [`plots`] draws the run's own figures.
 
+pub mod checkpoint;
 pub mod driver;
 pub mod flow;
 pub mod plots;
 pub mod recorder;
+pub mod run_dir;
 pub mod stages;
 pub mod state;
 
