@@ -21,7 +21,7 @@ echo "== 1. three variants, local and as a job array"
 "$bin" study collect "$work/local" >/dev/null
 "$bin" study run cases/studies/tiny_restitution.toml --out "$work/slurm" --executor slurm --wait 600 > "$work/slurm.out"
 grep -q "3 done, 0 failed, 0 pending" "$work/slurm.out" || { cat "$work/slurm.out"; fail "not every Slurm task finished"; }
-grep -q '"executor": "slurm ' "$work/slurm/runs/v0001/task.json" || fail "v0001 did not run under Slurm"
+grep -q '"executor": "slurm ' "$work/slurm/tasks/v0001.json" || fail "v0001 did not run under Slurm"
 "$bin" study collect "$work/slurm" >/dev/null
 cmp "$work/local/collected.csv" "$work/slurm/collected.csv" || fail "Slurm and local tables differ"
 echo "identical tables: $(($(wc -l < "$work/slurm/collected.csv") - 1)) rows"
@@ -49,10 +49,10 @@ done
 "$bin" study status "$work/long" > "$work/status.txt" || true
 grep -q "^v0001 .*: pending" "$work/status.txt" || { cat "$work/status.txt"; fail "the cancelled variant is not pending"; }
 grep -q "2 done, 0 failed, 1 pending" "$work/status.txt" || { cat "$work/status.txt"; fail "expected the two others done"; }
-stamp0=$(stat -c %y "$work/long/runs/v0000/task.json")
+stamp0=$(stat -c %y "$work/long/tasks/v0000.json")
 "$bin" study run "$long" --out "$work/long" --executor slurm --wait 600 > "$work/resub.out" 2> "$work/resub.err"
 grep -q "3 variants, 1 to run" "$work/resub.err" || { cat "$work/resub.err"; fail "the resubmission did not run exactly the cancelled task"; }
-[[ $(stat -c %y "$work/long/runs/v0000/task.json") == "$stamp0" ]] || fail "a finished task ran again"
+[[ $(stat -c %y "$work/long/tasks/v0000.json") == "$stamp0" ]] || fail "a finished task ran again"
 grep -q "3 done, 0 failed, 0 pending" "$work/resub.out" || { cat "$work/resub.out"; fail "not all done after the resubmission"; }
 "$bin" study collect "$work/long" >/dev/null
 cmp "$work/long_local/collected.csv" "$work/long/collected.csv" || fail "resumed Slurm table differs from the local one"

@@ -97,7 +97,7 @@ fn interrupted_study_resumes_only_unfinished_variants() {
     // Start the study in its own process group and kill the whole group
     // (the study and its current run) once the first variant has finished.
     let mut child = Command::new(bin()).args(["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).process_group(0).spawn().unwrap();
-    let first = out.join("runs/v0000/task.json");
+    let first = out.join("tasks/v0000.json");
     let t0 = std::time::Instant::now();
     while !first.exists() {
         assert!(t0.elapsed().as_secs() < 300, "first variant did not finish");
@@ -107,7 +107,7 @@ fn interrupted_study_resumes_only_unfinished_variants() {
     let pgid = child.id() as i32;
     Command::new("kill").args(["-s", "KILL", "--", &format!("-{pgid}")]).status().unwrap();
     let _ = child.wait();
-    let done: Vec<bool> = (0..3).map(|i| out.join(format!("runs/v{i:04}/task.json")).exists()).collect();
+    let done: Vec<bool> = (0..3).map(|i| out.join(format!("tasks/v{i:04}.json")).exists()).collect();
     let n_done = done.iter().filter(|d| **d).count();
     assert!(n_done < 3, "the study finished before the kill; the test needs a longer case");
     let stamp = std::fs::metadata(&first).unwrap().modified().unwrap();

@@ -123,7 +123,7 @@ pub fn print_status(dir: &Path) -> Result<()> {
             }
             State::Failed(code) => {
                 failed += 1;
-                let tail = task::read_record(&plan.run_dir(dir, i)).map(|r| r.stderr_tail.lines().last().unwrap_or("").to_string()).unwrap_or_default();
+                let tail = task::read_record(dir, &v.id).map(|r| r.stderr_tail.lines().last().unwrap_or("").to_string()).unwrap_or_default();
                 format!("failed (exit {code}): {tail}")
             }
             State::Pending => {

@@ -4,7 +4,8 @@
 //! ```text
 //! DIR/plan.json            the expanded plan (what every variant is)
 //! DIR/runs/vNNNN/          one variant's run folder (`spoutlab run --out`)
-//! DIR/runs/vNNNN/task.json how its last attempt ended (exit code, time, stderr tail)
+//! DIR/tasks/vNNNN.json     how its last attempt ended (exit code, time, stderr tail)
+//! DIR/tasks/vNNNN.out, .err  that attempt's standard output and error
 //! DIR/collected.csv, .h5   the gathered table (`study collect`)
 //! DIR/plots/               collected metrics over the varied parameters
 //! DIR/slurm/               job script and task logs of the Slurm executor

@@ -1,5 +1,6 @@
 //! One variant as one `spoutlab run` child process, and the record of how
-//! it ended (`task.json` in its run folder). Both executors go through
+//! it ended (`tasks/vNNNN.json` in the study folder, beside the run's
+//! standard output and error, `tasks/vNNNN.out` and `.err`). Both executors go through
 //! [`run_variant`], so a variant runs the same way locally and on Slurm.
 
 use super::plan::Plan;
@@ -31,29 +32,33 @@ pub enum State {
     Done,
     /// Its last attempt failed with this exit code.
     Failed(i32),
-    /// Not run, or interrupted before it ended.
+    /// Not run, or interrupted before it ended (killed, cancelled,
+    /// preempted: SIGINT 130, SIGTERM 143, or a signal).
     Pending,
 }
 
+/// Exit codes of an interrupted run: it runs again, it did not fail.
+const INTERRUPTED: [i32; 3] = [130, 143, -1];
+
 const TAIL_LINES: usize = 12;
 
-fn record_path(run_dir: &Path) -> PathBuf {
-    run_dir.join("task.json")
+/// The task files of variant `id` in the study folder `dir`, without extension.
+pub fn task_stem(dir: &Path, id: &str) -> PathBuf {
+    dir.join("tasks").join(id)
 }
 
-/// The state of variant `i` (from its run folder).
+/// The state of variant `i` (from its task record and run folder).
 pub fn state(plan: &Plan, dir: &Path, i: usize) -> State {
-    let rd = plan.run_dir(dir, i);
-    match read_record(&rd) {
-        Some(r) if r.exit_code == 0 && rd.join("report.json").is_file() => State::Done,
-        Some(r) if r.exit_code != 0 => State::Failed(r.exit_code),
+    match read_record(dir, &plan.variants[i].id) {
+        Some(r) if r.exit_code == 0 && plan.run_dir(dir, i).join("report.json").is_file() => State::Done,
+        Some(r) if r.exit_code != 0 && !INTERRUPTED.contains(&r.exit_code) => State::Failed(r.exit_code),
         _ => State::Pending,
     }
 }
 
-/// The record of the last attempt of the variant in `run_dir`, if any.
-pub fn read_record(run_dir: &Path) -> Option<TaskRecord> {
-    serde_json::from_str(&std::fs::read_to_string(record_path(run_dir)).ok()?).ok()
+/// The record of the last attempt of variant `id`, if any.
+pub fn read_record(dir: &Path, id: &str) -> Option<TaskRecord> {
+    serde_json::from_str(&std::fs::read_to_string(task_stem(dir, id).with_extension("json")).ok()?).ok()
 }
 
 /// The `spoutlab` binary the runs use: `SPOUTLAB_BIN` when set, else this one.
@@ -70,11 +75,13 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
     let v = &plan.variants[i];
     let rd = plan.run_dir(dir, i);
     if state(plan, dir, i) == State::Done {
-        return read_record(&rd).context("reading a finished task record");
+        return read_record(dir, &v.id).context("reading a finished task record");
     }
-    std::fs::create_dir_all(&rd).with_context(|| format!("creating {}", rd.display()))?;
-    // A new attempt: the old record no longer describes the folder.
-    let _ = std::fs::remove_file(record_path(&rd));
+    let stem = task_stem(dir, &v.id);
+    std::fs::create_dir_all(dir.join("tasks")).with_context(|| format!("creating {}", dir.join("tasks").display()))?;
+    // A new attempt: the old record no longer describes the run folder.
+    let _ = std::fs::remove_file(stem.with_extension("json"));
+    let again = rd.exists();
     let mut cmd = Command::new(spoutlab_bin()?);
     cmd.arg("run").arg(&plan.base).arg("--out").arg(&rd).arg("--threads").arg(plan.threads.to_string());
     if let Some(seed) = v.seed {
@@ -86,11 +93,16 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
     for o in plan.overrides(i) {
         cmd.arg("--set").arg(o);
     }
-    let log = std::fs::File::create(rd.join("run.log")).with_context(|| format!("creating {}", rd.join("run.log").display()))?;
+    if again {
+        // What an interrupted attempt left in the run folder is replaced.
+        cmd.arg("--force");
+    }
+    let out_path = stem.with_extension("out");
+    let log = std::fs::File::create(&out_path).with_context(|| format!("creating {}", out_path.display()))?;
     let t0 = Instant::now();
     let out = cmd.stdout(log).stderr(Stdio::piped()).output().with_context(|| format!("starting {:?}", cmd.get_program()))?;
     let stderr = String::from_utf8_lossy(&out.stderr);
-    std::fs::write(rd.join("stderr.log"), stderr.as_bytes())?;
+    std::fs::write(stem.with_extension("err"), stderr.as_bytes())?;
     let lines: Vec<&str> = stderr.lines().collect();
     let tail = lines[lines.len().saturating_sub(TAIL_LINES)..].join("\n");
     let rec = TaskRecord {
@@ -100,6 +112,6 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
         stderr_tail: tail,
         executor: executor.into(),
     };
-    write_atomic(&record_path(&rd), serde_json::to_string_pretty(&rec)?.as_bytes())?;
+    write_atomic(&stem.with_extension("json"), serde_json::to_string_pretty(&rec)?.as_bytes())?;
     Ok(rec)
 }
