@@ -202,6 +202,12 @@ fn pept_synth_rate_and_duration_are_bounded_before_any_work() {
 }
 
 #[test]
+fn frame_sizes_and_counts_are_bounded_before_any_work() {
+    expect_bad_flag("piv_huge", &["piv", "synth", "--out-dir", "p", "--width", "20000", "--height", "20000"], "--width/--height", &["needs about", "GB"]);
+    expect_bad_flag("ect_frames", &["ect", "bench", "--sensor", "s.toml", "--frames", "1000000000000"], "--frames", &["needs about", "TB"]);
+}
+
+#[test]
 fn nan_and_infinite_flags_are_refused_not_written() {
     expect_bad_flag("piv_dx", &["piv", "synth", "--out-dir", "p", "--dx", "NaN", "--width", "64", "--height", "64"], "--dx", &["finite"]);
     expect_bad_flag("pept_freq", &["pept", "synth", "--out", "a", "--freq", "NaN"], "--freq", &["finite"]);

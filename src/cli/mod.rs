@@ -221,7 +221,10 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         Command::Ect { cmd } => match cmd {
             EctCommand::Instrument(c) => crate::instruments::ect::cli::run(c),
             EctCommand::Sweep(a) => crate::sweep::ect::run(&a),
-            EctCommand::Bench(a) => crate::bench::ect::run(&a),
+            EctCommand::Bench(a) => {
+                a.check_limits()?;
+                crate::bench::ect::run(&a)
+            }
         },
         Command::Piv { cmd } => {
             use crate::instruments::piv::cli::{run, Action};

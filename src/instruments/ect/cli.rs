@@ -162,6 +162,25 @@ pub struct BenchArgs {
     pub sub_block: usize,
 }
 
+/// Bytes per frame of `ect bench`: the normalised capacitances (66 f64),
+/// the image and the Landweber work vectors (3 x 1024 f64 at most).
+const BYTES_PER_BENCH_FRAME: f64 = (66 + 3 * 1024) as f64 * 8.0;
+
+impl BenchArgs {
+    /// The frames held in memory at once, against the memory budget.
+    pub fn check_limits(&self) -> Result<(), InputError> {
+        if self.frames == 0 || self.iterations == 0 {
+            return Err(InputError::arg("--frames", "frames and iterations must be at least 1"));
+        }
+        crate::runtime::limits::check_memory(
+            crate::error::COMMAND_LINE,
+            "--frames",
+            &format!("{} frames", self.frames),
+            self.frames as f64 * BYTES_PER_BENCH_FRAME,
+        )
+    }
+}
+
 impl ReconstructArgs {
     /// The request, with the arguments that need no model checked.
     pub fn options(self) -> Result<ReconstructOptions, InputError> {

@@ -355,6 +355,7 @@ impl Command {
                 };
                 let params = SynthParams { width, height, ppp, diameter, field, bits, imax, noise, background, sheet: true, seed };
                 params.check()?;
+                check_synth_resources(width, height, bench, bench_write.is_some())?;
                 match bench {
                     Some(n) => Action::SynthBench(SynthBench { params, pairs: n.max(1), write_dir: bench_write, prefix }),
                     None => Action::Here(Local::Synth(SynthJob { params, out_dir, prefix, ext })),
@@ -404,6 +405,23 @@ fn check_analyse_flags(median_threshold: f64, min_std: f64, border: Option<f64>)
     at_least("--min-std", min_std, 0.0)?;
     if let Some(b) = border {
         at_least("--border", b, 0.0)?;
+    }
+    Ok(())
+}
+
+/// Bytes per pixel of one synthetic pair in memory: two f32 frames, the
+/// f64 (dx, dy) truth, two 16-bit encoded frames and scratch.
+const BYTES_PER_SYNTH_PIXEL: f64 = 48.0;
+
+/// Memory of the frames (one pair per worker thread with `--bench`) and
+/// the number of files `--bench-write` would write.
+fn check_synth_resources(width: usize, height: usize, bench: Option<usize>, writes: bool) -> Result<(), InputError> {
+    use crate::runtime::limits::{check_file_count, check_memory};
+    let workers = if bench.is_some() { rayon::current_num_threads() as f64 + 1.0 } else { 1.0 };
+    let bytes = width as f64 * height as f64 * BYTES_PER_SYNTH_PIXEL * workers;
+    check_memory(crate::error::COMMAND_LINE, "--width/--height", &format!("{workers} pair(s) of {width} x {height} px"), bytes)?;
+    if let (Some(n), true) = (bench, writes) {
+        check_file_count(crate::error::COMMAND_LINE, "--bench", 2.0 * n as f64)?;
     }
     Ok(())
 }
