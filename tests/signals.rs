@@ -74,7 +74,7 @@ fn interrupt(tag: &str, signal: &str) -> (Option<i32>, PathBuf) {
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(400));
-    let st = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+    let st = Command::new("sh").arg("-c").arg(format!("kill {signal} {}", child.id())).status().unwrap();
     assert!(st.success());
     let start = Instant::now();
     loop {
