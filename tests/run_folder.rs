@@ -1,4 +1,4 @@
-//! One run per folder (`docs/interface.md`, Output folder): report.json
+//! One run per folder (`docs/interface.md`, One run per folder): report.json
 //! written last and listing the run's files, a folder with another run's
 //! outputs refused without --force and cleared with it, an --out that is a
 //! file refused; runs started from a saved state (`--from-state`,

@@ -1,4 +1,4 @@
-//! The output folder of a run (`docs/interface.md`, Output folder): one run
+//! The output folder of a run (`docs/interface.md`, One run per folder): one run
 //! per folder. A run's outputs are `truth.h5`, `plots/`, one folder per
 //! instrument, the temporaries of unfinished atomic writes, and
 //! `report.json`, written last as the completion mark and listing every
