@@ -11,7 +11,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-cargo build --release --quiet
+# A first build compiles a few hundred crates (about 13 minutes on a fresh
+# 2-core machine); cargo prints each crate as it goes.
+echo "== building spoutlab (cargo build --release; a first build takes about 13 min on 2 cores)"
+SECONDS=0
+cargo build --release
+echo "== built in ${SECONDS} s"
 for case in cases/quickstart.toml cases/quickstart_round.toml; do
     echo "== spoutlab run $case $*"
     target/release/spoutlab run "$case" "$@"

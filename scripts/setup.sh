@@ -8,6 +8,8 @@ need=()
 dpkg -s libhdf5-dev >/dev/null 2>&1 || need+=(libhdf5-dev)
 dpkg -s pkg-config >/dev/null 2>&1 || need+=(pkg-config)
 command -v cc >/dev/null 2>&1 || need+=(build-essential)
+# The Python tests (.ci/run) make a virtual environment.
+python3 -c "import venv, ensurepip" >/dev/null 2>&1 || need+=(python3-venv python3-pip)
 if [[ "${1:-}" == "--peers" ]]; then
     command -v liggghts >/dev/null 2>&1 || need+=(liggghts)
 fi

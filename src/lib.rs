@@ -13,7 +13,8 @@
 //! - the simulation of a scene, its time loop and its recorder: [`sim`];
 //! - emulators (truth -> raw data), analyses (raw data -> measurement, also
 //!   on outside files) and scores: [`instruments`];
-//! - what the commands do: [`report`], [`run`], [`bench`], [`sweep`], [`cli`].
+//! - what the commands do: [`report`], [`glossary`], [`run`], [`bench`],
+//!   [`sweep`], [`cli`].
 
 /// A 3-vector of f64 (positions m, velocities m/s, forces N).
 pub type V3 = nalgebra::Vector3<f64>;
@@ -25,6 +26,7 @@ pub mod coupling;
 pub mod dem;
 pub mod error;
 pub mod gas;
+pub mod glossary;
 pub mod instruments;
 pub mod io;
 pub mod plot;

@@ -35,8 +35,9 @@ pub struct RunResult {
     pub dem: DemSystem,
 }
 
-/// Load the case with the CLI overrides applied.
-pub fn resolve_case(opts: &RunOptions) -> Result<Case> {
+/// The overrides a run applies, in order: `--set` as given, then `--seed`
+/// as `seed=S` and `--until` as `time.end_s=T`.
+pub fn overrides_of(opts: &RunOptions) -> Vec<String> {
     let mut overrides = opts.overrides.clone();
     if let Some(s) = opts.seed {
         overrides.push(format!("seed={s}"));
@@ -44,21 +45,53 @@ pub fn resolve_case(opts: &RunOptions) -> Result<Case> {
     if let Some(t) = opts.until {
         overrides.push(format!("time.end_s={t:e}"));
     }
-    Ok(load_case(&opts.case_path, &overrides)?)
+    overrides
+}
+
+/// Load the case with the CLI overrides applied.
+pub fn resolve_case(opts: &RunOptions) -> Result<Case> {
+    Ok(load_case(&opts.case_path, &overrides_of(opts))?)
 }
 
 pub fn run(opts: &RunOptions) -> Result<RunResult> {
+    let started = std::time::SystemTime::now();
     let case = resolve_case(opts)?;
     let threads = thread_count(opts.threads);
-    with_pool(threads, || run_case(opts, &case, threads))?
+    with_pool(threads, || run_case(opts, &case, threads, started))?
 }
 
-/// Progress on stderr: a bar on a terminal, a line every 10% otherwise.
+/// The report's header: what produced the run (`docs/interface.md`).
+fn new_report(opts: &RunOptions, case: &Case, threads: usize, started: std::time::SystemTime) -> Result<Report> {
+    Ok(Report {
+        case: case.name.clone(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        git_commit: crate::report::git_commit(),
+        started_at: crate::report::rfc3339_utc(started),
+        case_file: opts.case_path.display().to_string(),
+        overrides: overrides_of(opts),
+        resolved_case: serde_json::to_value(case)?,
+        threads,
+        seed: case.seed,
+        ..Default::default()
+    })
+}
+
+/// Progress on stderr: a bar on a terminal, otherwise (a log, a batch
+/// system) a line every 10% with the elapsed wall time and the ETA.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     next_line: f64,
     quiet: bool,
     end: f64,
+    started: Instant,
+}
+
+/// One non-terminal progress line at simulated time `t` of `end` (s) after
+/// `elapsed_s` of wall time; the ETA assumes the rate so far.
+fn progress_line(t: f64, end: f64, elapsed_s: f64) -> String {
+    let frac = (t / end).clamp(0.0, 1.0);
+    let eta = if frac > 0.0 { format!("{:.0} s", elapsed_s * (1.0 - frac) / frac) } else { "unknown".to_string() };
+    format!("progress: t = {t:.4} s of {end} s ({:.0}%), elapsed {elapsed_s:.0} s, eta {eta}", 100.0 * frac)
 }
 
 impl Progress {
@@ -71,7 +104,7 @@ impl Progress {
             );
             b
         });
-        Progress { bar, next_line: 0.1, quiet, end }
+        Progress { bar, next_line: 0.1, quiet, end, started: Instant::now() }
     }
 
     fn update(&mut self, t: f64) {
@@ -81,7 +114,7 @@ impl Progress {
             b.set_position((frac * 1000.0) as u64);
             b.set_message(format!("t = {t:.4} / {end} s"));
         } else if !self.quiet && frac + 1e-12 >= self.next_line {
-            eprintln!("progress: t = {t:.4} s of {end} s ({:.0}%)", 100.0 * frac);
+            eprintln!("{}", progress_line(t, end, self.started.elapsed().as_secs_f64()));
             self.next_line += 0.1;
         }
     }
@@ -93,7 +126,7 @@ impl Progress {
     }
 }
 
-fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult> {
+fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::SystemTime) -> Result<RunResult> {
     let t_wall = Instant::now();
     let path = &opts.case_path;
     let t0 = Instant::now();
@@ -102,7 +135,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     let setup_s = t0.elapsed().as_secs_f64();
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
     std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
-    let mut report = Report { case: case.name.clone(), version: env!("CARGO_PKG_VERSION").to_string(), threads, seed: case.seed, ..Default::default() };
+    let mut report = new_report(opts, case, threads, started)?;
     for w in warnings(case) {
         if !opts.quiet {
             eprintln!("warning: {}: {w}", path.display());
@@ -112,7 +145,8 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     report.add_stage("setup", setup_s);
 
     let truth_path = out_dir.join("truth.h5");
-    let mut recorder = Recorder::create(case.output.truth.then_some(truth_path.as_path()), &case.name, case.seed)?;
+    let resolved = serde_json::to_string_pretty(&report.resolved_case)?;
+    let mut recorder = Recorder::create(case.output.truth.then_some(truth_path.as_path()), &case.name, case.seed, &resolved)?;
     let mut progress = Progress::new(case.time.end_s, opts.quiet);
     let looped = {
         let mut observers: Vec<&mut dyn Observer> = insts.iter_mut().map(|i| i.as_mut() as &mut dyn Observer).collect();
@@ -172,6 +206,7 @@ fn finish_instruments(insts: &mut [Box<dyn Instrument>], out_dir: &Path, report:
         let metrics = inst.finish(&out_dir.join(&name), &out_dir.join("plots"))?;
         let dt_i = t_i.elapsed().as_secs_f64();
         let entry = report.instruments.entry(name.clone()).or_default();
+        entry.in_sample = inst.in_sample(&metrics);
         entry.metrics = metrics;
         entry.runtime_s += dt_i;
         report.add_stage(&name, dt_i);
@@ -193,5 +228,17 @@ fn dem_report(case: &Case, dem: &DemSystem, dem_s: f64) -> DemReport {
         bed_height_m: sim::bed_height(dem),
         pair_contacts: dem.pair_contacts(),
         wall_contacts: dem.stats.wall_contacts,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_lines_carry_elapsed_time_and_eta() {
+        // A quarter done after 30 s: 90 s to go at the same rate.
+        assert_eq!(progress_line(0.125, 0.5, 30.0), "progress: t = 0.1250 s of 0.5 s (25%), elapsed 30 s, eta 90 s");
+        assert!(progress_line(0.0, 0.5, 1.0).ends_with("eta unknown"));
     }
 }

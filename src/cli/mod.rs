@@ -38,7 +38,9 @@ enum Command {
     },
     /// Validate a case without running it; print derived quantities.
     Check {
+        /// Case file (TOML).
         case: PathBuf,
+        /// Override one case field by dotted path, as for `run`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -95,6 +97,9 @@ enum Command {
         #[command(subcommand)]
         what: SweepCommand,
     },
+    /// Print the metrics glossary (docs/metrics.md): every report.json
+    /// metric with its type, unit and definition, from the code.
+    Glossary,
 }
 
 /// `spoutlab pept`: the instrument's subcommands, then its sweep and bench.
@@ -177,6 +182,10 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Check { case, set } => check::check(&case, &set),
+        Command::Glossary => {
+            print!("{}", crate::glossary::markdown());
+            Ok(())
+        }
         Command::Bench { case, steps, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps),
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
@@ -226,7 +235,7 @@ fn print_run_summary(res: &crate::run::RunResult) {
         println!("  stage {k}: {v:.2} s");
     }
     for (name, ir) in &r.instruments {
-        let head = headline_metrics(&ir.metrics);
+        let head = headline_metrics(ir);
         println!("  instrument {name}: {} metrics in report.json, e.g. {}", ir.metrics.len(), head.join(", "));
     }
     println!("wrote:");
@@ -241,10 +250,12 @@ fn print_run_summary(res: &crate::run::RunResult) {
 
 /// Up to six scores of one instrument for the terminal summary: the
 /// metrics whose names say they compare against the truth (rms, error,
-/// correlation), in the report's (alphabetical) order.
-fn headline_metrics(metrics: &crate::report::Metrics) -> Vec<String> {
-    metrics
+/// correlation) and that are not in-sample, in the report's (alphabetical)
+/// order.
+fn headline_metrics(ir: &crate::report::InstrumentReport) -> Vec<String> {
+    ir.metrics
         .iter()
+        .filter(|(k, _)| !ir.in_sample.contains(k))
         .filter(|(k, _)| k.contains("rms") || k.contains("error") || k.contains("correlation"))
         .filter_map(|(k, v)| v.as_f64().map(|v| format!("{k} = {v:.4}")))
         .take(6)

@@ -26,6 +26,13 @@ pub trait Instrument: Observer {
     /// Write raw data and analysis results under `dir` (= run dir/<name>),
     /// plots under `plots`, and return the metrics for the report.
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics>;
+
+    /// The keys of `metrics` (as `finish` returned them) scored on the data
+    /// their parameters were fitted to: labelled in the report, never
+    /// headlines.
+    fn in_sample(&self, _metrics: &Metrics) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 /// Build every instrument the case lists, in name order.

@@ -3,7 +3,7 @@
 //! (kinetic energy, bed height [4.19]) written when the run ends.
 
 use super::{bed_height, Simulation};
-use crate::io::truth::{ParticleFields, TruthWriter};
+use crate::io::truth::{GasFields, GasGrid, ParticleFields, TruthWriter};
 use crate::sim::Flow;
 use anyhow::Result;
 use std::path::Path;
@@ -38,14 +38,16 @@ fn write_gas_snapshot(f: &mut Flow, t: &mut TruthWriter, time: f64) -> Result<()
         return Ok(());
     }
     let (eps, u, p) = f.fields();
-    t.write_gas(time, f.gas.grid.n, f.gas.grid.h, &eps, &u, &p)
+    let g = &f.gas.grid;
+    t.write_gas(time, &GasGrid { cells: g.n, h: g.h, lo: g.lo, blocked: &g.blocked }, &GasFields { eps: &eps, u: &u, p: &p })
 }
 
 impl Recorder {
-    /// Start recording into `path` (`None`: keep the series only).
-    pub fn create(path: Option<&Path>, case: &str, seed: u64) -> Result<Self> {
+    /// Start recording into `path` (`None`: keep the series only), storing
+    /// the resolved case (JSON text) inside.
+    pub fn create(path: Option<&Path>, case: &str, seed: u64, resolved_case: &str) -> Result<Self> {
         let truth = match path {
-            Some(p) => Some(TruthWriter::create(p, case, seed)?),
+            Some(p) => Some(TruthWriter::create(p, case, seed, resolved_case)?),
             None => None,
         };
         Ok(Recorder { truth, series: TimeSeries::default(), io_s: 0.0 })

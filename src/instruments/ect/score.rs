@@ -30,7 +30,7 @@ fn mean_finite(v: &[f64]) -> f64 {
 /// Scores of one sensor plane. eps_p is the solids volume fraction (-);
 /// "relative error" is |m - t| / |t| over the active pixels (Euclidean
 /// norms), "correlation" Pearson's coefficient over the active pixels.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, schemars::JsonSchema)]
 pub struct PlaneMetrics {
     /// Relative error of the time-mean eps_p map.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -73,7 +73,7 @@ pub struct PlaneMetrics {
     pub residual_percent: Option<f64>,
     /// Frames of the plane.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub frames: Option<f64>,
+    pub frames: Option<usize>,
 }
 
 /// Per-frame scores of one plane, for the run totals.
@@ -116,7 +116,7 @@ pub fn score_plane(measured: &[Vec<f64>], truth: &[Vec<f64>], residual: &[f64], 
         frame_correlation: finite(mean_finite(&fc)),
         frame_rms_error_eps_p: finite(mean_finite(&fr)),
         residual_percent: finite(mean_finite(residual)),
-        frames: finite(measured.len() as f64),
+        frames: Some(measured.len()),
     };
     (metrics, FrameScores { rms_error: fr, residual: residual.to_vec() })
 }
@@ -125,6 +125,18 @@ pub fn score_plane(measured: &[Vec<f64>], truth: &[Vec<f64>], residual: &[f64], 
 #[derive(Debug, Clone, Default)]
 pub struct Planes(pub Vec<(usize, PlaneMetrics)>);
 
+/// The per-plane keys are listed from [`PlaneMetrics`] with their prefix
+/// (`docs/metrics.md`); the flattened map itself adds no fixed key.
+impl schemars::JsonSchema for Planes {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Planes".into()
+    }
+
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({ "type": "object" })
+    }
+}
+
 impl Serialize for Planes {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         s.collect_map(self.0.iter().flat_map(|(k, p)| metrics_of(p).into_iter().map(move |(name, v)| (format!("plane{k}_{name}"), v))))
@@ -132,12 +144,12 @@ impl Serialize for Planes {
 }
 
 /// Metrics of the ECT instrument of a run.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, schemars::JsonSchema)]
 pub struct EctMetrics {
     /// Nodes of the field-model mesh.
-    pub mesh_nodes: f64,
-    /// 1 when S came from the calibration cache, 0 when it was computed.
-    pub s_from_cache: f64,
+    pub mesh_nodes: usize,
+    /// True when S came from the calibration cache, false when computed.
+    pub s_from_cache: bool,
     /// Wall time of one nonlinear forward solve (all excitations) per
     /// emulated frame, ms.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -192,8 +204,8 @@ impl EctMetrics {
             (!g.is_empty()).then(|| g.iter().sum::<f64>() / g.len() as f64)
         };
         EctMetrics {
-            mesh_nodes: mesh_nodes as f64,
-            s_from_cache: if s_from_cache { 1.0 } else { 0.0 },
+            mesh_nodes,
+            s_from_cache,
             forward_solve_ms_per_frame: (totals.solves > 0).then(|| 1e3 * totals.solve_s / totals.solves as f64),
             frames_per_s: (totals.recon_frames > 0 && totals.recon_s > 0.0).then(|| totals.recon_frames as f64 / totals.recon_s),
             frame_rms_error_eps_p: mean_of_finite(&totals.frames.rms_error),
@@ -221,8 +233,8 @@ mod tests {
         assert_eq!(p.mean_map_correlation, None);
         let m = EctMetrics::new(10, true, &Totals { solves: 2, solve_s: 0.5, recon_frames: 2, recon_s: 0.1, frames: f }, vec![(2, p)], 1.0);
         let j = metrics_of(&m);
-        assert_eq!(j["plane2_frames"], serde_json::json!(2.0));
-        assert_eq!(j["s_from_cache"], serde_json::json!(1.0));
+        assert_eq!(j["plane2_frames"], serde_json::json!(2));
+        assert_eq!(j["s_from_cache"], serde_json::json!(true));
         assert_eq!(j["residual_percent"], serde_json::json!(1.0));
         assert!(!j.contains_key("plane2_mean_map_correlation") && !j.contains_key("frames"));
         assert!((j["forward_solve_ms_per_frame"].as_f64().unwrap() - 250.0).abs() < 1e-9);

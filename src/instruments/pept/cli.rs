@@ -72,7 +72,8 @@ pub struct LocateArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Time unit of the file when its header does not say (t_ms / t_s); the `pept` library uses s.
-    #[arg(long, value_enum, default_value = "ms")]
+    /// `auto`: from the line rate, refused when both are plausible.
+    #[arg(long, value_enum, default_value = "auto")]
     pub time_unit: TimeUnit,
     /// Reject (valid = 0) locations with a larger error estimate, mm (default: 5 x the median).
     #[arg(long)]

@@ -28,13 +28,16 @@ pub enum TimeUnit {
     Ms,
     /// seconds (the `pept` library's convention)
     S,
+    /// LoR files: from the line rate ([`detect_lor_time_unit`]), refused
+    /// when ms and s are both plausible; other files: ms
+    Auto,
 }
 
 impl TimeUnit {
-    /// Seconds per file unit.
+    /// Seconds per file unit (`Auto` unresolved counts as ms).
     pub fn to_s(self) -> f64 {
         match self {
-            TimeUnit::Ms => 1e-3,
+            TimeUnit::Ms | TimeUnit::Auto => 1e-3,
             TimeUnit::S => 1.0,
         }
     }
@@ -42,17 +45,61 @@ impl TimeUnit {
     /// Name of the time column of a LoR file in this unit.
     pub fn column(self) -> &'static str {
         match self {
-            TimeUnit::Ms => "t_ms",
+            TimeUnit::Ms | TimeUnit::Auto => "t_ms",
             TimeUnit::S => "t_s",
         }
     }
+}
+
+/// Line rates a PEPT camera records, lines/s: from a weak source on an old
+/// camera to a modular camera's highest.
+pub const PLAUSIBLE_LOR_RATE_PER_S: [f64; 2] = [200.0, 2.0e6];
+
+/// The time unit of headerless LoR times `t` (file units, not decreasing)
+/// from the line rate each unit implies: the one unit whose rate is in
+/// [`PLAUSIBLE_LOR_RATE_PER_S`], else `None` (both or neither: ambiguous).
+/// The two rates differ by 1000, so rates of 2e5-2e6 lines/s in ms (or
+/// 200-2000 lines/s in s) are ambiguous.
+pub fn detect_lor_time_unit(t: &[f64]) -> Option<TimeUnit> {
+    let span = t.last()? - t.first()?;
+    if !(span > 0.0) || t.len() < 2 {
+        return None;
+    }
+    let plausible = |rate: f64| rate >= PLAUSIBLE_LOR_RATE_PER_S[0] && rate <= PLAUSIBLE_LOR_RATE_PER_S[1];
+    let per_unit = (t.len() - 1) as f64 / span;
+    match (plausible(per_unit * 1e3), plausible(per_unit)) {
+        (true, false) => Some(TimeUnit::Ms),
+        (false, true) => Some(TimeUnit::S),
+        _ => None,
+    }
+}
+
+/// The unit of a LoR file's times: the header's, else the one asked for,
+/// else (`Auto`) detected from the rate, or an error saying how to choose.
+fn lor_time_unit(path: &Path, header: &[String], unit: TimeUnit, times: &[f64]) -> Result<TimeUnit, InputError> {
+    let named = header_time_unit(header, TimeUnit::Auto);
+    if named != TimeUnit::Auto {
+        return Ok(named);
+    }
+    if unit != TimeUnit::Auto {
+        return Ok(unit);
+    }
+    detect_lor_time_unit(times).ok_or_else(|| {
+        let per_unit = (times.len().max(2) - 1) as f64 / (times.last().unwrap_or(&0.0) - times.first().unwrap_or(&0.0));
+        InputError::new(
+            path,
+            "time unit",
+            format!("cannot tell ms from s: {:.3e} lines/s if ms, {:.3e} if s; give --time-unit ms|s or a t_ms / t_s header", per_unit * 1e3, per_unit),
+        )
+    })
 }
 
 /// How every PEPT table is read: comma or white-space separated, header
 /// detected (a first line that is not all numbers).
 pub const READ_SPEC: ReadSpec = ReadSpec::new(Delimiter::Auto, Header::Detect);
 
-/// Time unit named by a header's first column (`t_ms`, `t_s`), else `default`.
+/// Time unit named by a header's first column (`t_ms`, `t_s`), else
+/// `default` (which may be `Auto`).
 pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
     match header.first().map(|s| s.to_ascii_lowercase()) {
         Some(h) if h == "t_ms" || h == "time_ms" => TimeUnit::Ms,
@@ -62,7 +109,8 @@ pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
 }
 
 /// Read a LoR file. The time unit comes from the header (`t_ms` / `t_s`)
-/// when it names one, else `unit`. Every row has exactly 7 finite numbers;
+/// when it names one, else `unit`, detected from the line rate when that
+/// is `Auto` (an error when ambiguous). Every row has exactly 7 finite numbers;
 /// times must not decrease; the two hits of a line must differ. Errors name
 /// the line and column.
 pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
@@ -93,7 +141,8 @@ pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
     if out.is_empty() {
         return Err(InputError::new(path, "", "no lines of response in the file"));
     }
-    let ts = header_time_unit(&header, unit).to_s();
+    let times: Vec<f64> = out.iter().map(|l| l.t).collect();
+    let ts = lor_time_unit(path, &header, unit, &times)?.to_s();
     for l in out.iter_mut() {
         l.t *= ts;
     }
@@ -122,6 +171,31 @@ pub fn write_lors_headed(path: &Path, lors: &[Lor], time_column: &str) -> Result
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn headerless_time_units_follow_the_line_rate_or_are_refused() {
+        // 10,000 lines/s: 0.1 ms apart in ms (1e7/s if read as s), 1e-4 s
+        // apart in s (10/s if read as ms).
+        let ms: Vec<f64> = (0..50).map(|k| 0.1 * k as f64 + 3.7).collect();
+        let s: Vec<f64> = ms.iter().map(|t| t * 1e-3).collect();
+        assert_eq!(detect_lor_time_unit(&ms), Some(TimeUnit::Ms));
+        assert_eq!(detect_lor_time_unit(&s), Some(TimeUnit::S));
+        // 1,000 lines/s in s is also 1e6 lines/s in ms: ambiguous.
+        let slow: Vec<f64> = (0..50).map(|k| 1e-3 * k as f64).collect();
+        assert_eq!(detect_lor_time_unit(&slow), None);
+        assert_eq!(detect_lor_time_unit(&[1.0, 1.0]), None);
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("l.csv");
+        let text: String = s.iter().map(|t| format!("{t:.7},1,-300,2,3,300,4\n")).collect();
+        std::fs::write(&p, &text).unwrap();
+        let l = read_lors(&p, TimeUnit::Auto).unwrap();
+        assert!((l[49].t - s[49]).abs() < 1e-12, "seconds detected: {}", l[49].t);
+        assert!((read_lors(&p, TimeUnit::Ms).unwrap()[49].t - s[49] * 1e-3).abs() < 1e-15, "an explicit unit wins");
+        let text: String = slow.iter().map(|t| format!("{t:.4},1,-300,2,3,300,4\n")).collect();
+        std::fs::write(&p, &text).unwrap();
+        let e = read_lors(&p, TimeUnit::Auto).unwrap_err().to_string();
+        assert!(e.contains(": time unit: cannot tell ms from s"), "{e}");
+    }
 
     #[test]
     fn header_names_the_unit_and_errors_name_line_and_column() {

@@ -14,7 +14,7 @@ use crate::io::atomic::write_atomic;
 use crate::io::table::{fmt::Fixed, TableWriter};
 use crate::score::{error_stats, ErrorStats};
 use anyhow::Result;
-use serde::{Serialize, Serializer};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Location error against the truth, mm.
@@ -252,14 +252,8 @@ pub fn score_file(job: &ScoreJob) -> Result<LocationScore> {
     Ok(sc)
 }
 
-/// Counts are serialised as floating-point numbers, as every metric of
-/// `report.json` is.
-fn count<S: Serializer>(v: &usize, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_f64(*v as f64)
-}
-
 /// The metrics of `[instruments.pept]` in `report.json` (`instruments.pept.metrics`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PeptMetrics {
     #[serde(flatten)]
     pub emulation: EmulationMetrics,
@@ -274,21 +268,18 @@ pub struct PeptMetrics {
 }
 
 /// The metrics of a run that recorded fewer than two tracer samples.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct NothingRecorded {
     /// Recorded lines of response (0).
-    #[serde(serialize_with = "count")]
     pub lors: usize,
 }
 
 /// What the emulator produced.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct EmulationMetrics {
     /// Recorded lines of response.
-    #[serde(serialize_with = "count")]
     pub lors: usize,
     /// 18F decays generated (before acceptance).
-    #[serde(serialize_with = "count")]
     pub decays: usize,
     /// Recorded lines per second of measurement, 1/s.
     pub lor_rate_per_s: f64,
@@ -297,7 +288,6 @@ pub struct EmulationMetrics {
     /// Duration of the chained measurement, s.
     pub measurement_s: f64,
     /// Chained tracer trajectories.
-    #[serde(serialize_with = "count")]
     pub segments: usize,
     /// Wall time of the emulator, s.
     pub emulate_s: f64,
@@ -320,17 +310,15 @@ impl EmulationMetrics {
 }
 
 /// How the Birmingham method ran.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct LocateMetrics {
     /// Wall time of the location (excluding line preparation and I/O), s.
     pub locate_s: f64,
     /// Locations (one per sample of lines).
-    #[serde(serialize_with = "count")]
     pub locations: usize,
     /// Locations per second of `locate_s`, 1/s.
     pub locations_per_s: f64,
     /// Locations flagged valid.
-    #[serde(serialize_with = "count")]
     pub locations_valid: usize,
     /// f_opt the locations used (the fixed value, or the automatic choice).
     pub fopt_used: f64,
@@ -354,22 +342,27 @@ impl LocateMetrics {
 }
 
 /// Location error of the valid locations against the true trajectory ([`LocationScore`]).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct LocationMetrics {
-    /// Mean of (located - true) per axis, mm.
+    /// Mean of (located - true) along x, mm.
     pub location_bias_x_mm: f64,
+    /// Mean of (located - true) along y, mm.
     pub location_bias_y_mm: f64,
+    /// Mean of (located - true) along z, mm.
     pub location_bias_z_mm: f64,
-    /// RMS of (located - true) per axis, mm.
+    /// RMS of (located - true) along x, mm.
     pub location_rms_x_mm: f64,
+    /// RMS of (located - true) along y, mm.
     pub location_rms_y_mm: f64,
+    /// RMS of (located - true) along z, mm.
     pub location_rms_z_mm: f64,
-    /// RMS, median and 95th percentile of the 3-D distance, mm.
+    /// RMS of the 3-D distance |located - true|, mm.
     pub location_rms_3d_mm: f64,
+    /// Median of the 3-D distance, mm.
     pub location_median_3d_mm: f64,
+    /// 95th percentile of the 3-D distance, mm.
     pub location_p95_3d_mm: f64,
     /// Locations scored.
-    #[serde(serialize_with = "count")]
     pub location_scored: usize,
 }
 
@@ -391,20 +384,17 @@ impl From<&LocationScore> for LocationMetrics {
 }
 
 /// The track and its regression velocities against the truth ([`VelocityScore`]).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct TrackMetrics {
     /// Velocity samples scored.
-    #[serde(serialize_with = "count")]
     pub velocity_samples: usize,
     /// RMS of |v - v_true|, mm/s.
     pub velocity_rms_3d_mm_s: f64,
     /// Mean measured speed over mean true speed, minus 1.
     pub velocity_mean_speed_rel_error: f64,
     /// Locations removed at field-of-view exits/returns and chained-trajectory joins.
-    #[serde(serialize_with = "count")]
     pub track_removed_fov: usize,
     /// Field-of-view exits detected.
-    #[serde(serialize_with = "count")]
     pub track_exits: usize,
 }
 
@@ -422,14 +412,17 @@ impl TrackMetrics {
 
 /// Velocity maps against the all-particle Eulerian truth ([`MapScore`],
 /// cells with at least [`MAP_MIN_SAMPLES`] PEPT samples).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct MapMetrics {
-    /// Relative error and coverage of the (x, z) map.
+    /// Relative error |m - t| / |t| of the (x, z) velocity map over the
+    /// cells both maps cover (-).
     pub map_xz_rel_error: f64,
+    /// Fraction of the truth's (x, z) cells the PEPT map covers (-).
     pub map_xz_coverage: f64,
-    /// The same for the (r, z) map (round columns only).
+    /// Relative error of the (r, z) map (round columns only, -).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub map_rz_rel_error: Option<f64>,
+    /// Coverage of the (r, z) map (round columns only, -).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub map_rz_coverage: Option<f64>,
 }
@@ -467,7 +460,7 @@ mod tests {
         };
         let v = crate::report::metrics_of(&m);
         assert_eq!(v.len(), 29);
-        assert_eq!(v["lors"], serde_json::json!(10.0));
+        assert_eq!(v["lors"], serde_json::json!(10));
         assert_eq!(v["location_rms_3d_mm"], serde_json::json!(0.4));
         assert_eq!(v["velocity_mean_speed_rel_error"], serde_json::Value::Null);
         assert!(!v.contains_key("map_rz_rel_error") && !v.contains_key("good_fraction_estimated"));

@@ -87,7 +87,7 @@ pub fn synth(job: &SynthJob) -> Result<SynthSummary> {
     let with = |suffix: &str| job.out.with_file_name(format!("{name}_{suffix}"));
     let files = [with("lors.csv"), with("truth.csv"), with("kind.csv"), with("meta.json")];
     match job.time_unit {
-        TimeUnit::Ms => write_lors_headed(&files[0], &em.lors, TimeUnit::Ms.column())?,
+        TimeUnit::Ms | TimeUnit::Auto => write_lors_headed(&files[0], &em.lors, TimeUnit::Ms.column())?,
         TimeUnit::S => {
             // the writer prints t x 1e3: times scaled by 1e-3 come out in s
             let in_s: Vec<Lor> = em.lors.iter().map(|l| Lor { t: l.t * 1e-3, ..*l }).collect();

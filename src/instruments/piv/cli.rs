@@ -182,33 +182,40 @@ pub enum Command {
         /// shift | rotate | jet | ballistic.
         #[arg(long, default_value = "shift")]
         motion: String,
-        /// shift: displacement, px per pair (image axes, y down).
+        /// shift: horizontal displacement, px per pair (image x, right).
         #[arg(long, default_value_t = 2.3)]
         dx: f64,
+        /// shift: vertical displacement, px per pair (image y, down).
         #[arg(long, default_value_t = -1.6)]
         dy: f64,
-        /// rotate: angle per pair, degrees, about (cx, cy) px (default image centre).
+        /// rotate: angle per pair, degrees, about (cx, cy).
         #[arg(long, default_value_t = 0.5)]
         angle_deg: f64,
+        /// rotate: centre x, px (default: the image centre).
         #[arg(long)]
         cx: Option<f64>,
+        /// rotate: centre y, px (default: the image centre).
         #[arg(long)]
         cy: Option<f64>,
-        /// jet: peak upward displacement (px), centre column (px), e-fold half-width (px).
+        /// jet: peak upward displacement, px per pair.
         #[arg(long, default_value_t = 10.0)]
         amp: f64,
+        /// jet: centre column of the jet, px.
         #[arg(long, default_value_t = 262.0)]
         xc: f64,
+        /// jet: e-fold half-width, px.
         #[arg(long, default_value_t = 30.0)]
         width: f64,
         /// Case overrides, as for `spoutlab run` (e.g. 'instruments.piv.window=64').
-        #[arg(long = "set")]
+        #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Output folder (piv/, plots/, report.json).
         #[arg(long)]
         out: PathBuf,
     },
     /// Error-versus-run-time sweep over final window and passes on synthetic pairs.
     Sweep {
+        /// Output folder (piv_sweep.csv, piv_sweep.png).
         #[arg(long, default_value = "runs/piv_sweep")]
         out: PathBuf,
         /// Fewer cases (smoke test).

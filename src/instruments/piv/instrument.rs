@@ -403,6 +403,10 @@ impl Instrument for PivEmulator {
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics> {
         Ok(crate::report::metrics_of(&self.finish_pairs(dir, plots)?))
     }
+
+    fn in_sample(&self, metrics: &Metrics) -> Vec<String> {
+        super::score::in_sample_keys(metrics)
+    }
 }
 
 /// One row of ia_truth.csv (docs/piv.md, "Files"); empty fields where an

@@ -8,7 +8,7 @@ use super::image::TruthField;
 use super::truth::IaTruth;
 use super::vectors::VectorField;
 use crate::score::{correlation, error_stats, valid_fraction};
-use serde::{Serialize, Serializer};
+use serde::Serialize;
 
 /// Errors of measured against true displacements (px unless said).
 #[derive(Debug, Clone, Copy, Serialize, Default)]
@@ -178,22 +178,24 @@ impl RunSamples {
     }
 }
 
-/// A count written as a number like the other metrics (`4.0`).
-fn count<S: Serializer>(n: &usize, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_f64(*n as f64)
-}
-
-/// A flag written as 1.0 (true) or 0.0.
-fn flag<S: Serializer>(b: &bool, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_f64(*b as u8 as f64)
+/// The metrics of a PIV report scored in-sample: the adjusted B is fitted
+/// to minimise the bed-mass error on the same frames (so that error is zero
+/// by construction), and a self-calibrated A, B [3.3] are fitted on the
+/// run's own truth, which makes every eps_3D and flux score in-sample.
+pub fn in_sample_keys(m: &crate::report::Metrics) -> Vec<String> {
+    let mut keys = vec!["dia_b_adjusted", "dia_bed_mass_error"];
+    if m.get("dia_self_calibrated").and_then(|v| v.as_bool()) == Some(true) {
+        keys.extend(["dia_a", "dia_b", "dia_eps3d_rms", "dia_eps3d_bias", "dia_eps3d_correlation", "dia_bed_mass_error_calibrated_b"]);
+        keys.extend(["flux_rms_m_s", "flux_bias_m_s", "flux_correlation"]);
+    }
+    keys.into_iter().filter(|k| m.contains_key(*k)).map(str::to_string).collect()
 }
 
 /// The metrics of a run's PIV/DIA instrument (report.json,
 /// `instruments.piv.metrics`).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PivMetrics {
     /// Frame pairs recorded.
-    #[serde(serialize_with = "count")]
     pub pairs: usize,
     /// Absent when no pair was recorded.
     #[serde(flatten)]
@@ -201,7 +203,7 @@ pub struct PivMetrics {
 }
 
 /// The scores of the recorded pairs.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct PairMetrics {
     #[serde(flatten)]
     pub vectors: VectorMetrics,
@@ -214,28 +216,31 @@ pub struct PairMetrics {
 }
 
 /// PIV displacements against the visible truth (all pairs pooled).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct VectorMetrics {
     /// Mean frame separation dt of the pairs, s.
     pub frame_separation_s: f64,
     /// Vectors of all pairs.
-    #[serde(serialize_with = "count")]
     pub piv_vectors: usize,
     /// RMS of |PIV - visible truth| over the IAs with a visible bead, px.
     pub piv_rms_px: f64,
-    /// RMS error of the u (x, right) and v (image y, down) components, px.
+    /// RMS error of the u (x, right) component, px.
     pub piv_rms_u_px: f64,
+    /// RMS error of the v (image y, down) component, px.
     pub piv_rms_v_px: f64,
-    /// Mean error of u and v, px.
+    /// Mean error of u, px.
     pub piv_bias_u_px: f64,
+    /// Mean error of v (image y, down), px.
     pub piv_bias_v_px: f64,
     /// `piv_rms_px` as a velocity [3.1] v = s / (M dt), m/s.
     pub piv_rms_m_s: f64,
-    /// The biases as velocities, m/s (v in image axes: positive down).
+    /// `piv_bias_u_px` as a velocity, m/s.
     pub piv_bias_u_m_s: f64,
+    /// `piv_bias_v_px` as a velocity, m/s (image axes: positive down).
     pub piv_bias_v_m_s: f64,
-    /// Fraction of the scored vectors within 0.1 px and 0.5 px of the truth.
+    /// Fraction of the scored vectors within 0.1 px of the truth.
     pub piv_frac_within_0p1px: f64,
+    /// Fraction of the scored vectors within 0.5 px of the truth.
     pub piv_frac_within_0p5px: f64,
     /// Fraction of the scored vectors measured and accepted.
     pub piv_valid_fraction: f64,
@@ -280,14 +285,15 @@ impl VectorMetrics {
 
 /// Wall bias: what the camera sees at the front wall (the visible truth)
 /// against the motion of all beads of the IA's column (the bulk truth).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct WallBiasMetrics {
-    /// RMS of |visible - bulk|, m/s and px.
+    /// RMS of |visible - bulk|, m/s.
     pub wall_bias_rms_m_s: f64,
+    /// RMS of |visible - bulk|, px.
     pub wall_bias_rms_px: f64,
-    /// Mean visible - bulk of the horizontal (u) and vertical (w, up)
-    /// velocity, m/s.
+    /// Mean visible - bulk of the horizontal (u) velocity, m/s.
     pub wall_bias_mean_u_m_s: f64,
+    /// Mean visible - bulk of the vertical (w, up) velocity, m/s.
     pub wall_bias_mean_w_m_s: f64,
 }
 
@@ -305,26 +311,33 @@ impl WallBiasMetrics {
 }
 
 /// DIA: the 2D-to-3D conversion [3.2]-[3.3] and the bed-mass B [3.4]-[3.5].
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct DiaMetrics {
-    /// A and B of [3.3] used for eps_3D (calibration file or fitted on the run).
+    /// A of [3.3] used for eps_3D (calibration file, or fitted on the run:
+    /// in-sample then).
     pub dia_a: f64,
+    /// B of [3.3] used for eps_3D (calibration file, or fitted on the run:
+    /// in-sample then).
     pub dia_b: f64,
-    /// 1 when A, B were fitted on this run's own truth, 0 from a file.
-    #[serde(serialize_with = "flag")]
+    /// True when A, B were fitted on this run's own truth (every eps_3D and
+    /// flux score is then in-sample), false when read from a file.
     pub dia_self_calibrated: bool,
-    /// RMS and mean of eps_3D(DIA, A, B) - eps_3D(true) over the IAs of all
-    /// pairs (volume fractions, dimensionless), and their correlation.
+    /// RMS of eps_3D(DIA, A, B) - eps_3D(true) over the IAs of all pairs
+    /// (volume fraction, -).
     pub dia_eps3d_rms: f64,
+    /// Mean of eps_3D(DIA, A, B) - eps_3D(true) over the IAs of all pairs (-).
     pub dia_eps3d_bias: f64,
+    /// Correlation of eps_3D(DIA, A, B) with eps_3D(true) over the IAs (-).
     pub dia_eps3d_correlation: f64,
     /// Mass of the beads whose centres lie in the region the IAs cover
     /// (frame A, mean over the pairs), kg: the "weighed" bed mass of [3.5].
     pub dia_bed_mass_real_kg: f64,
     /// Bed-mass error E = |m_real - m_calc| / m_real [3.5] with B.
     pub dia_bed_mass_error_calibrated_b: f64,
-    /// B minimising E with A fixed [3.4]-[3.5], and E there.
+    /// In-sample: B minimising E with A fixed [3.4]-[3.5] on the run's frames.
     pub dia_b_adjusted: f64,
+    /// In-sample: E [3.5] at `dia_b_adjusted` (zero by construction when B
+    /// can match the mass; a check of the fit, not a score).
     pub dia_bed_mass_error: f64,
 }
 
@@ -360,11 +373,13 @@ impl DiaMetrics {
 
 /// Time-averaged vertical solids flux [3.6] per IA, PIV + DIA against the
 /// bulk truth times the true eps_3D.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
 pub struct FluxMetrics {
-    /// RMS and mean of flux(measured) - flux(true), m/s, and their correlation.
+    /// RMS of flux(measured) - flux(true) over the IAs, m/s.
     pub flux_rms_m_s: f64,
+    /// Mean of flux(measured) - flux(true) over the IAs, m/s.
     pub flux_bias_m_s: f64,
+    /// Correlation of the measured with the true flux over the IAs (-).
     pub flux_correlation: f64,
 }
 
@@ -399,11 +414,11 @@ mod tests {
     }
 
     #[test]
-    fn metrics_serialise_flat_with_counts_as_numbers() {
+    fn metrics_serialise_flat_with_typed_counts_and_flags() {
         let m = PivMetrics { pairs: 0, scores: None };
         let j = crate::report::metrics_of(&m);
         assert_eq!(j.len(), 1);
-        assert_eq!(j["pairs"], serde_json::json!(0.0));
+        assert_eq!(j["pairs"], serde_json::json!(0));
         let s = RunSamples::default();
         let scores = PairMetrics {
             vectors: VectorMetrics::new(&s, 1e-3, 1e4),
@@ -413,7 +428,13 @@ mod tests {
         };
         let j = crate::report::metrics_of(&PivMetrics { pairs: 2, scores: Some(scores) });
         assert_eq!(j.len(), 35, "every metric is one flat key");
-        assert_eq!(j["dia_self_calibrated"], serde_json::json!(1.0));
-        assert_eq!(j["piv_vectors"], serde_json::json!(0.0));
+        assert_eq!(j["dia_self_calibrated"], serde_json::json!(true));
+        assert_eq!(j["piv_vectors"], serde_json::json!(0));
+        let ins = in_sample_keys(&j);
+        assert_eq!(ins.len(), 11, "a self-calibrated run: A, B, eps_3D, mass and flux scores are in-sample");
+        assert!(ins.iter().all(|k| j.contains_key(k)));
+        let mut from_file = j.clone();
+        from_file.insert("dia_self_calibrated".into(), serde_json::json!(false));
+        assert_eq!(in_sample_keys(&from_file), ["dia_b_adjusted", "dia_bed_mass_error"]);
     }
 }
