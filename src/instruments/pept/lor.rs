@@ -65,7 +65,7 @@ pub fn detect_lor_time_unit(t: &[f64]) -> Option<TimeUnit> {
     if !(span > 0.0) || t.len() < 2 {
         return None;
     }
-    let plausible = |rate: f64| rate >= PLAUSIBLE_LOR_RATE_PER_S[0] && rate <= PLAUSIBLE_LOR_RATE_PER_S[1];
+    let plausible = |rate: f64| (PLAUSIBLE_LOR_RATE_PER_S[0]..=PLAUSIBLE_LOR_RATE_PER_S[1]).contains(&rate);
     let per_unit = (t.len() - 1) as f64 / span;
     match (plausible(per_unit * 1e3), plausible(per_unit)) {
         (true, false) => Some(TimeUnit::Ms),
