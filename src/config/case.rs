@@ -34,6 +34,9 @@ pub struct Case {
     /// Gas phase and two-way coupling (`docs/model.md`, Gas phase, Coupling, Flow step); absent = pure DEM.
     #[serde(default)]
     pub gas: Option<super::gas::GasCase>,
+    /// On-line bed analysis (`docs/scenes.md`, Analysis); absent = none.
+    #[serde(default)]
+    pub analysis: Option<super::analysis::AnalysisCase>,
     /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
     /// instrument (see `crate::instruments`).
     #[serde(default)]

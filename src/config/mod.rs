@@ -3,6 +3,7 @@
 //! knows the physics: what needs a contact law, a grid or a kernel is checked
 //! by that module when the scene is built (`sim::Scene::build`).
 
+pub mod analysis;
 pub mod case;
 pub mod gas;
 pub mod load;
