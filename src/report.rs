@@ -38,6 +38,9 @@ pub struct Report {
     /// for a pure-DEM scene.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gas: Option<GasReport>,
+    /// The on-line bed analysis (`[analysis]`); absent when the case has none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub analysis: Option<crate::sim::analysis::AnalysisReport>,
     /// Warnings the run printed (too few steps per contact, ...).
     pub warnings: Vec<String>,
 }

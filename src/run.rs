@@ -136,6 +136,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize) -> Result<RunResult>
     if let Some(f) = sim.flow.as_mut() {
         report.gas = Some(f.finish_report());
     }
+    report.analysis = sim.analysis.as_ref().map(|a| a.report());
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
     finish_instruments(&mut insts, &out_dir, &mut report)?;

@@ -8,10 +8,14 @@
 //!   emulators) at their own sample times.
 //! - [`plots`] draws the run's own figures.
 
+pub mod analysis;
+pub mod analysis_truth;
+pub mod cell_average;
 pub mod driver;
 pub mod flow;
 pub mod plots;
 pub mod recorder;
+pub mod spectrum;
 pub mod stages;
 pub mod state;
 
@@ -48,6 +52,8 @@ pub struct Simulation {
     pub dem: DemSystem,
     /// The gas phase and its coupling; `None` for a pure-DEM scene.
     pub flow: Option<Flow>,
+    /// The on-line bed analysis of `[analysis]`; `None` when the case has none.
+    pub analysis: Option<analysis::Analysis>,
 }
 
 impl Simulation {
@@ -59,7 +65,12 @@ impl Simulation {
             Some(g) => Some(Flow::build(path, case, g, &dem)?),
             None => None,
         };
-        Ok(Simulation { dem, flow })
+        let k = flow.as_ref().map_or(1, |f| f.substeps);
+        let analysis = match &case.analysis {
+            Some(a) => Some(analysis::Analysis::build(path, case, a, flow.as_ref().map(|f| &f.gas), k)?),
+            None => None,
+        };
+        Ok(Simulation { dem, flow, analysis })
     }
 
     /// Simulated time, s.
@@ -80,11 +91,17 @@ impl Simulation {
                 while q < steps {
                     f.flow_step(&mut self.dem)?;
                     q += f.substeps;
+                    if let Some(a) = self.analysis.as_mut() {
+                        a.after_step(&self.dem, Some(&f.gas));
+                    }
                 }
             }
             None => {
                 for _ in 0..steps {
                     self.dem.step()?;
+                    if let Some(a) = self.analysis.as_mut() {
+                        a.after_step(&self.dem, None);
+                    }
                 }
             }
         }

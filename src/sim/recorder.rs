@@ -83,6 +83,9 @@ impl Recorder {
             t.write_series("pressure_time_s", &f.dp_t, "s")?;
             t.write_series("pressure_drop_pa", &f.dp, "Pa")?;
         }
+        if let Some(a) = &sim.analysis {
+            super::analysis_truth::write(a, t.file())?;
+        }
         t.finish()
     }
 
