@@ -44,7 +44,7 @@ pub fn power_spectrum(x: &[f64], rate_hz: f64) -> Spectrum {
     let psd = (0..=half)
         .map(|k| {
             let s = buf[k].norm_sqr() * norm;
-            if k == 0 || (n % 2 == 0 && k == half) {
+            if k == 0 || (n.is_multiple_of(2) && k == half) {
                 s
             } else {
                 2.0 * s
