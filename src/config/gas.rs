@@ -92,6 +92,46 @@ pub struct GasCase {
     /// Write eps_f, u_f, p fields into truth.h5 at each particle snapshot.
     #[serde(default = "yes")]
     pub write_fields: bool,
+    /// A windbox below the plate feeding every opening (`docs/scenes.md`,
+    /// Windbox); absent = the plate velocities are prescribed.
+    pub windbox: Option<Windbox>,
+}
+
+/// `[gas.windbox]`: a plenum of uniform pressure below the plate, fed with a
+/// constant mass flow; each plate face passes the orifice flow of its
+/// opening, m = phi C_d A sqrt(2 rho |p_wb - p_cell|) (upstream density, sign
+/// of the difference), so the openings share the feed through the windbox
+/// pressure, solved implicitly with the bed every flow step.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Windbox {
+    /// Depth of the plenum below the plate, m (volume = open bottom area x depth).
+    pub height_m: f64,
+    /// Volume flow fed into the windbox at the outlet density, m^3/s; default
+    /// the flow the plate's velocities give (sum of u A over inlets and background).
+    pub feed_m3_s: Option<f64>,
+    /// Discharge coefficient C_d of every opening.
+    #[serde(default = "default_cd")]
+    pub discharge_coefficient: f64,
+    /// Open area fraction phi of the perforated plate outside every inlet
+    /// (0 = a closed plate: only the inlets are fed).
+    #[serde(default)]
+    pub background_open_fraction: f64,
+    /// Closed sections of the plate (e.g. a blocked spout).
+    #[serde(default)]
+    pub blocked: Vec<PlateSection>,
+    /// Response time tau of the opening flows, s (the gas inertia in the
+    /// holes; 0 = instantaneous, which oscillates against the bed above).
+    #[serde(default = "default_response")]
+    pub response_time_s: f64,
+}
+
+/// An (x, y) rectangle on the plate, m.
+#[derive(Debug, Clone, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlateSection {
+    pub min_m: [f64; 2],
+    pub max_m: [f64; 2],
 }
 
 /// One section of the bottom plate with its own inflow.
@@ -106,6 +146,9 @@ pub struct Inlet {
     pub max_m: [f64; 2],
     /// Superficial velocity, m/s (upwards).
     pub velocity_m_s: f64,
+    /// Open area fraction of this section of the plate (with a windbox).
+    #[serde(default = "one")]
+    pub open_fraction: f64,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
@@ -174,6 +217,15 @@ fn default_max_iter() -> usize {
 }
 fn default_probe() -> f64 {
     0.004
+}
+fn default_response() -> f64 {
+    2.0e-3
+}
+fn default_cd() -> f64 {
+    0.6
+}
+fn one() -> f64 {
+    1.0
 }
 fn yes() -> bool {
     true

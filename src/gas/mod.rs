@@ -4,7 +4,8 @@
 //! boundary sections and blocked cells, [`solver`] one flow step,
 //! [`stencil`] the pressure matrix, [`pressure`] its solvers,
 //! [`multigrid`] the multigrid preconditioner and [`build`] the gas stage of
-//! a case with the checks that need the grid.
+//! a case with the checks that need the grid; [`windbox`] the plenum below
+//! the plate that feeds its openings.
 
 pub mod build;
 pub mod grid;
@@ -12,6 +13,7 @@ pub mod multigrid;
 pub mod pressure;
 pub mod solver;
 pub mod stencil;
+pub mod windbox;
 
 pub use solver::GasSystem;
 

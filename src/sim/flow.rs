@@ -49,6 +49,9 @@ pub struct GasReport {
     pub cpu_gas_s: f64,
     pub cpu_coupling_s: f64,
     pub cpu_dem_s: f64,
+    /// The windbox (`[gas.windbox]`): pressure and split of the gas.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub windbox: Option<crate::gas::windbox::WindboxReport>,
 }
 
 /// The solver's name as written in the case file ("mgpcg_rb", ...).
@@ -72,6 +75,8 @@ pub struct Flow {
     pub dp_t: Vec<f64>,
     pub dp: Vec<f64>,
     pub dp_heights: [f64; 2],
+    /// The windbox feeding the plate (`[gas.windbox]`).
+    pub windbox: Option<crate::gas::windbox::Windbox>,
     dp_every: u64,
     iter_sum: u64,
     resid_sum: f64,
@@ -95,6 +100,7 @@ impl Flow {
         s.write_fields = g.write_fields;
         s.report.pressure_solver = solver_name(g.pressure_solver);
         s.map_porosity(dem);
+        s.windbox = crate::gas::windbox::Windbox::build(path, g, &s.gas)?;
         // Start from the mapped bed (no d(eps)/dt transient in the first step).
         let eps: Vec<f64> = s.gas.eps.clone();
         s.gas.eps_old.copy_from_slice(&eps);
@@ -127,6 +133,7 @@ impl Flow {
             dp_t: Vec::new(),
             dp: Vec::new(),
             dp_heights: [lo, top],
+            windbox: None,
             dp_every: 1,
             iter_sum: 0,
             resid_sum: 0.0,
@@ -171,6 +178,10 @@ impl Flow {
         }
         let t1 = Instant::now();
         let c1 = process_cpu_s();
+        if let Some(w) = self.windbox.as_mut() {
+            let dt = self.gas.par.dt;
+            w.step(&mut self.gas, dt);
+        }
         let st = self.gas.step()?;
         let c2 = process_cpu_s();
         let t2 = Instant::now();
@@ -211,9 +222,15 @@ impl Flow {
         r.pressure_residual_mean = self.resid_sum / r.flow_steps as f64;
         r.momentum_sweeps_max = r.momentum_sweeps_max.max(st.sweeps);
         r.max_cfl = r.max_cfl.max(st.cfl);
-        r.mass_in_kg += st.mass_in * dt;
         r.mass_out_kg += st.mass_out * dt;
         r.mass_stored_change_kg = st.mass - self.mass0;
+        match &self.windbox {
+            Some(w) => {
+                r.mass_in_kg = w.fed_kg;
+                r.mass_stored_change_kg += w.stored_mass() - w.mass0_kg;
+            }
+            None => r.mass_in_kg += st.mass_in * dt,
+        }
         r.mass_balance_error = if r.mass_in_kg > 0.0 { (r.mass_out_kg - r.mass_in_kg + r.mass_stored_change_kg) / r.mass_in_kg } else { 0.0 };
         if self.gas.steps.is_multiple_of(self.dp_every) {
             self.dp_t.push(self.gas.time);
@@ -251,6 +268,7 @@ impl Flow {
             self.report.pressure_drop_rms_pa = rms;
         }
         self.report.pressure_drop_heights_m = self.dp_heights;
+        self.report.windbox = self.windbox.as_ref().map(|w| w.report());
         self.report.clone()
     }
 

@@ -1,0 +1,113 @@
+//! The windbox (`docs/scenes.md`, Windbox): two identical spouts fed from
+//! one plenum share its gas evenly, a blocked one passes nothing, openings
+//! of different open area split the feed as the orifice law says, and the
+//! gas mass of windbox plus column is conserved.
+
+use spoutlab::config::parse_case;
+use spoutlab::sim::Simulation;
+use std::path::Path;
+
+/// A 0.06 x 0.01 x 0.2 m column of 5 mm cells, two 5 mm spouts (x 0.010-0.015
+/// and 0.045-0.050) under a closed plate, a windbox 5 cm deep; one frozen
+/// bead high in a corner (the gas sees an empty column).
+fn column(windbox_extra: &str, phi_b: f64) -> Simulation {
+    let text = format!(
+        r#"
+name = "windbox_test"
+[domain]
+shape = "box"
+size_m = [0.06, 0.01, 0.2]
+[[species]]
+name = "glass"
+diameter_m = 3.0e-3
+density_kg_m3 = 2505.0
+[contact.pp]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = 1
+region_min_m = [0.0, 0.0, 0.18]
+region_max_m = [0.01, 0.01, 0.2]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.1
+[gas]
+cells = [12, 1, 40]
+dt_flow_s = 1.0e-4
+[[gas.inlet]]
+name = "a"
+min_m = [0.010, 0.0]
+max_m = [0.015, 0.01]
+velocity_m_s = 17.3
+[[gas.inlet]]
+name = "b"
+min_m = [0.045, 0.0]
+max_m = [0.050, 0.01]
+velocity_m_s = 17.3
+open_fraction = {phi_b}
+[gas.windbox]
+height_m = 0.05
+{windbox_extra}
+"#
+    );
+    let case = parse_case(Path::new("windbox.toml"), &text, &[]).unwrap();
+    let mut sim = Simulation::build(Path::new("windbox.toml"), &case).unwrap();
+    sim.flow.as_mut().unwrap().frozen = true;
+    let k = sim.granularity();
+    sim.advance(437 * k).unwrap();
+    sim
+}
+
+fn split(sim: &Simulation) -> (f64, f64, f64) {
+    let w = sim.flow.as_ref().unwrap().windbox.as_ref().unwrap();
+    let s = w.split();
+    assert_eq!(w.openings, ["background", "a", "b"]);
+    (s[0], s[1], s[2])
+}
+
+#[test]
+fn one_spout_blocked_at_the_plate_sends_the_spout_gas_through_the_other() {
+    let sim = column("[[gas.windbox.blocked]]\nmin_m = [0.04, 0.0]\nmax_m = [0.06, 0.01]", 1.0);
+    let (bg, a, b) = split(&sim);
+    assert_eq!(bg, 0.0);
+    assert!(a / (a + b) > 0.95, "open spout {a}, blocked {b}");
+}
+
+#[test]
+fn two_identical_spouts_split_evenly() {
+    let sim = column("", 1.0);
+    let (_, a, b) = split(&sim);
+    assert!((a - b).abs() < 0.05 * 0.5 * (a + b), "a {a}, b {b}");
+}
+
+#[test]
+fn openings_split_the_feed_by_their_open_area() {
+    // Same pressure difference over both openings (the column above is
+    // nearly uniform): by the orifice law the flows go as phi, 1 : 0.4.
+    let sim = column("", 0.4);
+    let (_, a, b) = split(&sim);
+    assert!((a / b - 2.5).abs() < 0.03 * 2.5, "ratio {}", a / b);
+}
+
+#[test]
+fn gas_mass_of_windbox_and_column_is_conserved() {
+    let sim = column("discharge_coefficient = 0.7\nbackground_open_fraction = 0.05", 0.6);
+    let f = sim.flow.as_ref().unwrap();
+    let r = &f.report;
+    let w = f.windbox.as_ref().unwrap();
+    // The feed is the plate's design flow (2 x 17.3 m/s x 5e-5 m^2) at the
+    // outlet density, for 437 flow steps.
+    let rho = 101_325.0 * 0.02896 / (8.314_462_618 * 293.15);
+    let want = 2.0 * 17.3 * 5e-5 * rho * 437.0 * 1e-4;
+    assert!((w.fed_kg - want).abs() < 1e-12 * want, "fed {} vs {want}", w.fed_kg);
+    assert!(r.mass_balance_error.abs() < 1e-6, "mass balance error {} of the throughput", r.mass_balance_error);
+    assert!(w.split()[0] > 0.0, "the perforated background passes gas");
+}
