@@ -9,6 +9,7 @@
 //! - [`plots`] draws the run's own figures.
 
 pub mod analysis;
+pub mod analysis_plots;
 pub mod analysis_truth;
 pub mod cell_average;
 pub mod driver;

@@ -1,6 +1,7 @@
 //! The run's own figures: `plots/bed.png` (the final particle snapshot),
 //! `kinetic_energy.png`, `bed_height.png` and, with gas,
-//! `pressure_drop.png`, `eps_f.png` and `gas_speed.png`.
+//! `pressure_drop.png`, `eps_f.png` and `gas_speed.png`; with `[analysis]`
+//! the analysis figures of [`super::analysis_plots`].
 
 use super::recorder::TimeSeries;
 use super::{Flow, Simulation};
@@ -34,6 +35,9 @@ pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSer
     )?;
     if let Some(f) = sim.flow.as_mut() {
         gas_plots(f, dir, case)?;
+    }
+    if let Some(a) = &sim.analysis {
+        super::analysis_plots::plots(a, dir, &case.name)?;
     }
     Ok(())
 }
