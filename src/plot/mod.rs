@@ -4,6 +4,7 @@
 //! atomically.
 
 pub mod bed;
+pub mod bed_vz;
 
 use crate::io::atomic::write_atomic;
 use anyhow::{anyhow, Result};

@@ -1,7 +1,8 @@
 //! The run's own figures: `plots/bed.png` (the final particle snapshot),
 //! `kinetic_energy.png`, `bed_height.png` and, with gas,
 //! `pressure_drop.png`, `eps_f.png` and `gas_speed.png`; with `[analysis]`
-//! the analysis figures of [`super::analysis_plots`].
+//! `bed_vz.png` (the snapshot coloured by v_z, with a colour bar) and the
+//! analysis figures of [`super::analysis_plots`].
 
 use super::recorder::TimeSeries;
 use super::{Flow, Simulation};
@@ -37,6 +38,8 @@ pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSer
         gas_plots(f, dir, case)?;
     }
     if let Some(a) = &sim.analysis {
+        let title = format!("{} at t = {:.3} s", case.name, sim.dem.time);
+        plot::bed_vz::bed_snapshot_vz(&dir.join("bed_vz.png"), &sim.dem.p, lo, hi, z_top, &title)?;
         super::analysis_plots::plots(a, dir, &case.name)?;
     }
     Ok(())
