@@ -177,7 +177,7 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Check { case, set } => check::check(&case, &set),
-        Command::Bench { case, steps, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps),
+        Command::Bench { case, steps, threads, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps, &threads),
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }

@@ -9,6 +9,7 @@
 pub mod build;
 pub mod grid;
 pub mod multigrid;
+pub mod par;
 pub mod pressure;
 pub mod solver;
 pub mod stencil;

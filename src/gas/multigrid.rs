@@ -43,6 +43,7 @@
 //! iterations than the lexicographic smoother for a cheaper V-cycle; its
 //! colour sweeps are the part that can use a second core (`spoutlab bench
 //! CASE --gas-solvers` compares them).
+use super::par::{Blocks, Shared};
 use super::stencil::Stencil;
 
 /// Stop coarsening at this many cells; the coarsest level is solved densely.
@@ -117,23 +118,6 @@ impl Colouring {
     }
 }
 
-/// A raw pointer into the solution vector shared by the tasks of one colour
-/// sweep (each task writes only its own cells of the colour, and reads only
-/// cells of other colours, which nobody writes during the sweep).
-#[derive(Clone, Copy)]
-struct SharedX(*mut f64);
-// SAFETY: see the type's comment: the writes of one sweep go to disjoint
-// cells and no cell is both read and written within a sweep.
-unsafe impl Send for SharedX {}
-unsafe impl Sync for SharedX {}
-
-impl SharedX {
-    #[inline]
-    fn ptr(self) -> *mut f64 {
-        self.0
-    }
-}
-
 #[derive(Debug, Clone, Default)]
 struct Level {
     /// Matrix of this level (level 0: a copy is not kept, the caller's is used).
@@ -152,6 +136,8 @@ struct Level {
     members: Vec<u32>,
     /// Colours of this level's matrix.
     col: Colouring,
+    /// Blocks of the lexicographic smoother on this level.
+    blocks: Blocks,
 }
 
 impl Level {
@@ -171,6 +157,8 @@ pub struct Multigrid {
     inv_d0: Vec<f64>,
     /// Colours of the fine matrix.
     col0: Colouring,
+    /// Blocks of the lexicographic smoother on the fine matrix.
+    blocks0: Blocks,
     /// Residual scratch (lexicographic smoother; any level, sized on use).
     r: Vec<f64>,
     /// Smoother: multicolour (red-black) Gauss-Seidel instead of the
@@ -233,11 +221,20 @@ impl Multigrid {
                 mstart,
                 members,
                 col: Colouring::default(),
+                blocks: Blocks::default(),
             });
             fine_excluded = empty;
             dims = cd;
         }
-        Multigrid { levels, chol: Vec::new(), inv_d0: vec![0.0; blocked.len()], col0: Colouring::default(), r: Vec::new(), rb: false }
+        Multigrid {
+            levels,
+            chol: Vec::new(),
+            inv_d0: vec![0.0; blocked.len()],
+            col0: Colouring::default(),
+            blocks0: Blocks::default(),
+            r: Vec::new(),
+            rb: false,
+        }
     }
 
     /// Use the multicolour (red-black) smoother (`true`) or the
@@ -252,6 +249,12 @@ impl Multigrid {
         self.levels.len() + 1
     }
 
+    /// Blocks of the lexicographic smoother's parallel sweeps on the fine
+    /// level (1: sequential; 0 before the first setup or with red-black).
+    pub fn fine_blocks(&self) -> usize {
+        self.blocks0.count()
+    }
+
     /// Galerkin coarse matrices of the fine matrix `a` and the coarsest
     /// factorisation. Returns false if a coarse matrix is not positive
     /// definite (cannot happen for an SPD `a`; checked anyway).
@@ -262,6 +265,8 @@ impl Multigrid {
         }
         if self.rb {
             self.col0.build(a);
+        } else {
+            self.blocks0.build(&a.nbr, &a.off);
         }
         for l in 0..self.levels.len() {
             let (done, rest) = self.levels.split_at_mut(l);
@@ -303,6 +308,8 @@ impl Multigrid {
             }
             if self.rb {
                 lev.col.build(&lev.a);
+            } else {
+                lev.blocks.build(&lev.a.nbr, &lev.a.off);
             }
         }
         // Dense Cholesky of the coarsest matrix.
@@ -351,14 +358,16 @@ impl Multigrid {
         }
         let inv_d0 = std::mem::take(&mut self.inv_d0);
         let col0 = std::mem::take(&mut self.col0);
-        self.cycle_level(a, &inv_d0, &col0, r, z, 0);
+        let blocks0 = std::mem::take(&mut self.blocks0);
+        self.cycle_level(a, &inv_d0, (&col0, &blocks0), r, z, 0);
         self.inv_d0 = inv_d0;
         self.col0 = col0;
+        self.blocks0 = blocks0;
     }
 
     /// V-cycle on level `l` (0 = fine, matrix `a`): solve a x ~= b, x zero on entry.
     #[allow(clippy::too_many_arguments)]
-    fn cycle_level(&mut self, a: &Stencil, inv_d: &[f64], col: &Colouring, b: &[f64], x: &mut [f64], l: usize) {
+    fn cycle_level(&mut self, a: &Stencil, inv_d: &[f64], (col, blocks): (&Colouring, &Blocks), b: &[f64], x: &mut [f64], l: usize) {
         let (omega, sweeps) = (OVER_CORRECTION, SWEEPS);
         let par = a.len() >= PAR_MIN;
         for _ in 0..sweeps {
@@ -367,11 +376,11 @@ impl Multigrid {
                     sweep_colour(a, inv_d, b, x, col.colour(k), par);
                 }
             } else {
-                gs_forward(a, inv_d, b, x);
+                gs_forward(a, inv_d, b, x, blocks);
             }
         }
         let mut lev = std::mem::replace(&mut self.levels[l], Level::placeholder());
-        if self.rb {
+        if self.rb || par {
             restrict_residual(a, b, x, &lev.mstart, &lev.members, &mut lev.b, par);
         } else {
             // Residual, then restriction by a scatter in cell order (the
@@ -392,8 +401,10 @@ impl Multigrid {
             self.coarse_solve(&lev.b, &mut lev.x);
         } else {
             let col_c = std::mem::take(&mut lev.col);
-            self.cycle_level(&lev.a, &lev.inv_d, &col_c, &lev.b, &mut lev.x, l + 1);
+            let blocks_c = std::mem::take(&mut lev.blocks);
+            self.cycle_level(&lev.a, &lev.inv_d, (&col_c, &blocks_c), &lev.b, &mut lev.x, l + 1);
             lev.col = col_c;
+            lev.blocks = blocks_c;
         }
         {
             let (agg, xc) = (&lev.agg, &lev.x);
@@ -402,7 +413,7 @@ impl Multigrid {
                     *xf += omega * xc[ca as usize];
                 }
             };
-            if par && self.rb {
+            if par {
                 use rayon::prelude::*;
                 x.par_iter_mut().zip(agg.par_iter()).with_min_len(PAR_CHUNK).for_each(prolong);
             } else {
@@ -416,7 +427,7 @@ impl Multigrid {
                     sweep_colour(a, inv_d, b, x, col.colour(k), par);
                 }
             } else {
-                gs_backward(a, inv_d, b, x);
+                gs_backward(a, inv_d, b, x, blocks);
             }
         }
     }
@@ -466,27 +477,72 @@ fn residual(a: &Stencil, b: &[f64], x: &[f64], r: &mut [f64]) {
 /// products and b_c are summed while the previous cell is computed).
 /// Same equations as [`row_sum`]; only the rounding order differs.
 #[inline(always)]
-fn gs_update(a: &Stencil, inv_d: &[f64], b: &[f64], x: &[f64], c: usize, last: usize) -> f64 {
+fn gs_update(a: &Stencil, inv_d: &[f64], b: &[f64], x: impl Fn(usize) -> f64, c: usize, last: usize) -> f64 {
     let nb = &a.nbr[c];
     let g = &a.off[c];
     let mut s = b[c];
     for k in 0..6 {
         if k != last {
-            s += g[k] * x[nb[k] as usize];
+            s += g[k] * x(nb[k] as usize);
         }
     }
-    (s + g[last] * x[nb[last] as usize]) * inv_d[c]
+    (s + g[last] * x(nb[last] as usize)) * inv_d[c]
 }
 
-fn gs_forward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {
-    for c in 0..a.len() {
-        x[c] = gs_update(a, inv_d, b, x, c, 0);
+/// One Gauss-Seidel update of cell c through a [`Shared`] pointer: the
+/// parallel form of `x[c] = gs_update(..)`.
+///
+/// SAFETY (caller): c and every neighbour index are < x's length (stencil
+/// indices); no other task writes cell c or any cell this row reads during
+/// the pass.
+#[inline(always)]
+unsafe fn gs_update_shared(a: &Stencil, inv_d: &[f64], b: &[f64], x: Shared, c: usize, last: usize) {
+    let p = x.ptr();
+    let v = gs_update(a, inv_d, b, |j| unsafe { p.add(j).read() }, c, last);
+    unsafe { p.add(c).write(v) };
+}
+
+/// Forward Gauss-Seidel sweep in the order of `blocks` (even blocks, then
+/// odd blocks, each ascending; [`Blocks`]), the blocks of one parity in
+/// parallel.
+fn gs_forward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64], blocks: &Blocks) {
+    if blocks.count() <= 1 {
+        for c in 0..a.len() {
+            x[c] = gs_update(a, inv_d, b, |j| x[j], c, 0);
+        }
+        return;
+    }
+    let shared = Shared::new(x);
+    for parity in 0..2 {
+        blocks.for_parity(parity, |r| {
+            for c in r {
+                // SAFETY: this task writes only the cells of its block; it
+                // reads those and cells of blocks of the other parity, which
+                // no task writes during this pass ([`Blocks::build`] checked
+                // the couplings).
+                unsafe { gs_update_shared(a, inv_d, b, shared, c, 0) };
+            }
+        });
     }
 }
 
-fn gs_backward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64]) {
-    for c in (0..a.len()).rev() {
-        x[c] = gs_update(a, inv_d, b, x, c, 1);
+/// Backward Gauss-Seidel sweep: the exact reverse of [`gs_forward`]'s order
+/// (odd blocks, then even blocks, each descending), so the two are adjoint.
+fn gs_backward(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64], blocks: &Blocks) {
+    if blocks.count() <= 1 {
+        for c in (0..a.len()).rev() {
+            x[c] = gs_update(a, inv_d, b, |j| x[j], c, 1);
+        }
+        return;
+    }
+    let shared = Shared::new(x);
+    for parity in [1, 0] {
+        blocks.for_parity(parity, |r| {
+            for c in r.rev() {
+                // SAFETY: as in [`gs_forward`].
+                unsafe { gs_update_shared(a, inv_d, b, shared, c, 1) };
+            }
+        });
     }
 }
 
@@ -504,7 +560,7 @@ fn sweep_colour(a: &Stencil, inv_d: &[f64], b: &[f64], x: &mut [f64], cells: &[u
     }
     use rayon::prelude::*;
     let n = x.len();
-    let shared = SharedX(x.as_mut_ptr());
+    let shared = Shared::new(x);
     cells.par_chunks(PAR_CHUNK).for_each(|chunk| {
         let p = shared.ptr();
         for &c in chunk {

@@ -22,6 +22,7 @@
 
 use crate::error::NumericalError;
 use crate::gas::multigrid::Multigrid;
+use crate::gas::par::{dot, for_chunks, for_chunks2_sum};
 pub use crate::gas::stencil::Stencil;
 
 /// Statistics of one pressure solve.
@@ -40,23 +41,6 @@ pub struct CgScratch {
     p: Vec<f64>,
     q: Vec<f64>,
     inv_d: Vec<f64>,
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four partial sums in a fixed order: deterministic and vectorisable.
-    let mut s = [0.0f64; 4];
-    let n4 = a.len() / 4 * 4;
-    for i in (0..n4).step_by(4) {
-        s[0] += a[i] * b[i];
-        s[1] += a[i + 1] * b[i + 1];
-        s[2] += a[i + 2] * b[i + 2];
-        s[3] += a[i + 3] * b[i + 3];
-    }
-    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
-    for i in n4..a.len() {
-        t += a[i] * b[i];
-    }
-    t
 }
 
 /// A CG preconditioner z = M^-1 r: `prepare` once per solve (after the
@@ -143,11 +127,14 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, m: &mut impl Precond
     let qq = dot(&s.q, &s.q);
     let alpha = if qq > 0.0 { dot(b, &s.q) / qq } else { 0.0 };
     let alpha = if alpha.is_finite() { alpha } else { 0.0 };
-    for c in 0..n {
-        x[c] *= alpha;
-        s.q[c] *= alpha;
-        s.r[c] = b[c] - s.q[c];
-    }
+    let q = &s.q;
+    for_chunks2_sum(&mut x[..n], &mut s.r, |off, xc, rc| {
+        for i in 0..xc.len() {
+            xc[i] *= alpha;
+            rc[i] = b[off + i] - q[off + i] * alpha;
+        }
+        0.0
+    });
     let bnorm = dot(b, b).sqrt();
     let target = (tol * bnorm).max(abs_tol);
     let mut rnorm = dot(&s.r, &s.r).sqrt();
@@ -173,14 +160,24 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, m: &mut impl Precond
         }
         let alpha = rz / pq;
         // Fused update of x, r and ||r||^2 (four partial sums, fixed order).
-        let mut rr = [0.0f64; 4];
-        for c in 0..n {
-            x[c] += alpha * s.p[c];
-            let r = s.r[c] - alpha * s.q[c];
-            s.r[c] = r;
-            rr[c & 3] += r * r;
-        }
-        rnorm = ((rr[0] + rr[1]) + (rr[2] + rr[3])).sqrt();
+        let (p, q) = (&s.p, &s.q);
+        rnorm = for_chunks2_sum(&mut x[..n], &mut s.r, |off, xc, rc| {
+            let n4 = xc.len() / 4 * 4;
+            let mut rr = [0.0f64; 4];
+            let mut tail = 0.0;
+            for i in 0..xc.len() {
+                xc[i] += alpha * p[off + i];
+                let r = rc[i] - alpha * q[off + i];
+                rc[i] = r;
+                if i < n4 {
+                    rr[i & 3] += r * r;
+                } else {
+                    tail += r * r;
+                }
+            }
+            ((rr[0] + rr[1]) + (rr[2] + rr[3])) + tail
+        })
+        .sqrt();
         if rnorm <= target {
             return Ok(SolveStats { iterations: it, rel_residual: rel(rnorm) });
         }
@@ -188,9 +185,12 @@ fn cg(a: &Stencil, b: &[f64], x: &mut [f64], par: CgParams, m: &mut impl Precond
         let rz_new = dot(&s.r, &s.z);
         let beta = rz_new / rz;
         rz = rz_new;
-        for c in 0..n {
-            s.p[c] = s.z[c] + beta * s.p[c];
-        }
+        let z = &s.z;
+        for_chunks(&mut s.p, |off, pc| {
+            for (i, v) in pc.iter_mut().enumerate() {
+                *v = z[off + i] + beta * *v;
+            }
+        });
     }
     Err(NumericalError {
         diagnosis: format!(

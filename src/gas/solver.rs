@@ -21,6 +21,7 @@ use crate::config::gas::{GasCase, PressureSolverChoice};
 use crate::error::NumericalError;
 use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
 use crate::gas::multigrid::Multigrid;
+use crate::gas::par::{Blocks, Shared};
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
 use crate::gas::R_GAS;
 
@@ -101,6 +102,8 @@ pub struct GasSystem {
     diag: [Vec<f64>; 3],
     /// Per component, the solved faces' equations in sweep order.
     rows: [Vec<SweepRow>; 3],
+    /// Per component, the blocks of its rows for the block-coloured sweeps.
+    row_blocks: [Blocks; 3],
     /// Per component, per face: the predictor increment u* - u^n of the
     /// last step (0 on faces not solved), the initial guess of the next
     /// step's sweeps.
@@ -147,6 +150,7 @@ impl GasSystem {
             last: StepStats::default(),
             diag: [zeros(0), zeros(1), zeros(2)],
             rows: [Vec::new(), Vec::new(), Vec::new()],
+            row_blocks: Default::default(),
             pred_inc: [zeros(0), zeros(1), zeros(2)],
             fixed: [0, 1, 2].map(|d| {
                 (0..grid.nface(d))
@@ -172,6 +176,13 @@ impl GasSystem {
             grid,
             par,
         }
+    }
+
+    /// Blocks of the parallel Gauss-Seidel sweeps of the last step: the
+    /// multigrid smoother's on the fine level (0 without multigrid) and
+    /// each momentum component's (1 means sequential).
+    pub fn parallel_blocks(&self) -> (usize, [usize; 3]) {
+        (self.mg.as_ref().map_or(0, |m| m.fine_blocks()), [0, 1, 2].map(|d| self.row_blocks[d].count()))
     }
 
     /// Set a new porosity field (the previous one is kept for the d(eps)/dt
@@ -298,8 +309,10 @@ impl GasSystem {
         }
     }
 
-    /// Step 1, the momentum predictor: the three components in parallel; returns the
-    /// largest number of Gauss-Seidel sweeps.
+    /// Step 1, the momentum predictor: the three components assembled in
+    /// parallel, then swept together (block-coloured symmetric
+    /// Gauss-Seidel, [`sweep_components`]); returns the largest number of
+    /// sweeps.
     fn momentum_predictor(&mut self) -> usize {
         use rayon::prelude::*;
         let m = MomentumInputs {
@@ -313,11 +326,30 @@ impl GasSystem {
             mu: self.par.mu,
         };
         let (sb, sbv) = (&self.sink_b, &self.sink_bv);
-        let sweeps: Vec<usize> =
-            ([0usize, 1, 2].par_iter(), self.vel.par_iter_mut(), self.diag.par_iter_mut(), self.rows.par_iter_mut(), self.pred_inc.par_iter_mut())
-                .into_par_iter()
-                .map(|(&d, vel, diag, rows, inc)| momentum_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc))
-                .collect();
+        let mut scale = [0.0; 3];
+        (
+            scale.par_iter_mut(),
+            self.vel.par_iter_mut(),
+            self.diag.par_iter_mut(),
+            self.rows.par_iter_mut(),
+            self.pred_inc.par_iter_mut(),
+            self.row_blocks.par_iter_mut(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .for_each(|(d, (sc, vel, diag, rows, inc, bl))| {
+                *sc = assemble_component(&m, d, &sb[d], &sbv[d], vel, diag, rows, inc);
+                row_blocks(rows, m.g.nface(d), bl);
+            });
+        let sweeps = sweep_components(&self.rows, &self.row_blocks, &mut self.vel, scale);
+        let g = &self.grid;
+        (self.vel.par_iter_mut(), self.rows.par_iter(), self.pred_inc.par_iter_mut()).into_par_iter().enumerate().for_each(|(d, (vel, rows, inc))| {
+            for row in rows.iter() {
+                let f = row.f as usize;
+                inc[f] = vel[f] - inc[f];
+            }
+            copy_aliases(g, d, vel);
+        });
         sweeps.into_iter().max().unwrap_or(0)
     }
 
@@ -599,11 +631,10 @@ struct SweepRow {
     f: u32,
 }
 
-/// Momentum predictor of component d: assemble the implicit-upwind
-/// equations of its faces and solve them by symmetric Gauss-Seidel sweeps
-/// in place; returns the number of sweeps. Touches only component d's
-/// arrays, so the three components can run concurrently with results
-/// independent of the thread count.
+/// Momentum predictor of component d, assembly: the implicit-upwind
+/// equations of its solved faces and the sweeps' initial guess; returns
+/// the velocity scale of the convergence test (m/s). Touches only component
+/// d's arrays, so the three components can run concurrently.
 ///
 /// The solved faces' equations are stored once per step as
 /// contiguous rows in sweep order, pre-divided by the diagonal, and the
@@ -611,11 +642,12 @@ struct SweepRow {
 /// faces being numbered x fastest) is added last, so the chain of
 /// dependent updates carries one multiply-add per face instead of three
 /// adds and a multiply. The sweeps start from u^n plus the
-/// previous step's predictor increment u* - u^n (`inc`, updated here)
-/// instead of u^n: successive steps' increments are close, so the start is
-/// nearer the solution; the converged u* satisfies the same test.
+/// previous step's predictor increment u* - u^n (`inc`, which keeps u^n
+/// until the sweeps are done) instead of u^n: successive steps' increments
+/// are close, so the start is nearer the solution; the converged u*
+/// satisfies the same test.
 #[allow(clippy::too_many_arguments)]
-fn momentum_component(
+fn assemble_component(
     m: &MomentumInputs,
     d: usize,
     sink_b: &[f64],
@@ -624,7 +656,7 @@ fn momentum_component(
     diag: &mut [f64],
     rows: &mut Vec<SweepRow>,
     inc: &mut [f64],
-) -> usize {
+) -> f64 {
     let g = m.g;
     let dt = m.dt;
     let nu_mu = m.mu;
@@ -695,39 +727,102 @@ fn momentum_component(
         vel[f] = u0 + inc[f];
         inc[f] = u0;
     }
-    // Symmetric Gauss-Seidel sweeps (forward, backward), in place.
-    let scale = scale + 1e-12;
-    let mut sweeps = 0;
+    scale + 1e-12
+}
+
+/// The blocks of one component's rows (`nface` faces) for the
+/// block-coloured sweeps: equal blocks of rows, accepted when no row reads
+/// a face in another block of its own parity (in face positions: rows are
+/// in face order, so a block of rows covers a range of faces).
+fn row_blocks(rows: &[SweepRow], nface: usize, bl: &mut Blocks) {
+    bl.partition(rows.len(), |rb| {
+        let mut faces = Blocks::default();
+        faces.bounds.push(0);
+        faces.bounds.extend((1..rb.count()).map(|b| rows[rb.bounds[b]].f as usize));
+        faces.bounds.push(nface);
+        (0..rb.count()).all(|b| {
+            let r = faces.range(b);
+            rows[rb.range(b)].iter().all(|row| (0..3).all(|e| row.c[e] == 0.0 || faces.allowed(b, &r, row.i[e] as usize)))
+        })
+    });
+}
+
+/// Symmetric Gauss-Seidel sweeps (forward, backward), in place, of the
+/// three components together until each has converged: a component's
+/// sweep runs over its row blocks (even blocks, then odd; the backward
+/// sweep in exactly the reverse order), the blocks of one parity of every
+/// unconverged component in parallel. Each component sees the same
+/// sequence of updates for any thread count; the largest change is a max
+/// (order-independent). Returns the sweeps of each component.
+fn sweep_components(rows: &[Vec<SweepRow>; 3], blocks: &[Blocks; 3], vel: &mut [Vec<f64>; 3], scale: [f64; 3]) -> [usize; 3] {
+    use rayon::prelude::*;
+    let ptr = [Shared::new(&mut vel[0]), Shared::new(&mut vel[1]), Shared::new(&mut vel[2])];
+    let mut sweeps = [0usize; 3];
+    let mut active = [true; 3];
+    let mut tasks: Vec<(usize, usize)> = Vec::new();
     for _ in 0..50 {
-        let mut change = 0.0f64;
-        let mut upd = |row: &SweepRow, vel: &mut [f64]| {
-            let i = &row.i;
-            let v = row.r + row.c[1] * vel[i[1] as usize] + row.c[2] * vel[i[2] as usize] + row.c[0] * vel[i[0] as usize];
-            let f = row.f as usize;
-            // Largest change (a NaN change is ignored, as f64::max does).
-            let dv = (v - vel[f]).abs();
-            if dv > change {
-                change = dv;
+        let mut change = [0.0f64; 3];
+        for (forward, parity) in [(true, 0), (true, 1), (false, 1), (false, 0)] {
+            tasks.clear();
+            for d in (0..3).filter(|&d| active[d]) {
+                tasks.extend((parity..blocks[d].count()).step_by(2).map(|b| (d, b)));
             }
-            vel[f] = v;
-        };
-        for row in rows.iter() {
-            upd(row, vel);
+            let ch: Vec<(usize, f64)> = tasks
+                .par_iter()
+                .map(|&(d, b)| {
+                    let rs = &rows[d][blocks[d].range(b)];
+                    // SAFETY: the task writes only the faces of its block's
+                    // rows and reads those and faces of blocks of the other
+                    // parity (`row_blocks` checked), which no task writes now.
+                    let c = unsafe {
+                        if forward {
+                            sweep_rows(rs.iter(), ptr[d])
+                        } else {
+                            sweep_rows(rs.iter().rev(), ptr[d])
+                        }
+                    };
+                    (d, c)
+                })
+                .collect();
+            for (d, c) in ch {
+                change[d] = change[d].max(c);
+            }
         }
-        for row in rows.iter().rev() {
-            upd(row, vel);
+        for d in 0..3 {
+            if active[d] {
+                sweeps[d] += 1;
+                // Converged to 1e-9 of the velocity scale (far below the
+                // splitting error of the step).
+                active[d] = change[d] > 1e-9 * scale[d].max(1.0);
+            }
         }
-        sweeps += 1;
-        // Converged to 1e-9 of the velocity scale (far below the
-        // splitting error of the step).
-        if change <= 1e-9 * scale.max(1.0) {
+        if !active.iter().any(|&a| a) {
             break;
         }
     }
-    for row in rows.iter() {
-        let f = row.f as usize;
-        inc[f] = vel[f] - inc[f];
-    }
-    copy_aliases(g, d, vel);
     sweeps
+}
+
+/// Gauss-Seidel updates of `rows` in the given order through `vel`;
+/// returns the largest change (a NaN change is ignored, as f64::max does).
+///
+/// SAFETY (caller): every face a row reads or writes is inside the
+/// component's velocity vector, and no other task writes a face read here
+/// or writes a face written here.
+#[inline]
+unsafe fn sweep_rows<'r>(rows: impl Iterator<Item = &'r SweepRow>, vel: Shared) -> f64 {
+    let p = vel.ptr();
+    let mut change = 0.0f64;
+    for row in rows {
+        let i = &row.i;
+        let u = |k: u32| unsafe { p.add(k as usize).read() };
+        let v = row.r + row.c[1] * u(i[1]) + row.c[2] * u(i[2]) + row.c[0] * u(i[0]);
+        let f = row.f as usize;
+        let dv = (v - u(row.f)).abs();
+        if dv > change {
+            change = dv;
+        }
+        unsafe { p.add(f).write(v) };
+    }
+    change
 }

@@ -2,6 +2,8 @@
 //! section Gas phase): per cell a diagonal and six couplings, applied with a
 //! fixed summation order so every product is bit-reproducible.
 
+use crate::gas::par::{for_chunks, for_chunks_sum};
+
 /// 7-point stencil in compact form: per cell a diagonal and six
 /// (neighbour, coefficient) pairs; an absent neighbour points to the cell
 /// itself with coefficient 0.
@@ -22,12 +24,15 @@ impl Stencil {
     pub fn is_empty(&self) -> bool {
         self.diag.is_empty()
     }
-    /// y = A x, A = diag - sum off (off are the positive couplings G).
+    /// y = A x, A = diag - sum off (off are the positive couplings G), in
+    /// parallel chunks ([`crate::gas::par`]).
     #[inline]
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for c in 0..self.diag.len() {
-            y[c] = self.row(c, x);
-        }
+        for_chunks(&mut y[..self.diag.len()], |off, yc| {
+            for (i, v) in yc.iter_mut().enumerate() {
+                *v = self.row(off + i, x);
+            }
+        });
     }
 
     /// (A x)_c: diag_c x_c minus the six couplings, in a fixed order.
@@ -42,26 +47,28 @@ impl Stencil {
         s
     }
 
-    /// y = A x and the dot product x.y, with the four partial sums of
-    /// [`dot`] in its order (so bit-identical to `apply` then `dot`), in one
-    /// pass over the vectors.
+    /// y = A x and the dot product x.y with the partial sums of
+    /// [`crate::gas::par::dot`] in its order (so bit-identical to `apply`
+    /// then `dot`), in one pass over the vectors, in parallel chunks.
     #[inline]
     pub fn apply_dot(&self, x: &[f64], y: &mut [f64]) -> f64 {
-        let n = self.diag.len();
-        let n4 = n / 4 * 4;
-        let mut p = [0.0f64; 4];
-        for c in 0..n {
-            let s = self.row(c, x);
-            y[c] = s;
-            if c < n4 {
-                p[c & 3] += x[c] * s;
+        for_chunks_sum(&mut y[..self.diag.len()], |off, yc| {
+            let n4 = yc.len() / 4 * 4;
+            let mut p = [0.0f64; 4];
+            for (i, v) in yc.iter_mut().enumerate() {
+                let c = off + i;
+                let s = self.row(c, x);
+                *v = s;
+                if i < n4 {
+                    p[i & 3] += x[c] * s;
+                }
             }
-        }
-        let mut t = (p[0] + p[1]) + (p[2] + p[3]);
-        for c in n4..n {
-            t += x[c] * y[c];
-        }
-        t
+            let mut t = (p[0] + p[1]) + (p[2] + p[3]);
+            for (i, v) in yc.iter().enumerate().skip(n4) {
+                t += x[off + i] * v;
+            }
+            t
+        })
     }
 }
 
@@ -102,6 +109,7 @@ mod tests {
         let mut y2 = vec![0.0; 7];
         let xy = a.apply_dot(&x, &mut y2);
         assert_eq!(y, y2);
+        assert_eq!(xy.to_bits(), crate::gas::par::dot(&x, &y).to_bits());
         let direct: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
         assert!((xy - direct).abs() < 1e-9 * direct.abs());
     }
