@@ -104,3 +104,42 @@ fn coupled_steps_on_a_large_grid_are_bit_identical_on_1_and_2_threads() {
     assert!(same_bits(&flat(&x1), &flat(&x2)));
     assert!(same_bits(&flat(&u1), &flat(&u2)));
 }
+
+#[test]
+fn bench_coupled_reports_every_stage_and_rejects_a_case_without_gas() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("c.toml");
+    std::fs::write(&case, column(300, "mgpcg")).unwrap();
+    let json = dir.path().join("b.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab"))
+        .args(["bench", case.to_str().unwrap(), "--coupled", "--steps", "3", "--warmup", "1", "--threads", "1,2", "--out", json.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let rows = rows.as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in rows {
+        assert_eq!(r["particles"], 300);
+        assert_eq!(r["cells"], 6400);
+        assert_eq!(r["flow_steps"], 3);
+        // 10 collision steps per flow step; 3 flow steps of 1e-4 s.
+        assert_eq!(r["substeps"], 10);
+        assert!((r["simulated_s"].as_f64().unwrap() - 3e-4).abs() < 1e-15);
+        for k in ["dem_ns_per_particle_step", "coupling_ns_per_particle_flow_step", "gas_ns_per_cell_step", "particle_steps_per_s"] {
+            let v = r[k].as_f64().unwrap();
+            assert!(v.is_finite() && v > 0.0, "{k} = {v}");
+        }
+        let shares: f64 = r["share_dem_gas_coupling"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
+        assert!((shares - 1.0).abs() < 1e-12);
+    }
+    // Without [gas]: exit 2, one line naming the field.
+    let text = column(300, "mgpcg");
+    let no_gas = &text[..text.find("[gas]").unwrap()];
+    std::fs::write(&case, no_gas).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab")).args(["bench", case.to_str().unwrap(), "--coupled", "--steps", "1"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains(": gas: "), "{err}");
+}

@@ -67,6 +67,10 @@ enum Command {
         /// solver (--steps flow steps on the case's grid).
         #[arg(long)]
         gas_solvers: bool,
+        /// Instead of the DEM, time the coupled flow step (case with [gas]):
+        /// --steps and --warmup count flow steps; per-stage costs.
+        #[arg(long, conflicts_with = "gas_solvers")]
+        coupled: bool,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -178,6 +182,9 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
         }
         Command::Check { case, set } => check::check(&case, &set),
         Command::Bench { case, steps, threads, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps, &threads),
+        Command::Bench { case, steps, warmup, threads, out, coupled: true, set, .. } => {
+            crate::bench::coupled::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
+        }
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())
         }

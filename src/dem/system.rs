@@ -30,6 +30,10 @@ pub struct DemStats {
     pub pp_collisions: u64,
     /// Particle-wall contacts begun so far.
     pub pw_collisions: u64,
+    /// Neighbour-list rebuilds so far and their wall time, s (list,
+    /// wall masks, damping tables).
+    pub rebuilds: u64,
+    pub rebuild_s: f64,
 }
 
 pub struct DemSystem {
@@ -246,6 +250,7 @@ impl DemSystem {
     /// particle has escaped the vessel or carries a non-finite state.
     fn maybe_rebuild(&mut self) -> Result<(), NumericalError> {
         if self.nl.needs_rebuild(self.max_disp_sq) {
+            let t0 = std::time::Instant::now();
             let (lo, hi) = self.bbox;
             for i in 0..self.p.len() {
                 let x = self.p.pos[i];
@@ -275,6 +280,8 @@ impl DemSystem {
             self.max_disp_sq = 0.0;
             self.refresh_damping();
             self.mono = Mono::of(&self.p.mass, &self.p.radius, &self.pp_damping, &self.pw_damping);
+            self.stats.rebuilds += 1;
+            self.stats.rebuild_s += t0.elapsed().as_secs_f64();
         }
         Ok(())
     }

@@ -21,7 +21,7 @@ use crate::config::gas::{GasCase, PressureSolverChoice};
 use crate::error::NumericalError;
 use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
 use crate::gas::multigrid::Multigrid;
-use crate::gas::par::{Blocks, Shared};
+use crate::gas::par::{for_chunks2_sum, Blocks, Shared, CHUNK};
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
 use crate::gas::R_GAS;
 
@@ -357,59 +357,85 @@ impl GasSystem {
     /// cells) the mass flux after the predictor and the coupling G_f, then
     /// per cell the stencil row and minus the mass imbalance.
     fn assemble_pressure(&mut self) {
-        let g = &self.grid;
-        let dt = self.par.dt;
-        let vol = g.cell_volume();
-        let psi = self.par.psi;
+        use rayon::prelude::*;
         let mut flux = std::mem::take(&mut self.face_flux);
         let mut gf = std::mem::take(&mut self.face_g);
+        let mut st = std::mem::take(&mut self.stencil);
+        let mut rhs = std::mem::take(&mut self.b);
+        let this = &*self;
+        let g = &this.grid;
         for d in 0..3 {
             let nf = g.nface(d);
-            flux[d].clear();
-            gf[d].clear();
-            let area = g.area(d);
-            for f in 0..nf {
-                flux[d].push(self.face_mass_flux(d, f));
-                gf[d].push(match g.kind[d][f] {
-                    FaceKind::Interior { lo, hi } => {
-                        let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
-                        area * eps_f / (self.diag[d][f] * g.h[d])
-                    }
-                    FaceKind::Outlet { lo } => area * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]),
-                    _ => 0.0,
-                });
-            }
-        }
-        for c in 0..g.ncell() {
-            self.stencil.nbr[c] = [c as u32; 6];
-            self.stencil.off[c] = [0.0; 6];
-            if g.blocked[c] {
-                self.stencil.diag[c] = 1.0;
-                self.b[c] = 0.0;
-                continue;
-            }
-            let mut diag = vol * self.eps[c] * psi / dt;
-            // Mass imbalance: storage from the porosity change + net outflow.
-            let mut imb = vol * self.rho[c] * (self.eps[c] - self.eps_old[c]) / dt;
-            let faces = &g.cell_faces[c];
-            for d in 0..3 {
-                for s in 0..2 {
-                    let f = faces[2 * d + s] as usize;
-                    let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
-                    imb += sign * flux[d][f];
-                    let gcoef = gf[d][f];
-                    diag += gcoef;
-                    if let FaceKind::Interior { lo, hi } = g.kind[d][f] {
-                        self.stencil.nbr[c][2 * d + s] = if lo as usize == c { hi } else { lo };
-                        self.stencil.off[c][2 * d + s] = gcoef;
-                    }
+            flux[d].resize(nf, 0.0);
+            gf[d].resize(nf, 0.0);
+            for_chunks2_sum(&mut flux[d], &mut gf[d], |off, fc, gc| {
+                for i in 0..fc.len() {
+                    fc[i] = this.face_mass_flux(d, off + i);
+                    gc[i] = this.face_coupling(d, off + i);
                 }
-            }
-            self.stencil.diag[c] = diag;
-            self.b[c] = -imb;
+                0.0
+            });
         }
+        let (flux_r, gf_r) = (&flux, &gf);
+        st.diag.par_chunks_mut(CHUNK).zip(st.nbr.par_chunks_mut(CHUNK)).zip(st.off.par_chunks_mut(CHUNK)).zip(rhs.par_chunks_mut(CHUNK)).enumerate().for_each(
+            |(k, (((dg, nb), of), bc))| {
+                for i in 0..dg.len() {
+                    let row = this.pressure_row(k * CHUNK + i, flux_r, gf_r);
+                    (dg[i], nb[i], of[i], bc[i]) = row;
+                }
+            },
+        );
         self.face_flux = flux;
         self.face_g = gf;
+        self.stencil = st;
+        self.b = rhs;
+    }
+
+    /// Pressure coupling G_f = A_f eps_f / (a_f h_f) of a face, m s (0 on
+    /// fixed faces).
+    #[inline]
+    fn face_coupling(&self, d: usize, f: usize) -> f64 {
+        let g = &self.grid;
+        match g.kind[d][f] {
+            FaceKind::Interior { lo, hi } => {
+                let eps_f = 0.5 * (self.eps[lo as usize] + self.eps[hi as usize]);
+                g.area(d) * eps_f / (self.diag[d][f] * g.h[d])
+            }
+            FaceKind::Outlet { lo } => g.area(d) * self.eps[lo as usize] / (self.diag[d][f] * 0.5 * g.h[d]),
+            _ => 0.0,
+        }
+    }
+
+    /// Cell c's row of the pressure-correction system: diagonal,
+    /// neighbours, couplings and right-hand side (minus the mass imbalance).
+    #[inline]
+    fn pressure_row(&self, c: usize, flux: &[Vec<f64>; 3], gf: &[Vec<f64>; 3]) -> (f64, [u32; 6], [f64; 6], f64) {
+        let g = &self.grid;
+        let mut nbr = [c as u32; 6];
+        let mut off = [0.0; 6];
+        if g.blocked[c] {
+            return (1.0, nbr, off, 0.0);
+        }
+        let vol = g.cell_volume();
+        let dt = self.par.dt;
+        let mut diag = vol * self.eps[c] * self.par.psi / dt;
+        // Mass imbalance: storage from the porosity change + net outflow.
+        let mut imb = vol * self.rho[c] * (self.eps[c] - self.eps_old[c]) / dt;
+        let faces = &g.cell_faces[c];
+        for d in 0..3 {
+            for s in 0..2 {
+                let f = faces[2 * d + s] as usize;
+                let sign = if s == 0 { -1.0 } else { 1.0 }; // outward normal along d
+                imb += sign * flux[d][f];
+                let gcoef = gf[d][f];
+                diag += gcoef;
+                if let FaceKind::Interior { lo, hi } = g.kind[d][f] {
+                    nbr[2 * d + s] = if lo as usize == c { hi } else { lo };
+                    off[2 * d + s] = gcoef;
+                }
+            }
+        }
+        (diag, nbr, off, -imb)
     }
 
     /// Step 2b: solve for the pressure correction dp with the case's solver,
