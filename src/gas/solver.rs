@@ -21,7 +21,7 @@ use crate::config::gas::{GasCase, PressureSolverChoice};
 use crate::error::NumericalError;
 use crate::gas::grid::{FaceKind, Grid, GHOST_ANTI, GHOST_SYM};
 use crate::gas::multigrid::Multigrid;
-use crate::gas::par::{for_chunks2_sum, Blocks, Shared, CHUNK};
+use crate::gas::par::{for_chunks, for_chunks2_sum, Blocks, Shared, CHUNK};
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
 use crate::gas::R_GAS;
 
@@ -209,11 +209,12 @@ impl GasSystem {
         let g = &self.grid;
         for d in 0..3 {
             let v = &self.vel[d];
-            let out = &mut self.centre_vel[d];
-            for c in 0..g.ncell() {
-                let f = &g.cell_faces[c];
-                out[c] = 0.5 * (v[f[2 * d] as usize] + v[f[2 * d + 1] as usize]);
-            }
+            for_chunks(&mut self.centre_vel[d][..g.ncell()], |off, out| {
+                for (i, o) in out.iter_mut().enumerate() {
+                    let f = &g.cell_faces[off + i];
+                    *o = 0.5 * (v[f[2 * d] as usize] + v[f[2 * d + 1] as usize]);
+                }
+            });
         }
     }
 
@@ -473,24 +474,33 @@ impl GasSystem {
     /// old density) and the stored gas mass (kg).
     fn correct(&mut self) -> (f64, f64) {
         let g = &self.grid;
+        let (dp, rho) = (&self.dp, &self.rho);
         for d in 0..3 {
-            for f in 0..g.nface(d) {
-                let (lo, hi, dist, dphi) = match g.kind[d][f] {
-                    FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, g.h[d], self.dp[hi as usize]),
-                    FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * g.h[d], 0.0),
-                    _ => continue,
-                };
-                let rho_f = 0.5 * (self.rho[lo] + self.rho[hi]);
-                self.vel[d][f] -= (dphi - self.dp[lo]) / (dist * self.diag[d][f] * rho_f);
-            }
+            let diag = &self.diag[d];
+            for_chunks(&mut self.vel[d], |off, vc| {
+                for (i, v) in vc.iter_mut().enumerate() {
+                    let f = off + i;
+                    let (lo, hi, dist, dphi) = match g.kind[d][f] {
+                        FaceKind::Interior { lo, hi } => (lo as usize, hi as usize, g.h[d], dp[hi as usize]),
+                        FaceKind::Outlet { lo } => (lo as usize, lo as usize, 0.5 * g.h[d], 0.0),
+                        _ => continue,
+                    };
+                    let rho_f = 0.5 * (rho[lo] + rho[hi]);
+                    *v -= (dphi - dp[lo]) / (dist * diag[f] * rho_f);
+                }
+            });
             copy_aliases(g, d, &mut self.vel[d]);
         }
         let mass_out = self.outflow_mass_rate();
         let psi = self.par.psi;
-        for c in 0..g.ncell() {
-            self.p[c] += self.dp[c];
-            self.rho[c] = (self.par.p_out + self.p[c]) * psi;
-        }
+        let (dp, p_out) = (&self.dp, self.par.p_out);
+        for_chunks2_sum(&mut self.p, &mut self.rho, |off, pc, rc| {
+            for i in 0..pc.len() {
+                pc[i] += dp[off + i];
+                rc[i] = (p_out + pc[i]) * psi;
+            }
+            0.0
+        });
         let vol = g.cell_volume();
         let mass: f64 = (0..g.ncell()).filter(|&c| !g.blocked[c]).map(|c| vol * self.eps[c] * self.rho[c]).sum();
         (mass_out, mass)
