@@ -38,9 +38,24 @@ fn every_case_file_passes_check() {
     let all = scene_cases();
     assert!(all.len() >= 60, "only {} case files", all.len());
     for p in &all {
+        if is_study(p) {
+            // A study file: it expands, and every variant's case loads.
+            let spec = spoutlab::study::spec::load(p).unwrap_or_else(|e| panic!("{e}"));
+            let plan = spoutlab::study::plan::Plan::expand(p, &spec).unwrap_or_else(|e| panic!("{e}"));
+            for i in 0..plan.variants.len() {
+                load_case(&plan.base, &plan.overrides(i)).unwrap_or_else(|e| panic!("{} variant {i}: {e}", p.display()));
+            }
+            continue;
+        }
         let out = Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("check").arg(p).output().unwrap();
         assert!(out.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&out.stderr));
     }
+}
+
+/// A study file (`docs/studies.md`) names a base case at its top level.
+fn is_study(p: &Path) -> bool {
+    let t: toml::Table = std::fs::read_to_string(p).unwrap().parse().unwrap();
+    t.contains_key("base")
 }
 
 #[test]
