@@ -24,10 +24,34 @@ pub struct Collected {
     pub missing: Vec<(String, State)>,
 }
 
-/// The number at dotted `path` of a JSON document (booleans as 0/1).
+/// The number at dotted `path` of a JSON document (booleans as 0/1). Keys
+/// may contain dots themselves (a probe named `plate_0.01`): at each level
+/// the shortest run of parts that is a key is taken, then longer ones.
 pub fn lookup(doc: &serde_json::Value, path: &str) -> Option<f64> {
-    let v = path.split('.').try_fold(doc, |v, k| v.get(k))?;
-    v.as_f64().or_else(|| v.as_bool().map(|b| b as u8 as f64))
+    let parts: Vec<&str> = path.split('.').collect();
+    find(doc, &parts)
+}
+
+fn find(v: &serde_json::Value, parts: &[&str]) -> Option<f64> {
+    if parts.is_empty() {
+        return v.as_f64().or_else(|| v.as_bool().map(|b| b as u8 as f64));
+    }
+    (1..=parts.len()).find_map(|k| v.get(parts[..k].join(".")).and_then(|next| find(next, &parts[k..])))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lookup;
+
+    #[test]
+    fn dotted_paths_reach_numbers_and_keys_with_dots() {
+        let doc = serde_json::json!({"dem": {"particles": 400, "ok": true}, "analysis": {"drops": {"plate_0.01": {"rms": 12.5}}}});
+        assert_eq!(lookup(&doc, "dem.particles"), Some(400.0));
+        assert_eq!(lookup(&doc, "dem.ok"), Some(1.0));
+        assert_eq!(lookup(&doc, "analysis.drops.plate_0.01.rms"), Some(12.5));
+        assert_eq!(lookup(&doc, "dem.missing"), None);
+        assert_eq!(lookup(&doc, "dem"), None);
+    }
 }
 
 /// Read every finished variant of the study in `dir`.
