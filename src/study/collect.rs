@@ -39,21 +39,6 @@ fn find(v: &serde_json::Value, parts: &[&str]) -> Option<f64> {
     (1..=parts.len()).find_map(|k| v.get(parts[..k].join(".")).and_then(|next| find(next, &parts[k..])))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::lookup;
-
-    #[test]
-    fn dotted_paths_reach_numbers_and_keys_with_dots() {
-        let doc = serde_json::json!({"dem": {"particles": 400, "ok": true}, "analysis": {"drops": {"plate_0.01": {"rms": 12.5}}}});
-        assert_eq!(lookup(&doc, "dem.particles"), Some(400.0));
-        assert_eq!(lookup(&doc, "dem.ok"), Some(1.0));
-        assert_eq!(lookup(&doc, "analysis.drops.plate_0.01.rms"), Some(12.5));
-        assert_eq!(lookup(&doc, "dem.missing"), None);
-        assert_eq!(lookup(&doc, "dem"), None);
-    }
-}
-
 /// Read every finished variant of the study in `dir`.
 pub fn gather(plan: &Plan, dir: &Path) -> Result<Collected> {
     let mut c = Collected {
@@ -182,4 +167,19 @@ pub fn plot(plan: &Plan, c: &Collected, dir: &Path) -> Result<Vec<String>> {
         written.push(file.display().to_string());
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::lookup;
+
+    #[test]
+    fn dotted_paths_reach_numbers_and_keys_with_dots() {
+        let doc = serde_json::json!({"dem": {"particles": 400, "ok": true}, "analysis": {"drops": {"plate_0.01": {"rms": 12.5}}}});
+        assert_eq!(lookup(&doc, "dem.particles"), Some(400.0));
+        assert_eq!(lookup(&doc, "dem.ok"), Some(1.0));
+        assert_eq!(lookup(&doc, "analysis.drops.plate_0.01.rms"), Some(12.5));
+        assert_eq!(lookup(&doc, "dem.missing"), None);
+        assert_eq!(lookup(&doc, "dem"), None);
+    }
 }
