@@ -94,6 +94,10 @@ fn one_line(e: &InputError, path: &Path) -> Result<(), TestCaseError> {
 /// duplicate it, or cut the text there.
 fn mutate(text: &str, k: usize, how: u8, odd: usize) -> String {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    if lines.is_empty() {
+        // An earlier mutation cut everything: nothing left to mutate.
+        return String::new();
+    }
     let i = k % lines.len();
     match how % 4 {
         0 => {
@@ -114,7 +118,8 @@ fn mutate(text: &str, k: usize, how: u8, odd: usize) -> String {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, ..ProptestConfig::default() })]
+    // A fixed seed: the same cases on every run, so a failure reproduces.
+    #![proptest_config(ProptestConfig { cases: 96, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed_1234), ..ProptestConfig::default() })]
 
     /// `check`'s path: parse, validate, estimate, build every stage and instrument.
     #[test]
