@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Install what a fresh Debian 12 machine lacks to build and test spoutlab:
 # the HDF5 C library (hdf5-metno links it dynamically), pkg-config and a C
-# toolchain. Rust itself comes from rustup (stable >= 1.89).
+# toolchain, and Chromium (headless, for the summary page test). Rust
+# itself comes from rustup (stable >= 1.89).
 # Optional peers (not needed for build or tests): LIGGGHTS (`--peers`).
 set -euo pipefail
 need=()
@@ -10,6 +11,8 @@ dpkg -s pkg-config >/dev/null 2>&1 || need+=(pkg-config)
 command -v cc >/dev/null 2>&1 || need+=(build-essential)
 # The Python tests (.ci/run) make a virtual environment.
 python3 -c "import venv, ensurepip" >/dev/null 2>&1 || need+=(python3-venv python3-pip)
+# The summary page test renders report.html in a headless browser.
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
 if [[ "${1:-}" == "--peers" ]]; then
     command -v liggghts >/dev/null 2>&1 || need+=(liggghts)
 fi

@@ -37,4 +37,5 @@ pub mod score;
 pub mod sim;
 pub mod simd;
 pub mod study;
+pub mod summary_page;
 pub mod sweep;

@@ -193,9 +193,8 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     if let Some(p) = &opts.save_state {
         save_state(p, &sim.dem)?;
     }
-    report.files = run_dir.written();
     report.wall_time_s = t_wall.elapsed().as_secs_f64();
-    report.write(&out_dir.join(run_dir::REPORT))?;
+    write_report(&mut report, &run_dir)?;
     Ok(RunResult { report, out_dir, dem: sim.dem })
 }
 
@@ -208,10 +207,20 @@ fn finish_interrupted(sig: i32, sim: &mut Simulation, recorder: &mut Recorder, m
     let name = signals::name(sig);
     let time_s = sim.time();
     report.interrupted = Some(Interruption { signal: name.to_string(), time_s });
-    report.files = run_dir.written();
     report.wall_time_s = t_wall.elapsed().as_secs_f64();
-    report.write(&run_dir.path.join(run_dir::REPORT))?;
+    write_report(&mut report, run_dir)?;
     Err(Interrupted { signal: sig, name, time_s }.into())
+}
+
+/// List the run's files in `report`, write the summary page, then
+/// `report.json` last (the run's completion mark).
+fn write_report(report: &mut Report, run_dir: &RunDir) -> Result<()> {
+    report.files = run_dir.written();
+    report.files.push(crate::summary_page::PAGE.to_string());
+    report.files.sort();
+    report.files.dedup();
+    crate::summary_page::write(report, &run_dir.path)?;
+    report.write(&run_dir.path.join(run_dir::REPORT))
 }
 
 /// The scene's stages, its particles taken from a saved state when given

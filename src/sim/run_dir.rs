@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 pub const REPORT: &str = "report.json";
 
 /// Top-level names a run writes besides its instruments' folders.
-const OWN: [&str; 3] = [REPORT, "truth.h5", "plots"];
+const OWN: [&str; 4] = [REPORT, crate::summary_page::PAGE, "truth.h5", "plots"];
 
 /// A prepared output folder and the files it held before the run.
 #[derive(Debug, Clone)]
