@@ -11,6 +11,11 @@ use std::path::Path;
 /// and 0.045-0.050) under a closed plate, a windbox 5 cm deep; one frozen
 /// bead high in a corner (the gas sees an empty column).
 fn column(windbox_extra: &str, phi_b: f64) -> Simulation {
+    column_case(0.0, windbox_extra, phi_b).unwrap()
+}
+
+/// [`column`] with a background velocity `u_bg` (m/s) through the plate.
+fn column_case(u_bg: f64, windbox_extra: &str, phi_b: f64) -> Result<Simulation, spoutlab::error::InputError> {
     let text = format!(
         r#"
 name = "windbox_test"
@@ -42,6 +47,7 @@ end_s = 0.1
 [gas]
 cells = [12, 1, 40]
 dt_flow_s = 1.0e-4
+background_velocity_m_s = {u_bg}
 [[gas.inlet]]
 name = "a"
 min_m = [0.010, 0.0]
@@ -59,11 +65,11 @@ height_m = 0.05
 "#
     );
     let case = parse_case(Path::new("windbox.toml"), &text, &[]).unwrap();
-    let mut sim = Simulation::build(Path::new("windbox.toml"), &case).unwrap();
+    let mut sim = Simulation::build(Path::new("windbox.toml"), &case)?;
     sim.flow.as_mut().unwrap().frozen = true;
     let k = sim.granularity();
     sim.advance(437 * k).unwrap();
-    sim
+    Ok(sim)
 }
 
 fn split(sim: &Simulation) -> (f64, f64, f64) {
@@ -95,6 +101,28 @@ fn openings_split_the_feed_by_their_open_area() {
     let sim = column("", 0.4);
     let (_, a, b) = split(&sim);
     assert!((a / b - 2.5).abs() < 0.03 * 2.5, "ratio {}", a / b);
+}
+
+#[test]
+fn a_design_background_fraction_delivers_the_design_velocities() {
+    // phi_bg = u_bg / u_sp makes every orifice drop equal at the design
+    // flow: over a nearly uniform column the windbox then passes u A through
+    // each opening, background (10 of 12 plate cells) and both spouts.
+    let u_bg = 1.37;
+    let sim = column_case(u_bg, "background_open_fraction = \"design\"", 1.0).unwrap();
+    let (bg, a, b) = split(&sim);
+    let design = [u_bg * 10.0, 17.3, 17.3];
+    let total: f64 = design.iter().sum();
+    for (got, want) in [bg, a, b].iter().zip(design) {
+        assert!((got - want / total).abs() < 0.03 * want / total, "share {got}, design {}", want / total);
+    }
+}
+
+#[test]
+fn a_design_background_fraction_needs_matched_inlets() {
+    let e = column_case(1.37, "background_open_fraction = \"design\"", 0.4).err().expect("inlets of different u / phi refused");
+    let line = e.to_string();
+    assert!(line.contains("gas.windbox.background_open_fraction") && line.contains("gas.inlet[1]"), "{line}");
 }
 
 #[test]

@@ -32,6 +32,16 @@ pub enum StudyCommand {
     /// Gather the finished variants' report values into collected.csv and
     /// collected.h5, and plot them over the varied parameters.
     Collect { dir: PathBuf },
+    /// Classify the flow regime of finished runs (docs/regimes.md) from
+    /// their truth.h5 analysis: one JSON line per run folder.
+    Regime {
+        /// Run folders (each with truth.h5 holding /analysis and report.json).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// Pressure drop of the case's [analysis] to read (0.01 m above the plate in scene C).
+        #[arg(long, default_value = "plate_0.01")]
+        drop: String,
+    },
     /// Run one variant of a study folder (what each Slurm array task runs).
     Task {
         dir: PathBuf,
@@ -56,5 +66,14 @@ pub fn run(cmd: StudyCommand) -> anyhow::Result<()> {
         StudyCommand::Status { dir } => study::print_status(&dir),
         StudyCommand::Collect { dir } => study::collect_cli(&dir),
         StudyCommand::Task { dir, index } => study::run_task(&dir, index),
+        StudyCommand::Regime { runs, drop } => {
+            for r in runs {
+                let c = study::regime::classify_run(&r, &drop, &study::regime::Thresholds::default())?;
+                let mut v = serde_json::to_value(&c)?;
+                v["run"] = serde_json::Value::String(r.display().to_string());
+                println!("{v}");
+            }
+            Ok(())
+        }
     }
 }

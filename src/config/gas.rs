@@ -114,9 +114,13 @@ pub struct Windbox {
     #[serde(default = "default_cd")]
     pub discharge_coefficient: f64,
     /// Open area fraction phi of the perforated plate outside every inlet
-    /// (0 = a closed plate: only the inlets are fed).
+    /// (0 = a closed plate: only the inlets are fed), or `"design"`: phi =
+    /// phi_k u_bg / u_k, which makes the orifice pressure drops of the
+    /// background and every inlet k equal at their design velocities (the
+    /// inlets must then share one u_k / phi_k), so a study over u_bg and
+    /// u_sp keeps the windbox matched at every point.
     #[serde(default)]
-    pub background_open_fraction: f64,
+    pub background_open_fraction: OpenFraction,
     /// Closed sections of the plate (e.g. a blocked spout).
     #[serde(default)]
     pub blocked: Vec<PlateSection>,
@@ -124,6 +128,28 @@ pub struct Windbox {
     /// holes; 0 = instantaneous, which oscillates against the bed above).
     #[serde(default = "default_response")]
     pub response_time_s: f64,
+}
+
+/// The background open fraction of the plate: a value, or the rule
+/// `"design"` ([`Windbox::background_open_fraction`]).
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum OpenFraction {
+    Value(f64),
+    Rule(OpenFractionRule),
+}
+
+impl Default for OpenFraction {
+    fn default() -> Self {
+        OpenFraction::Value(0.0)
+    }
+}
+
+/// Rules that derive the background open fraction from the velocities.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum OpenFractionRule {
+    Design,
 }
 
 /// An (x, y) rectangle on the plate, m.

@@ -22,7 +22,7 @@
 //! the mass the gas step takes in, so windbox plus bed conserve the gas.
 //! Spouts and background thus share the feed through p_wb and interact.
 
-use crate::config::gas::{GasCase, PlateSection};
+use crate::config::gas::{GasCase, OpenFraction, OpenFractionRule, PlateSection};
 use crate::error::InputError;
 use crate::gas::solver::GasSystem;
 use serde::{Deserialize, Serialize};
@@ -83,6 +83,34 @@ fn in_section(x: f64, y: f64, s: &PlateSection) -> bool {
     x >= s.min_m[0] && x < s.max_m[0] && y >= s.min_m[1] && y < s.max_m[1]
 }
 
+/// The background open fraction phi of `[gas.windbox]`: the value given
+/// (in [0, 1]), or for `"design"` phi = phi_k u_bg / u_k, equal orifice
+/// drops rho/2 (u / (phi C_d))^2 at the design velocities, with one
+/// u_k / phi_k shared by every inlet (within 1e-9 relative).
+pub fn background_open_fraction(g: &GasCase, given: OpenFraction) -> Result<f64, String> {
+    let phi = match given {
+        OpenFraction::Value(v) => v,
+        OpenFraction::Rule(OpenFractionRule::Design) => {
+            let Some(first) = g.inlet.first() else { return Err("\"design\" needs at least one gas.inlet".into()) };
+            let ratio = first.velocity_m_s / first.open_fraction;
+            if !(ratio.is_finite() && ratio > 0.0) {
+                return Err(format!("\"design\" needs inlets with a positive velocity (a closed spout is a blocked section), got {} m/s", first.velocity_m_s));
+            }
+            if let Some((i, s)) = g.inlet.iter().enumerate().find(|(_, s)| ((s.velocity_m_s / s.open_fraction) / ratio - 1.0).abs() > 1e-9) {
+                return Err(format!(
+                    "\"design\" needs one velocity / open fraction for every inlet: gas.inlet[0] has {ratio} m/s, gas.inlet[{i}] {} m/s",
+                    s.velocity_m_s / s.open_fraction
+                ));
+            }
+            g.background_velocity_m_s / ratio
+        }
+    };
+    if !(0.0..=1.0).contains(&phi) {
+        return Err(format!("must lie in [0, 1], got {phi}"));
+    }
+    Ok(phi)
+}
+
 impl Windbox {
     /// Build the windbox of `[gas.windbox]` under the plate of `gas`.
     pub fn build(path: &Path, g: &GasCase, gas: &GasSystem) -> Result<Option<Self>, InputError> {
@@ -97,14 +125,12 @@ impl Windbox {
         if !(w.response_time_s.is_finite() && w.response_time_s >= 0.0) {
             return Err(bad("response_time_s", format!("must be >= 0, got {}", w.response_time_s)));
         }
-        if !(0.0..=1.0).contains(&w.background_open_fraction) {
-            return Err(bad("background_open_fraction", format!("must lie in [0, 1], got {}", w.background_open_fraction)));
-        }
         for (i, s) in g.inlet.iter().enumerate() {
             if !(s.open_fraction > 0.0 && s.open_fraction <= 1.0) {
                 return Err(InputError::new(path, format!("gas.inlet[{i}].open_fraction"), format!("must lie in (0, 1], got {}", s.open_fraction)));
             }
         }
+        let background_phi = background_open_fraction(g, w.background_open_fraction).map_err(|m| bad("background_open_fraction", m))?;
         let grid = &gas.grid;
         let area = grid.area(2);
         let mut openings = vec!["background".to_string()];
@@ -126,7 +152,7 @@ impl Windbox {
                 }
                 let (opening, phi) = match g.inlet.iter().position(|s| x >= s.min_m[0] && x < s.max_m[0] && y >= s.min_m[1] && y < s.max_m[1]) {
                     Some(k) => (k + 1, g.inlet[k].open_fraction),
-                    None => (0, w.background_open_fraction),
+                    None => (0, background_phi),
                 };
                 if phi > 0.0 {
                     faces.push(PlateFace { face, cell, k_m2: phi * w.discharge_coefficient * area, opening, flow_kg_s: 0.0 });

@@ -3,6 +3,7 @@
 //! the first one or two grid axes (`plots/<metric>.png`).
 
 use super::plan::Plan;
+use super::regime::{classify_run, Thresholds};
 use super::task::{state, State};
 use crate::io::table::TableWriter;
 use crate::plot::{chart, heatmap, Axes, Series};
@@ -20,9 +21,16 @@ pub struct Collected {
     pub params: Vec<(String, Vec<String>)>,
     /// Per collected path, its value in each row (NaN where absent).
     pub metrics: Vec<(String, Vec<f64>)>,
+    /// Per text column (the regime letter when the study classifies), its
+    /// value in each row.
+    pub labels: Vec<(String, Vec<String>)>,
     /// Variants not finished (id, state).
     pub missing: Vec<(String, State)>,
 }
+
+/// Numeric columns the regime classification adds: its code (A = 1 ...
+/// F = 6, for the map) and the spectral features it used.
+const REGIME_METRICS: [&str; 3] = ["regime.code", "regime.dominant_frequency_hz", "regime.peak_power_fraction"];
 
 /// The number at dotted `path` of a JSON document (booleans as 0/1). Keys
 /// may contain dots themselves (a probe named `plate_0.01`): at each level
@@ -46,8 +54,13 @@ pub fn gather(plan: &Plan, dir: &Path) -> Result<Collected> {
         seeds: vec![],
         params: plan.param_names.iter().map(|p| (p.clone(), vec![])).collect(),
         metrics: plan.collect.iter().map(|m| (m.clone(), vec![])).collect(),
+        labels: vec![],
         missing: vec![],
     };
+    if plan.regime_drop.is_some() {
+        c.metrics.extend(REGIME_METRICS.iter().map(|m| (m.to_string(), vec![])));
+        c.labels.push(("regime".into(), vec![]));
+    }
     for (i, v) in plan.variants.iter().enumerate() {
         let st = state(plan, dir, i);
         if st != State::Done {
@@ -61,8 +74,16 @@ pub fn gather(plan: &Plan, dir: &Path) -> Result<Collected> {
         for (name, col) in &mut c.params {
             col.push(plan.param(i, name).unwrap_or("").to_string());
         }
-        for (path, col) in &mut c.metrics {
+        for (path, col) in c.metrics.iter_mut().take(plan.collect.len()) {
             col.push(lookup(&doc, path).unwrap_or(f64::NAN));
+        }
+        if let Some(drop) = &plan.regime_drop {
+            let r = classify_run(&plan.run_dir(dir, i), drop, &Thresholds::default())?;
+            let k = plan.collect.len();
+            c.metrics[k].1.push((r.regime.letter() as u8 - b'A' + 1) as f64);
+            c.metrics[k + 1].1.push(r.features.dominant_frequency_hz);
+            c.metrics[k + 2].1.push(r.features.peak_power_fraction);
+            c.labels[0].1.push(r.regime.letter().to_string());
         }
     }
     Ok(c)
@@ -73,11 +94,13 @@ pub fn write_tables(c: &Collected, dir: &Path) -> Result<()> {
     let mut w = TableWriter::create(&dir.join("collected.csv"))?;
     let mut header = vec!["variant".to_string(), "seed".to_string()];
     header.extend(c.params.iter().map(|(n, _)| n.clone()));
+    header.extend(c.labels.iter().map(|(n, _)| n.clone()));
     header.extend(c.metrics.iter().map(|(n, _)| n.clone()));
     w.header(&header)?;
     for r in 0..c.ids.len() {
         let mut row = vec![c.ids[r].clone(), c.seeds[r].to_string()];
         row.extend(c.params.iter().map(|(_, col)| col[r].clone()));
+        row.extend(c.labels.iter().map(|(_, col)| col[r].clone()));
         row.extend(c.metrics.iter().map(|(_, col)| if col[r].is_nan() { String::new() } else { format!("{:e}", col[r]) }));
         w.fields(&row)?;
     }
@@ -97,6 +120,10 @@ fn write_h5(c: &Collected, path: &Path) -> Result<()> {
         let params = f.create_group("params")?;
         for (name, col) in &c.params {
             params.new_dataset_builder().with_data(&strings(col)?).create(name.as_str())?;
+        }
+        let labels = f.create_group("labels")?;
+        for (name, col) in &c.labels {
+            labels.new_dataset_builder().with_data(&strings(col)?).create(name.as_str())?;
         }
         let metrics = f.create_group("metrics")?;
         for (name, col) in &c.metrics {

@@ -6,6 +6,7 @@
 pub mod collect;
 pub mod local;
 pub mod plan;
+pub mod regime;
 pub mod slurm;
 pub mod spec;
 pub mod task;

@@ -40,6 +40,9 @@ pub struct Plan {
     pub until_s: Option<f64>,
     pub threads: usize,
     pub collect: Vec<String>,
+    /// Pressure drop the regime classifier reads ([`super::spec::StudyFile::regime_drop`]).
+    #[serde(default)]
+    pub regime_drop: Option<String>,
     /// Names of the varied parameters (first key of each axis, then the
     /// keys of explicit variants), for tables and plots.
     pub param_names: Vec<String>,
@@ -96,6 +99,7 @@ impl Plan {
             until_s: s.until_s,
             threads: s.threads,
             collect: s.collect.clone(),
+            regime_drop: s.regime_drop.clone(),
             param_names,
             axes: s.axis.len(),
             variants,

@@ -30,6 +30,11 @@ pub struct StudyFile {
     /// Dotted paths into each `report.json` to gather, e.g. `dem.bed_height_m`.
     #[serde(default)]
     pub collect: Vec<String>,
+    /// Classify each finished variant's flow regime (`docs/regimes.md`)
+    /// from the pressure drop of this name in its `[analysis]` (e.g.
+    /// `plate_0.01`) and its averaged fields, in `study collect`.
+    #[serde(default)]
+    pub regime_drop: Option<String>,
     /// Axes of a grid: the variants are their Cartesian product.
     #[serde(default)]
     pub axis: Vec<Axis>,
