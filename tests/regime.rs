@@ -123,7 +123,7 @@ fn contracted_spouts_are_e_when_alternating_and_f_when_blocking_periodically() {
 
 #[test]
 fn white_noise_has_no_dominant_peak() {
-    let (_, p) = spectral_peak(&drop(0.0, 5), RATE, 0.15);
+    let (_, p) = spectral_peak(&drop(0.0, 5), RATE, 0.15, 30.0);
     assert!(p < Thresholds::default().peak_power / 3.0, "noise power in the band {p}");
 }
 

@@ -89,11 +89,24 @@ pub struct Thresholds {
     pub peak_band: f64,
     /// A peak holding more than this fraction of the power is dominant.
     pub peak_power: f64,
+    /// The dominant peak is searched up to this frequency, Hz (spouting and
+    /// bubbling lie at a few Hz; bins above hold solver and sampling noise,
+    /// still counted in the total power).
+    pub max_frequency_hz: f64,
 }
 
 impl Default for Thresholds {
     fn default() -> Self {
-        Thresholds { channel: 0.2, surface: 0.85, contraction_height: 0.75, intermittency: 0.8, background: 0.08, peak_band: 0.15, peak_power: 0.3 }
+        Thresholds {
+            channel: 0.2,
+            surface: 0.85,
+            contraction_height: 0.75,
+            intermittency: 0.8,
+            background: 0.08,
+            peak_band: 0.15,
+            peak_power: 0.3,
+            max_frequency_hz: 30.0,
+        }
     }
 }
 
@@ -137,16 +150,18 @@ pub struct Classification {
     pub features: Features,
 }
 
-/// The dominant frequency of `x` sampled at `rate_hz` and the fraction of
-/// the fluctuation power within `band` f_d of it (at least one bin each
-/// side); (0, 0) for a constant or too short signal.
-pub fn spectral_peak(x: &[f64], rate_hz: f64, band: f64) -> (f64, f64) {
+/// The dominant frequency of `x` sampled at `rate_hz` (largest bin in
+/// (0, `max_hz`]) and the fraction of the fluctuation power within `band`
+/// f_d of it (at least one bin each side) over all bins above 0 Hz; (0, 0)
+/// for a constant or too short signal.
+pub fn spectral_peak(x: &[f64], rate_hz: f64, band: f64, max_hz: f64) -> (f64, f64) {
     let s = power_spectrum(x, rate_hz);
     let total: f64 = s.psd.iter().skip(1).sum();
     if s.psd.len() < 3 || !(total > 0.0) {
         return (0.0, 0.0);
     }
-    let (k, _) = s.psd.iter().enumerate().skip(1).fold((1, f64::MIN), |b, (k, &p)| if p > b.1 { (k, p) } else { b });
+    let last = s.frequency_hz.iter().rposition(|&f| f <= max_hz).unwrap_or(1).max(1);
+    let (k, _) = s.psd.iter().enumerate().take(last + 1).skip(1).fold((1, f64::MIN), |b, (k, &p)| if p > b.1 { (k, p) } else { b });
     let df = s.frequency_hz[1];
     let half = ((band * s.frequency_hz[k] / df).round() as usize).max(1);
     let lo = k.saturating_sub(half).max(1);
@@ -189,7 +204,7 @@ impl AveragedField<'_> {
 /// Classify a run: `drop_pa` the pressure drop above the plate sampled at
 /// `rate_hz`, `field` the averaged fields, `spouts_x_m` the spout axes.
 pub fn classify(drop_pa: &[f64], rate_hz: f64, field: &AveragedField, spouts_x_m: &[f64], th: &Thresholds) -> Classification {
-    let (f_d, peak) = spectral_peak(drop_pa, rate_hz, th.peak_band);
+    let (f_d, peak) = spectral_peak(drop_pa, rate_hz, th.peak_band, th.max_frequency_hz);
     let rows = field.surface_rows();
     let surface_m = rows as f64 * field.h[2];
     let mut penetration = Vec::new();
@@ -336,7 +351,7 @@ mod tests {
         let x: Vec<f64> = (0..2500)
             .map(|n| 3.0 * (2.0 * std::f64::consts::PI * 3.7 * n as f64 / rate).sin() + 0.3 * ((n * 7919 % 104_729) as f64 / 104_729.0 - 0.5))
             .collect();
-        let (f, p) = spectral_peak(&x, rate, 0.15);
+        let (f, p) = spectral_peak(&x, rate, 0.15, 30.0);
         assert!((f - 3.7).abs() <= rate / 2500.0, "f_d {f}");
         assert!(p > 0.9, "power fraction {p}");
     }
