@@ -72,13 +72,25 @@ pub struct Interrupted {
     pub time_s: f64,
 }
 
+/// A command other than a run stopped by a signal (a study: its running
+/// variants were stopped and stay pending); exit 128 + the signal.
+#[derive(Debug, Clone, Error)]
+#[error("stopped by {name}; the unfinished variants stay pending (run the study again to continue)")]
+pub struct Stopped {
+    pub signal: i32,
+    pub name: &'static str,
+}
+
 /// Exit status for an error chain: 2 when any cause is an [`InputError`],
-/// 128 + the signal for an [`Interrupted`] run, else 1.
+/// 128 + the signal for an [`Interrupted`] run or a [`Stopped`] command,
+/// else 1.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
     if err.chain().any(|c| c.downcast_ref::<InputError>().is_some()) {
         2
     } else if let Some(i) = err.chain().find_map(|c| c.downcast_ref::<Interrupted>()) {
         128 + i.signal
+    } else if let Some(s) = err.chain().find_map(|c| c.downcast_ref::<Stopped>()) {
+        128 + s.signal
     } else {
         1
     }

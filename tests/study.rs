@@ -122,6 +122,37 @@ fn interrupted_study_resumes_only_unfinished_variants() {
 }
 
 #[test]
+fn a_stop_signal_to_the_study_alone_stops_its_runs_and_leaves_them_pending() {
+    // SIGINT to the study process only (as `kill -INT PID` or a batch
+    // system that signals the top process): the running variants get it
+    // passed on and stop as a stopped run does (report.json marked
+    // interrupted) before the study exits 130; nothing runs on without it.
+    use std::os::unix::process::CommandExt;
+    // Two at a time, each long enough (3 s simulated, minutes) to be running.
+    let (study, out) = setup("sigint", &GRID.replace("base = \"tiny.toml\"", "base = \"tiny.toml\"\nset = [\"time.end_s=3.0\"]"));
+    let mut child = Command::new(bin()).args(["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).process_group(0).spawn().unwrap();
+    let started = |i: usize| out.join(format!("runs/v{i:04}")).exists();
+    let t0 = std::time::Instant::now();
+    while !(started(0) && started(1)) {
+        assert!(t0.elapsed().as_secs() < 60, "the first two variants did not start");
+        assert!(child.try_wait().unwrap().is_none(), "study ended before it was interrupted");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    Command::new("kill").args(["-s", "INT", &child.id().to_string()]).status().unwrap();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    for i in 0..2 {
+        let r = report(&out.join(format!("runs/v{i:04}/report.json")));
+        assert_eq!(r["interrupted"]["signal"], "SIGINT", "variant {i} stopped by the passed-on signal before the study exited");
+    }
+    assert!(!started(2), "no variant starts after the signal");
+    let o = spoutlab(&["study", "status", out.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0 done, 0 failed, 3 pending"), "{}", String::from_utf8_lossy(&o.stdout));
+    let _ = std::fs::remove_dir_all(out.parent().unwrap());
+}
+
+#[test]
 fn failed_variant_is_reported_and_rerun_on_request() {
     // e_n above 1 is bad input for the case: `study run` refuses before
     // running anything, naming the study file and the variant.

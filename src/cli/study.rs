@@ -61,11 +61,15 @@ pub fn run(cmd: StudyCommand) -> anyhow::Result<()> {
                 Some(s) => return Err(crate::error::InputError::arg("--wait", format!("{s} is not a positive number of seconds")).into()),
                 None => None,
             };
+            crate::runtime::signals::install()?;
             study::run(&RunStudy { study: &study, out: &out, executor, concurrent, rerun_failed, wait })
         }
         StudyCommand::Status { dir } => study::print_status(&dir),
         StudyCommand::Collect { dir } => study::collect_cli(&dir),
-        StudyCommand::Task { dir, index } => study::run_task(&dir, index),
+        StudyCommand::Task { dir, index } => {
+            crate::runtime::signals::install()?;
+            study::run_task(&dir, index)
+        }
         StudyCommand::Regime { runs, drop } => {
             for r in runs {
                 let c = study::regime::classify_run(&r, &drop, &study::regime::Thresholds::default())?;

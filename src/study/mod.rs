@@ -74,6 +74,10 @@ pub fn run(o: &RunStudy) -> Result<()> {
     match o.executor {
         Executor::Local => {
             local::run(&plan, o.out, &todo, o.concurrent.unwrap_or(spec.local.concurrent).max(1))?;
+            if let Some(sig) = crate::runtime::signals::requested() {
+                print_status(o.out)?;
+                return Err(crate::error::Stopped { signal: sig, name: crate::runtime::signals::name(sig) }.into());
+            }
         }
         Executor::Slurm => {
             let id = slurm::submit(&plan, o.out, &todo, &spec.slurm)?;
@@ -103,6 +107,9 @@ pub fn run_task(dir: &Path, index: usize) -> Result<()> {
         _ => "task".to_string(),
     };
     let rec = task::run_variant(&plan, dir, index, &label)?;
+    if let Some(sig) = crate::runtime::signals::requested() {
+        return Err(crate::error::Stopped { signal: sig, name: crate::runtime::signals::name(sig) }.into());
+    }
     if rec.exit_code != 0 {
         anyhow::bail!("variant {} failed with exit code {}:\n{}", rec.id, rec.exit_code, rec.stderr_tail);
     }

@@ -83,6 +83,11 @@ pub fn wait(id: &str, limit: Duration) -> Result<()> {
         if t0.elapsed() > limit {
             bail!("job {id} still queued or running after {:.0} s", limit.as_secs_f64());
         }
+        if let Some(sig) = crate::runtime::signals::requested() {
+            // Only the waiting stops: the array stays queued (scancel stops it).
+            eprintln!("study: stopped waiting; job array {id} stays in the queue (`scancel {id}` stops it)");
+            return Err(crate::error::Stopped { signal: sig, name: crate::runtime::signals::name(sig) }.into());
+        }
         std::thread::sleep(Duration::from_millis(500));
     }
 }

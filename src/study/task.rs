@@ -8,7 +8,7 @@ use crate::io::atomic::write_atomic;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Child, Command, ExitStatus};
 use std::time::Instant;
 
 /// How the last attempt of a variant ended.
@@ -97,21 +97,47 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
         // What an interrupted attempt left in the run folder is replaced.
         cmd.arg("--force");
     }
-    let out_path = stem.with_extension("out");
+    let (out_path, err_path) = (stem.with_extension("out"), stem.with_extension("err"));
     let log = std::fs::File::create(&out_path).with_context(|| format!("creating {}", out_path.display()))?;
+    let err_log = std::fs::File::create(&err_path).with_context(|| format!("creating {}", err_path.display()))?;
     let t0 = Instant::now();
-    let out = cmd.stdout(log).stderr(Stdio::piped()).output().with_context(|| format!("starting {:?}", cmd.get_program()))?;
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    std::fs::write(stem.with_extension("err"), stderr.as_bytes())?;
+    let child = cmd.stdout(log).stderr(err_log).spawn().with_context(|| format!("starting {:?}", cmd.get_program()))?;
+    let status = wait_forwarding_signals(child)?;
+    let stderr = std::fs::read_to_string(&err_path).unwrap_or_default();
     let lines: Vec<&str> = stderr.lines().collect();
     let tail = lines[lines.len().saturating_sub(TAIL_LINES)..].join("\n");
     let rec = TaskRecord {
         id: v.id.clone(),
-        exit_code: out.status.code().unwrap_or(-1),
+        exit_code: status.code().unwrap_or(-1),
         wall_s: t0.elapsed().as_secs_f64(),
         stderr_tail: tail,
         executor: executor.into(),
     };
     write_atomic(&stem.with_extension("json"), serde_json::to_string_pretty(&rec)?.as_bytes())?;
     Ok(rec)
+}
+
+/// How often a waiting study looks at its child and at the stop flag.
+const POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Wait for `child` to end; a SIGINT or SIGTERM the study receives
+/// ([`crate::runtime::signals`]) is passed on to it once, so the run stops
+/// as a stopped run does (its outputs marked interrupted, exit 130 or 143)
+/// instead of running on without the study.
+fn wait_forwarding_signals(mut child: Child) -> Result<ExitStatus> {
+    let mut forwarded = false;
+    loop {
+        if let Some(status) = child.try_wait().context("waiting for the run")? {
+            return Ok(status);
+        }
+        if let (Some(sig), false) = (crate::runtime::signals::requested(), forwarded) {
+            let pid = libc::pid_t::try_from(child.id()).context("child process id")?;
+            // SAFETY: kill(2) with the id of our own child, which has not
+            // been waited for yet (try_wait returned None), so the id is
+            // still that child's.
+            unsafe { libc::kill(pid, sig) };
+            forwarded = true;
+        }
+        std::thread::sleep(POLL);
+    }
 }
