@@ -303,7 +303,7 @@ fn a_run_writes_the_analysis_the_same_for_any_thread_count() {
         }
     }
     assert_eq!(common, 3, "4, 8 and 12 ms");
-    for png in ["bed_vz", "analysis_pressure", "analysis_spectrum", "avg_solids_fraction", "avg_velocity_z", "profile_mid"] {
+    for png in ["bed_vz", "analysis_pressure", "analysis_spectrum", "avg_solids_fraction", "avg_velocity_z", "avg_velocity_vectors", "profile_mid"] {
         assert!(out.join("plots").join(format!("{png}.png")).is_file(), "plots/{png}.png");
     }
 }

@@ -194,6 +194,33 @@ pub fn heatmap(
     vmin: f64,
     vmax: f64,
 ) -> Result<()> {
+    heatmap_with_arrows(path, title, xlabel, ylabel, values, nrows, ncols, x_range, y_range, vmin, vmax, &[])
+}
+
+/// An arrow from `from` by `delta`, both in plot coordinates.
+#[derive(Debug, Clone, Copy)]
+pub struct Arrow {
+    pub from: (f64, f64),
+    pub delta: (f64, f64),
+}
+
+/// [`heatmap`] with `arrows` drawn over it (black shafts, open heads of a
+/// quarter of the arrow's length).
+#[allow(clippy::too_many_arguments)]
+pub fn heatmap_with_arrows(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    values: &[f64],
+    nrows: usize,
+    ncols: usize,
+    x_range: (f64, f64),
+    y_range: (f64, f64),
+    vmin: f64,
+    vmax: f64,
+    arrows: &[Arrow],
+) -> Result<()> {
     ensure_fonts();
     let aspect = (y_range.1 - y_range.0) / (x_range.1 - x_range.0);
     let plot_w = 600.0f64;
@@ -221,6 +248,20 @@ pub fn heatmap(
             let x = x_range.0 + k as f64 * dx;
             let y = y_range.0 + r as f64 * dy;
             Rectangle::new([(x, y), (x + dx, y + dy)], col.filled())
+        }))
+        .map_err(|e| anyhow!("{e}"))?;
+        c.draw_series(arrows.iter().flat_map(|a| {
+            let (x0, y0) = a.from;
+            let (x1, y1) = (x0 + a.delta.0, y0 + a.delta.1);
+            let head = |angle: f64| {
+                let (c, s) = (angle.cos(), angle.sin());
+                let (hx, hy) = (-0.25 * a.delta.0, -0.25 * a.delta.1);
+                (x1 + c * hx - s * hy, y1 + s * hx + c * hy)
+            };
+            [
+                PathElement::new(vec![(x0, y0), (x1, y1)], BLACK.stroke_width(1)),
+                PathElement::new(vec![head(0.45), (x1, y1), head(-0.45)], BLACK.stroke_width(1)),
+            ]
         }))
         .map_err(|e| anyhow!("{e}"))?;
         let mut cb = ChartBuilder::on(&bar)
