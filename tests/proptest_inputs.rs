@@ -5,44 +5,17 @@
 //! is accepted holds no NaN; `pept locate` on a mutated LoR file exits 0 or
 //! 2 and writes no NaN.
 
+mod common_box;
+use common_box::small_box_case;
 use proptest::prelude::*;
 use spoutlab::error::InputError;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const CASE: &str = r#"name = "proptest_probe"
-seed = 3
-[domain]
-shape = "box"
-size_m = [0.03, 0.012, 0.06]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.2
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
-species = "glass"
-count = 40
-method = "lattice"
-jitter = 0.2
-[time]
-dt_coll_s = 4.7e-6
-end_s = 0.01
-snapshot_every_s = 0.002
-[neighbor]
-skin_over_d = 0.3
-[guard]
-max_overlap_over_d = 0.1
-"#;
+/// 40 beads for 0.01 s, with a seed, a neighbour skin and an overlap guard.
+fn case_text() -> String {
+    format!("seed = 3\n{}[neighbor]\nskin_over_d = 0.3\n[guard]\nmax_overlap_over_d = 0.1\n", small_box_case("proptest_probe", 40, 0.01, 0.002))
+}
 
 /// Values a careless or hostile user might put anywhere.
 const ODD: &[&str] = &[
@@ -125,7 +98,7 @@ proptest! {
     #[test]
     fn mutated_case_files(k in 0usize..64, how in 0u8..4, odd in 0usize..64, k2 in 0usize..64, odd2 in 0usize..64) {
         small_budget();
-        let text = mutate(&mutate(CASE, k, how, odd), k2, 0, odd2);
+        let text = mutate(&mutate(&case_text(), k, how, odd), k2, 0, odd2);
         let path = scratch("case").join("case.toml");
         let res = spoutlab::config::parse_case(&path, &text, &[]).and_then(|case| {
             spoutlab::sim::Simulation::build(&path, &case)?;

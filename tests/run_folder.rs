@@ -4,38 +4,15 @@
 //! file refused; runs started from a saved state (`--from-state`,
 //! `--save-state`).
 
+mod common_box;
+use common_box::small_box_case;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const CASE: &str = r#"
-name = "run_folder_probe"
-[domain]
-shape = "box"
-size_m = [0.03, 0.012, 0.06]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.2
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
-species = "glass"
-count = 60
-method = "lattice"
-jitter = 0.2
-[time]
-dt_coll_s = 4.7e-6
-end_s = 0.0013
-snapshot_every_s = 0.0005
-"#;
+/// 60 beads settling for 0.0013 s, snapshots every 0.5 ms.
+fn case_text() -> String {
+    small_box_case("run_folder_probe", 60, 0.0013, 0.0005)
+}
 
 fn dir(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("spoutlab-run-folder-{}-{tag}", std::process::id()));
@@ -69,7 +46,7 @@ fn report(out: &Path) -> serde_json::Value {
 fn a_folder_holds_one_run() {
     let d = dir("one");
     let case = d.join("case.toml");
-    std::fs::write(&case, CASE).unwrap();
+    std::fs::write(&case, case_text()).unwrap();
     let out = d.join("out");
     let (code, err) = run(&case, &out, &[]);
     assert_eq!(code, 0, "{err}");
@@ -111,7 +88,7 @@ fn a_folder_holds_one_run() {
 fn an_out_that_is_a_file_is_bad_input() {
     let d = dir("file");
     let case = d.join("case.toml");
-    std::fs::write(&case, CASE).unwrap();
+    std::fs::write(&case, case_text()).unwrap();
     let out = d.join("not_a_folder");
     std::fs::write(&out, "x").unwrap();
     let (code, err) = run(&case, &out, &[]);
@@ -124,7 +101,7 @@ fn an_out_that_is_a_file_is_bad_input() {
 fn saved_states_start_a_run_and_bad_ones_are_named() {
     let d = dir("state");
     let case = d.join("case.toml");
-    std::fs::write(&case, CASE).unwrap();
+    std::fs::write(&case, case_text()).unwrap();
     let state = d.join("state.bin");
     let (code, err) = run(&case, &d.join("settle"), &["--save-state", state.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");

@@ -2,40 +2,17 @@
 //! exit 130 / 143, a readable truth.h5 that ends where the run stopped, a
 //! report.json marked interrupted, and no temporary file left.
 
+mod common_box;
+use common_box::small_box_case;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A bed that takes far longer than the test to simulate.
-const CASE: &str = r#"
-name = "signal_probe"
-[domain]
-shape = "box"
-size_m = [0.03, 0.012, 0.06]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.2
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
-species = "glass"
-count = 60
-method = "lattice"
-jitter = 0.2
-[time]
-dt_coll_s = 4.7e-6
-end_s = 50.0
-snapshot_every_s = 0.0013
-"#;
+/// 60 beads for 50 s simulated (far longer than any test waits).
+fn case_text() -> String {
+    small_box_case("signal_probe", 60, 50.0, 0.0013)
+}
 
 fn files_under(d: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(d).unwrap().flatten() {
@@ -54,7 +31,7 @@ fn interrupt(tag: &str, signal: &str) -> (Option<i32>, PathBuf) {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     let case = d.join("case.toml");
-    std::fs::write(&case, CASE).unwrap();
+    std::fs::write(&case, case_text()).unwrap();
     let out = d.join("out");
     let mut child = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
         .arg("run")

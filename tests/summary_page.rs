@@ -3,50 +3,16 @@
 //! (Debian's Chromium, installed by `scripts/setup.sh`) with every plot
 //! decoded and each instrument's scores shown.
 
+mod common_box;
+use common_box::small_box_case;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const CASE: &str = r#"
-name = "summary_page_probe"
-description = "60 glass beads settling, a PEPT camera watching 4 of them"
-seed = 3
-[domain]
-shape = "box"
-size_m = [0.03, 0.012, 0.06]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.2
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
-species = "glass"
-count = 60
-method = "lattice"
-jitter = 0.2
-[time]
-dt_coll_s = 4.7e-6
-end_s = 0.023
-snapshot_every_s = 0.01
-[instruments.pept]
-camera = "pept_forte"
-tracers = 4
-activity_mbq = 2.0
-record_interval_s = 1.0e-3
-random_fraction = 0.05
-scatter_fraction = 0.10
-sample_size = 100
-fopt = "auto"
-cell_mm = 10.0
-"#;
+/// 60 beads settling for 0.023 s, watched by a PEPT camera on 4 of them.
+fn case_text() -> String {
+    let pept = "[instruments.pept]\ncamera = \"pept_forte\"\ntracers = 4\nactivity_mbq = 2.0\nrecord_interval_s = 1.0e-3\nrandom_fraction = 0.05\nscatter_fraction = 0.10\nsample_size = 100\nfopt = \"auto\"\ncell_mm = 10.0\n";
+    format!("seed = 3\n{}{pept}", small_box_case("summary_page_probe", 60, 0.023, 0.01))
+}
 
 fn scratch() -> PathBuf {
     let d = std::env::temp_dir().join(format!("spoutlab-summary-page-{}", std::process::id()));
@@ -85,7 +51,7 @@ fn attr(dom: &str, name: &str) -> usize {
 fn every_run_writes_a_self_contained_page_that_a_browser_renders() {
     let d = scratch();
     let case = d.join("case.toml");
-    std::fs::write(&case, CASE).unwrap();
+    std::fs::write(&case, case_text()).unwrap();
     let out = d.join("run");
     let st = Command::new(env!("CARGO_BIN_EXE_spoutlab")).args(["run", "--threads", "2", "--out"]).arg(&out).arg(&case).status().unwrap();
     assert_eq!(st.code(), Some(0));
