@@ -14,7 +14,9 @@
 //! - emulators (truth -> raw data), analyses (raw data -> measurement, also
 //!   on outside files) and scores: [`instruments`];
 //! - what the commands do: [`report`], [`glossary`], [`run`], [`bench`],
-//!   [`sweep`], [`cli`].
+//!   [`sweep`], [`cli`];
+//! - with the `python` feature, the Python extension module (`src/python/`,
+//!   docs/python.md), over all of the above.
 
 /// A 3-vector of f64 (positions m, velocities m/s, forces N).
 pub type V3 = nalgebra::Vector3<f64>;
@@ -30,6 +32,8 @@ pub mod glossary;
 pub mod instruments;
 pub mod io;
 pub mod plot;
+#[cfg(feature = "python")]
+mod python;
 pub mod report;
 pub mod run;
 pub mod runtime;

@@ -1,0 +1,239 @@
+"""The Python package `spoutlab` (python/, the crate's `python` feature):
+its analyses against known truth, reading a run, and the scoring API on
+an external algorithm. Every tolerance is set from the physics or the
+instrument's known precision, not from the output.
+
+Needs the package installed (`pip install ./python`; `.ci/run` does it
+into target/ci-venv): `python -m pytest tests/python/test_package.py`.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import spoutlab as sl
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+# --- PIV -----------------------------------------------------------------
+
+DX, DY = 2.37, -1.41  # generic sub-pixel displacement, px
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return sl.piv.synth(width=384, height=256, field="uniform", dx=DX, dy=DY, ppp=0.03, seed=11)
+
+
+def test_synthetic_pair_has_its_truth(pair):
+    assert pair.a.shape == pair.b.shape == (256, 384)
+    assert pair.truth.shape == (256, 384, 2)
+    assert np.all(pair.truth[..., 0] == DX) and np.all(pair.truth[..., 1] == DY)
+    # particles images in the 16-bit range, not a blank frame
+    assert 0 <= pair.a.min() and pair.a.max() <= 65535 and pair.a.std() > 100
+
+
+def test_piv_recovers_a_known_displacement(pair):
+    vec = sl.piv.analyze(pair.a, pair.b)
+    assert vec.valid.mean() > 0.95
+    inner = (vec.x > 32) & (vec.x < 384 - 32) & (vec.y > 32) & (vec.y < 256 - 32)
+    # noise-free images, 3 passes with deformation: ~0.02 px is typical; 0.05 px bounds it
+    assert abs(np.mean(vec.u[inner]) - DX) < 0.05
+    assert abs(np.mean(vec.v[inner]) - DY) < 0.05
+    s = sl.score.piv(vec, pair.truth)
+    assert s["rms_total"] < 0.1
+    # the score is the RMS it says it is
+    e2 = (vec.u - DX) ** 2 + (vec.v - DY) ** 2
+    keep = (vec.x >= 32) & (vec.y >= 32) & (vec.x <= 384 - 32) & (vec.y <= 256 - 32)
+    assert s["n"] == keep.sum()
+    assert s["rms_total"] == pytest.approx(np.sqrt(e2[keep].mean()), rel=1e-9)
+
+
+def test_vectors_in_m_s():
+    vec = sl.piv.Vectors(np.array([10.0]), np.array([20.0]), np.array([2.0]), np.array([-1.0]), np.array([True]))
+    x, y, u, v = vec.in_m_s(dt_s=1e-3, m_per_px=5e-5)
+    assert (x[0], y[0]) == pytest.approx((5e-4, 1e-3))
+    assert (u[0], v[0]) == pytest.approx((0.1, -0.05))
+
+
+def fft_piv(a, b, win=32, step=16):
+    """An OpenPIV-like single-pass FFT cross-correlation written here (the
+    external algorithm): windows of `win` px every `step` px, circular
+    correlation, 3-point Gaussian sub-pixel peak. Returns x, y, u, v in
+    spoutlab's pixel-centre convention."""
+    a = a.astype(float)
+    b = b.astype(float)
+    h, w = a.shape
+    xs, ys, us, vs = [], [], [], []
+    for r0 in range(0, h - win + 1, step):
+        for c0 in range(0, w - win + 1, step):
+            wa = a[r0:r0 + win, c0:c0 + win]
+            wb = b[r0:r0 + win, c0:c0 + win]
+            wa = wa - wa.mean()
+            wb = wb - wb.mean()
+            corr = np.fft.fftshift(np.real(np.fft.ifft2(np.conj(np.fft.fft2(wa)) * np.fft.fft2(wb))))
+            i, j = np.unravel_index(np.argmax(corr), corr.shape)
+            i = min(max(i, 1), win - 2)
+            j = min(max(j, 1), win - 2)
+            c = np.log(np.maximum(corr[i - 1:i + 2, j - 1:j + 2], 1e-12))
+            di = (c[0, 1] - c[2, 1]) / (2 * c[0, 1] - 4 * c[1, 1] + 2 * c[2, 1])
+            dj = (c[1, 0] - c[1, 2]) / (2 * c[1, 0] - 4 * c[1, 1] + 2 * c[1, 2])
+            xs.append(c0 + (win - 1) / 2)
+            ys.append(r0 + (win - 1) / 2)
+            us.append(j + dj - win // 2)
+            vs.append(i + di - win // 2)
+    return tuple(np.array(q) for q in (xs, ys, us, vs))
+
+
+def test_scoring_an_external_piv_algorithm(pair):
+    x, y, u, v = fft_piv(pair.a, pair.b)
+    s = sl.score.piv((x, y, u, v), pair.truth, border=15)
+    # a single pass without window offset loses particle pairs at 2.4 px in
+    # 32 px windows but still finds the peak: RMS well under 0.5 px
+    assert s["n"] == len(x) and s["valid_fraction"] == 1.0
+    assert s["rms_total"] < 0.5
+    assert s["bias_u"] == pytest.approx(np.mean(u - DX), abs=1e-12)
+    assert s["rms_v"] == pytest.approx(np.sqrt(np.mean((v - DY) ** 2)), rel=1e-9)
+    # an algorithm that is off by one pixel is scored as such
+    bad = sl.score.piv((x, y, u + 1.0, v), pair.truth, border=15)
+    assert bad["bias_u"] == pytest.approx(s["bias_u"] + 1.0, abs=1e-9)
+    assert bad["frac_gt_0p5"] > 0.9
+
+
+def test_bad_piv_input_is_a_value_error(pair):
+    with pytest.raises(ValueError, match="window"):
+        sl.piv.analyze(pair.a[:20, :20], pair.b[:20, :20], window=32)
+    with pytest.raises(ValueError, match="field"):
+        sl.piv.synth(field="vortex")
+
+
+# --- PEPT ----------------------------------------------------------------
+
+SOURCE_MM = (12.3, -7.7, 21.9)
+
+
+def test_pept_locates_a_point_source():
+    s = sl.pept.synth(path="static", duration_s=1.0, centre_mm=SOURCE_MM, rate=20000.0, seed=7)
+    assert s.lors.shape[1] == 7 and 15000 < len(s.lors) < 25000
+    loc, info = sl.pept.locate(s.lors, sample=200, fopt=0.5)
+    assert info["fopt"] == 0.5 and len(loc) == len(s.lors) // 200
+    good = loc[loc[:, 8] == 1]
+    # 5 mm FWHM hits, 100 lines kept per location: each location within a
+    # few mm; the mean of ~100 locations within 0.3 mm of the source
+    for axis in range(3):
+        assert abs(good[:, 1 + axis].mean() - SOURCE_MM[axis]) < 0.3
+    sc = sl.score.pept(loc, s.truth)
+    assert sc["rms_3d_mm"] < 3.0
+    d = np.linalg.norm(loc[:, 1:4] - np.array(SOURCE_MM), axis=1)
+    assert sc["rms_3d_mm"] == pytest.approx(np.sqrt(np.mean(d**2)), rel=1e-9)
+
+
+def test_pept_track_recovers_the_speed_of_a_circle():
+    r_mm, f = 43.0, 0.7
+    s = sl.pept.synth(path="circle", duration_s=2.0, radius_mm=r_mm, freq=f, rate=30000.0, seed=3)
+    loc, _ = sl.pept.locate(s.lors, sample=150)
+    tr = sl.pept.track(loc)
+    assert tr.velocities.shape[1] == 9 and len(tr.velocities) > 100
+    speed = np.linalg.norm(tr.velocities[:, 4:7], axis=1)
+    true_speed = 2 * np.pi * r_mm * f  # mm/s
+    assert abs(np.median(speed) / true_speed - 1) < 0.05
+    vs = sl.score.pept_velocities(tr.velocities, s.truth)
+    assert abs(vs["mean_speed_rel_error"]) < 0.05
+    assert vs["mean_true_speed_mm_s"] == pytest.approx(true_speed, rel=1e-3)
+
+
+# --- ECT -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def sensor(tmp_path_factory):
+    return sl.ect.Sensor(str(ROOT / "instruments/ect_small.toml"), cache_dir=str(tmp_path_factory.mktemp("ect_cache")))
+
+
+def test_ect_sensitivity_is_normalised(sensor):
+    s = sensor.sensitivity
+    assert s.shape == (66, 32 * 32)
+    act = sensor.active.ravel()
+    assert act.sum() == np.sum(np.hypot(*np.meshgrid(np.arange(32) - 15.5, np.arange(32) - 15.5)) < 16)
+    assert np.all(s[:, ~act] == 0)
+    # capacitance rises with permittivity: raising it everywhere raises
+    # every pair's capacitance to first order (positive row sums)
+    assert np.all(s[:, act].sum(axis=1) > 0)
+
+
+def test_ect_reconstructs_a_phantom(sensor):
+    ph = sensor.phantoms()
+    k = ph.names.index("offcentre_disc_r0.3R_at(0.5R,0)")
+    alpha = sensor.packed_fraction
+    truth = alpha * ph.images[k:k + 1]
+    scores = {}
+    for method in ("lbp", "landweber"):
+        im = sensor.reconstruct(ph.caps[k], ph.empty, ph.full, method=method, concentration="parallel")
+        assert im.eps.shape == (1, 32, 32)
+        scores[method] = sl.score.ect(sensor, im.eps, truth, im.residual)
+    lw = scores["landweber"]
+    # thresholds set before looking: a 0.3R disc off centre is imaged with
+    # correlation > 0.8; Landweber improves on the linear back projection
+    assert lw["frame_correlation"] > 0.8
+    assert lw["frame_rel_error"] < 0.6
+    assert lw["frame_rel_error"] < scores["lbp"]["frame_rel_error"]
+    assert lw["residual_percent"] < scores["lbp"]["residual_percent"]
+
+
+# --- DIA -----------------------------------------------------------------
+
+
+def test_dia_fit_recovers_a_and_b():
+    a, b = 0.37, 0.93
+    e2 = np.linspace(0.02, 0.6, 40)
+    e3 = sl.dia.eps3d(e2, a, b)
+    keep = e3 < 0.6
+    fa, fb, rms = sl.dia.fit(e2[keep], e3[keep])
+    assert (fa, fb) == pytest.approx((a, b), rel=1e-6)
+    assert rms < 1e-9
+    n = sl.dia.normalise(np.array([50.0, 150.0, 400.0]), np.full(3, 300.0), np.full(3, 100.0))
+    assert n.tolist() == pytest.approx([0.0, 0.25, 1.0])
+
+
+# --- a run ---------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def pept_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("python_pept")
+    return sl.run(ROOT / "tests/data/python_pept.toml", out=out, threads=1, set=["seed=6"], force=True)
+
+
+def test_reading_a_run(pept_run):
+    rep = pept_run.report
+    assert rep["case"] == "python_pept" and "seed=6" in rep["overrides"]
+    assert rep["dem"]["particles"] == 240
+    with pept_run.truth() as t:
+        assert t.resolved_case["seed"] == 6
+        times = t.snapshot_times
+        assert times[0] == 0.0 and times[-1] == pytest.approx(0.23)
+        p = t.particles()
+        assert p["position"].shape == (240, 3) and p["time_s"] == pytest.approx(0.23)
+        # the beads fell: nothing below the plate, the bed lower than placed
+        assert p["position"][:, 2].min() > 0
+        assert p["position"][:, 2].mean() < t.particles(0)["position"][:, 2].mean()
+        assert not t.has_gas
+
+
+def test_rescoring_a_runs_locations_gives_the_reports_scores(pept_run):
+    m = pept_run.metrics("pept")
+    loc = pept_run.table("pept/locations.csv")
+    s = sl.score.pept(loc, pept_run, valid_only=True)
+    assert s["n"] == m["location_scored"] > 0
+    # the files hold 4 decimals of mm: the same score to 1e-3 mm
+    assert s["rms_3d_mm"] == pytest.approx(m["location_rms_3d_mm"], abs=1e-3)
+    assert s["bias_mm"][2] == pytest.approx(m["location_bias_z_mm"], abs=1e-3)
+
+
+def test_a_bad_case_is_a_value_error(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[domain]\nshape = "sphere"\n')
+    with pytest.raises(ValueError, match="bad.toml"):
+        sl.run(bad, out=tmp_path / "out")
