@@ -40,6 +40,19 @@ class Images(NamedTuple):
     residual: np.ndarray
 
 
+class CapsFile(NamedTuple):
+    """A CAPS.csv: frame `labels`, `times` (s; None without a ``t_s``
+    column), `frames` (F, n_pairs), the mean `empty` and `full` rows and the
+    `unit` its header names (``pF`` of ``c_1_2_pF``; None when plain)."""
+
+    labels: List[str]
+    times: Optional[np.ndarray]
+    frames: np.ndarray
+    empty: np.ndarray
+    full: np.ndarray
+    unit: Optional[str]
+
+
 class Sensor:
     """A sensor and its linear model: ``Sensor()`` is the built-in seed
     sensor, ``Sensor("instruments/ect_small.toml", cache_dir="calibration")``
@@ -96,6 +109,13 @@ class Sensor:
         (``spoutlab ect phantoms``)."""
         e, f, c, i, n = self._s.phantoms(eps_high)
         return Phantoms(e, f, c, i, list(n))
+
+    def read_caps(self, path: str) -> CapsFile:
+        """Read a CAPS.csv for this sensor: the plain layout
+        ``label,c_1_2,...`` or the timed one ``label,t_s,c_1_2_pF,...`` that
+        a run writes as ``ect/caps_plane<k>_timed.csv``."""
+        labels, times, frames, empty, full, unit = self._s.read_caps(str(path))
+        return CapsFile(list(labels), None if times is None else np.asarray(times), frames, empty, full, unit)
 
     def reconstruct(
         self,

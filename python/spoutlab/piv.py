@@ -38,13 +38,36 @@ class Vectors(NamedTuple):
     v: np.ndarray
     valid: np.ndarray
 
-    def in_m_s(self, dt_s: float, m_per_px: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(x_m, y_m, u_m_s, v_m_s): positions in m and velocities in m/s for
-        frames `dt_s` s apart imaged at `m_per_px` m per pixel (same axes:
-        y downwards)."""
-        if not (dt_s > 0 and m_per_px > 0):
-            raise ValueError("<python>: dt_s/m_per_px: must be positive")
-        return self.x * m_per_px, self.y * m_per_px, self.u * m_per_px / dt_s, self.v * m_per_px / dt_s
+    def physical(
+        self, px_per_m: float, frame_interval_s: float, fov_origin_m: Tuple[float, float] = (0.0, 0.0), height_px: int = 0
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(x_m, z_m, u_m_s, w_m_s): window centres in the bed frame (m, z
+        up) and velocities (m/s) for frames `frame_interval_s` s apart at
+        magnification `px_per_m` px/m, the field of view's lower-left corner
+        at `fov_origin_m` (m) and `height_px` the image height:
+        x = x0 + (x_px + 0.5) / M, z = z0 + (H - y_px - 0.5) / M,
+        u = dx / (M dt), w = -dy / (M dt) (the mapping of the run's files)."""
+        return _native.piv_physical(f64(self.x), f64(self.y), f64(self.u), f64(self.v), px_per_m, frame_interval_s, tuple(fov_origin_m), height_px)
+
+    def write_exchange(
+        self,
+        folder: str,
+        stem: str,
+        px_per_m: float,
+        frame_interval_s: float,
+        fov_origin_m: Tuple[float, float] = (0.0, 0.0),
+        height_px: int = 0,
+        time_s: Optional[float] = None,
+    ) -> None:
+        """Write ``STEM_m_s.csv`` (x_m, z_m, u_m_s, w_m_s, valid),
+        ``STEM.openpiv.txt`` (OpenPIV's ``tools.save`` layout: x, y, u, v,
+        flags, mask in m and m/s, y up) and the sidecar ``STEM.json``
+        (frame interval, scale, mapping) into `folder`, as a run does
+        beside each ``vectors/pair_NNN.csv``."""
+        _native.piv_write_exchange(
+            str(folder), stem, f64(self.x), f64(self.y), f64(self.u), f64(self.v), np.ascontiguousarray(self.valid, dtype=bool),
+            px_per_m, frame_interval_s, tuple(fov_origin_m), height_px, time_s,
+        )
 
 
 def synth(

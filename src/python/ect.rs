@@ -32,6 +32,9 @@ struct EctSensor {
 /// eps_p images and residuals of a reconstruction.
 type EpsResidual<'py> = (Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArray1<f64>>);
 
+/// The content of a CAPS.csv.
+type CapsFile<'py> = (Vec<String>, Option<Vec<f64>>, Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Option<String>);
+
 type Phantoms<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArrayDyn<f64>>, Vec<String>);
 
 impl EctSensor {
@@ -193,6 +196,16 @@ impl EctSensor {
         let n = self.n();
         let nf = an.eps.len();
         Ok((array_nd(py, &[nf, n, n], an.eps.into_iter().flatten().collect())?, PyArray1::from_vec(py, an.residual)))
+    }
+
+    /// A CAPS.csv (plain or timed layout) for this sensor: labels, times (s,
+    /// or None without a `t_s` column), frames (F, n_pairs), the mean
+    /// `empty` and `full` calibration rows and the header's unit (or None).
+    fn read_caps<'py>(&self, py: Python<'py>, path: &str) -> PyResult<CapsFile<'py>> {
+        let c = crate::instruments::ect::caps::read(Path::new(path), self.sensor.electrodes).map_err(input_err)?;
+        let nf = c.frames.len();
+        let frames = array_nd(py, &[nf, self.recon.n_pairs], c.frames.into_iter().flatten().collect())?;
+        Ok((c.labels, c.times, frames, PyArray1::from_vec(py, c.empty), PyArray1::from_vec(py, c.full), c.unit))
     }
 
     /// Scores of measured eps_p images against true ones (both (F, n, n)),

@@ -6,6 +6,7 @@
 
 use super::conv::{arg_err, array_nd, f64_data, json, pooled, worker_count};
 use crate::instruments::piv::analyse::analyse;
+use crate::instruments::piv::exchange::{write_pair, PhysicalScale, PixelVectors};
 use crate::instruments::piv::grid::Grid;
 use crate::instruments::piv::image::{Img, TruthField};
 use crate::instruments::piv::score::score_against_field;
@@ -132,7 +133,95 @@ fn piv_score(
     json(&score_against_field(&vf, &tf, border))
 }
 
+/// The scale of a pair, checked.
+fn scale(px_per_m: f64, frame_interval_s: f64, fov_origin_m: (f64, f64), height_px: usize) -> PyResult<PhysicalScale> {
+    if !(px_per_m > 0.0 && px_per_m.is_finite() && frame_interval_s > 0.0 && frame_interval_s.is_finite()) {
+        return Err(arg_err("px_per_m/frame_interval_s", format!("must be positive and finite, got {px_per_m}, {frame_interval_s}")));
+    }
+    Ok(PhysicalScale { px_per_m, frame_interval_s, fov_origin_m: [fov_origin_m.0, fov_origin_m.1], height_px })
+}
+
+/// Vector columns of one length.
+fn columns(
+    x: &PyReadonlyArray1<'_, f64>,
+    y: &PyReadonlyArray1<'_, f64>,
+    u: &PyReadonlyArray1<'_, f64>,
+    v: &PyReadonlyArray1<'_, f64>,
+) -> PyResult<[Vec<f64>; 4]> {
+    let col = |name: &str, a: &PyReadonlyArray1<'_, f64>| f64_data(name, a).map(|(d, _)| d.to_vec());
+    let c = [col("x", x)?, col("y", y)?, col("u", u)?, col("v", v)?];
+    if c.iter().any(|a| a.len() != c[0].len()) {
+        return Err(arg_err("x/y/u/v", "must all have the same length"));
+    }
+    Ok(c)
+}
+
+type Physical<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
+/// Vectors in the bed frame: (x, z) m (z up) and (u, w) m/s, by the
+/// mapping of the exchange files (`exchange::PhysicalScale`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (x, y, u, v, px_per_m, frame_interval_s, fov_origin_m, height_px))]
+fn piv_physical<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    y: PyReadonlyArray1<'py, f64>,
+    u: PyReadonlyArray1<'py, f64>,
+    v: PyReadonlyArray1<'py, f64>,
+    px_per_m: f64,
+    frame_interval_s: f64,
+    fov_origin_m: (f64, f64),
+    height_px: usize,
+) -> PyResult<Physical<'py>> {
+    let s = scale(px_per_m, frame_interval_s, fov_origin_m, height_px)?;
+    let [x, y, u, v] = columns(&x, &y, &u, &v)?;
+    let n = x.len();
+    let (mut px, mut pz, mut vu, mut vw) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    for k in 0..n {
+        let ((a, b), (c, d)) = (s.position_m(x[k], y[k]), s.velocity_m_s(u[k], v[k]));
+        px.push(a);
+        pz.push(b);
+        vu.push(c);
+        vw.push(d);
+    }
+    Ok((PyArray1::from_vec(py, px), PyArray1::from_vec(py, pz), PyArray1::from_vec(py, vu), PyArray1::from_vec(py, vw)))
+}
+
+/// Write `DIR/STEM_m_s.csv`, `STEM.openpiv.txt` and `STEM.json` (the
+/// exchange files a run writes beside each `pair_NNN.csv`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (dir, stem, x, y, u, v, valid, px_per_m, frame_interval_s, fov_origin_m, height_px, time_s=None))]
+fn piv_write_exchange(
+    dir: &str,
+    stem: &str,
+    x: PyReadonlyArray1<'_, f64>,
+    y: PyReadonlyArray1<'_, f64>,
+    u: PyReadonlyArray1<'_, f64>,
+    v: PyReadonlyArray1<'_, f64>,
+    valid: PyReadonlyArray1<'_, bool>,
+    px_per_m: f64,
+    frame_interval_s: f64,
+    fov_origin_m: (f64, f64),
+    height_px: usize,
+    time_s: Option<f64>,
+) -> PyResult<()> {
+    let s = scale(px_per_m, frame_interval_s, fov_origin_m, height_px)?;
+    let [x, y, u, v] = columns(&x, &y, &u, &v)?;
+    let valid = valid.as_slice().map_err(|_| arg_err("valid", "must be a contiguous bool array"))?;
+    if valid.len() != x.len() {
+        return Err(arg_err("valid", "must have the vectors' length"));
+    }
+    if stem.is_empty() || stem.contains('/') {
+        return Err(arg_err("stem", format!("`{stem}` must be a plain file name")));
+    }
+    write_pair(std::path::Path::new(dir), stem, PixelVectors { x: &x, y: &y, u: &u, v: &v, valid }, &s, time_s).map_err(super::conv::py_err)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(piv_physical, m)?)?;
+    m.add_function(wrap_pyfunction!(piv_write_exchange, m)?)?;
     m.add_function(wrap_pyfunction!(piv_synth, m)?)?;
     m.add_function(wrap_pyfunction!(piv_analyze, m)?)?;
     m.add_function(wrap_pyfunction!(piv_score, m)?)?;

@@ -51,11 +51,29 @@ def test_piv_recovers_a_known_displacement(pair):
     assert s["rms_total"] == pytest.approx(np.sqrt(e2[keep].mean()), rel=1e-9)
 
 
-def test_vectors_in_m_s():
-    vec = sl.piv.Vectors(np.array([10.0]), np.array([20.0]), np.array([2.0]), np.array([-1.0]), np.array([True]))
-    x, y, u, v = vec.in_m_s(dt_s=1e-3, m_per_px=5e-5)
-    assert (x[0], y[0]) == pytest.approx((5e-4, 1e-3))
-    assert (u[0], v[0]) == pytest.approx((0.1, -0.05))
+def test_vectors_in_exchange_formats(pair, tmp_path):
+    vec = sl.piv.analyze(pair.a, pair.b)
+    m, dt, origin, h = 4000.0, 2.5e-4, (0.01, 0.02), 256
+    vec.write_exchange(tmp_path, "pair_000", px_per_m=m, frame_interval_s=dt, fov_origin_m=origin, height_px=h, time_s=0.3)
+    # OpenPIV's tools.save layout: '# x y u v flags mask', %.4e, m and m/s, y up
+    txt = (tmp_path / "pair_000.openpiv.txt").read_text().splitlines()
+    assert txt[0] == "# x\ty\tu\tv\tflags\tmask"
+    assert all(len(t.split("\t")) == 6 for t in txt[1:])
+    op = np.loadtxt(tmp_path / "pair_000.openpiv.txt")
+    assert op.shape == (len(vec.x), 6)
+    x_m = origin[0] + (vec.x + 0.5) / m
+    z_m = origin[1] + (h - vec.y - 0.5) / m
+    assert np.allclose(op[:, 0], x_m, rtol=1e-4) and np.allclose(op[:, 1], z_m, rtol=1e-4)
+    assert np.allclose(op[:, 2], vec.u / (m * dt), rtol=1e-4) and np.allclose(op[:, 3], -vec.v / (m * dt), rtol=1e-4)
+    assert np.array_equal(op[:, 4], (~vec.valid).astype(float)) and np.all(op[:, 5] == 0)
+    # the known displacement in m/s: 2.37 px in 0.25 ms at 4000 px/m = 2.37 m/s; y down = z up
+    assert abs(np.median(op[:, 2]) - DX / (m * dt)) < 0.05 and abs(np.median(op[:, 3]) + DY / (m * dt)) < 0.05
+    ms = np.loadtxt(tmp_path / "pair_000_m_s.csv", delimiter=",", skiprows=1)
+    assert (tmp_path / "pair_000_m_s.csv").read_text().startswith("x_m,z_m,u_m_s,w_m_s,valid\n")
+    assert np.allclose(ms[:, :4], np.c_[vec.physical(m, dt, origin, h)], atol=1e-6)
+    side = __import__("json").loads((tmp_path / "pair_000.json").read_text())
+    assert side["frame_interval_s"] == dt and side["m_per_px"] == 1 / m and side["time_s"] == 0.3
+    assert side["vectors"] == len(vec.x)
 
 
 def fft_piv(a, b, win=32, step=16):
@@ -180,6 +198,28 @@ def test_ect_reconstructs_a_phantom(sensor):
     assert lw["frame_rel_error"] < 0.6
     assert lw["frame_rel_error"] < scores["lbp"]["frame_rel_error"]
     assert lw["residual_percent"] < scores["lbp"]["residual_percent"]
+
+
+def test_timed_caps_file_has_units_and_times(sensor, tmp_path):
+    ph = sensor.phantoms()
+    pairs = [f"c_{i}_{j}_pF" for i in range(1, 13) for j in range(i + 1, 13)]
+    txt = lambda v: ",".join(repr(float(x)) for x in v)  # noqa: E731 (exact decimal round trip)
+    rows = ["label,t_s," + ",".join(pairs), "empty,," + txt(ph.empty), "full,," + txt(ph.full)]
+    times = [0.0125 * (k + 1) for k in range(len(ph.names))]
+    for k, t in enumerate(times):
+        rows.append(f"p{k},{t}," + txt(ph.caps[k]))
+    f = tmp_path / "caps_timed.csv"
+    f.write_text("\n".join(rows) + "\n")
+    c = sensor.read_caps(str(f))
+    assert c.unit == "pF" and c.labels == [f"p{k}" for k in range(len(times))]
+    assert c.times.tolist() == times
+    assert np.array_equal(c.frames, ph.caps) and np.array_equal(c.empty, ph.empty)
+    a = sensor.reconstruct(c.frames, c.empty, c.full)
+    b = sensor.reconstruct(ph.caps, ph.empty, ph.full)
+    assert np.array_equal(a.eps, b.eps)
+    f.write_text(f.read_text().replace("p1,0.025,", "p1,soon,"))
+    with pytest.raises(ValueError, match=r"line 5, column 2 \(t_s\): not a number"):
+        sensor.read_caps(str(f))
 
 
 # --- DIA -----------------------------------------------------------------

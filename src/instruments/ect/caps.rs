@@ -6,6 +6,13 @@
 //! frames): the calibration is their mean and their spread estimates the
 //! measurement noise ([`Caps::noise_lambda`]). Errors name the line, the
 //! column and the pair (exit 2).
+//!
+//! The timed layout ([`write_timed`], `ect/caps_plane<k>_timed.csv` of a
+//! run) carries the units in its header and the time as a column:
+//! `label,t_s,c_1_2_pF,...`, the calibration rows with an empty `t_s`. The
+//! reader takes both: a header whose second column is `t_s` selects the
+//! timed layout, and a pair column may carry a unit suffix (`c_1_2_pF`),
+//! the same on every pair.
 
 use crate::error::InputError;
 use crate::io::table::{for_each_row_in, Delimiter, Header, ReadSpec, TableWriter};
@@ -26,6 +33,10 @@ pub struct Caps {
     /// Pooled per-pair sample variance of the repeated calibration rows
     /// (raw units^2); None with a single row of each.
     pub calib_var: Option<Vec<f64>>,
+    /// Time of each frame, s (timed layout only; None otherwise).
+    pub times: Option<Vec<f64>>,
+    /// Unit of the capacitances named by the header (`pF` of `c_1_2_pF`), if any.
+    pub unit: Option<String>,
 }
 
 impl Caps {
@@ -59,24 +70,26 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
     let mut empty: CalibrationRows = None;
     let mut full: CalibrationRows = None;
     let mut first = true;
+    // Columns before the pairs: the label, and `t_s` in the timed layout.
+    let mut lead = 1;
+    let mut unit: Option<String> = None;
+    let mut times: Vec<f64> = Vec::new();
     for_each_row_in(path, text, ReadSpec::new(Delimiter::Comma, Header::Absent), |row| {
         let ln = row.line();
         let cols = row.len();
         if std::mem::take(&mut first) && row.str(0).eq_ignore_ascii_case("label") {
-            if cols != np + 1 {
-                return Err(InputError::new(
-                    path,
-                    format!("line {ln} (header), column {}", cols.min(np + 1) + 1),
-                    format!("header has {cols} columns, expected {} (label + {np} pairs c_1_2..c_{}_{})", np + 1, electrodes - 1, electrodes),
-                ));
-            }
+            let fields: Vec<&str> = (0..cols).map(|k| row.str(k)).collect();
+            (lead, unit) = header_layout(path, ln, &fields, &names)?;
             return Ok(());
         }
-        if cols != np + 1 {
-            let (col, what) = if cols < np + 1 {
-                (cols + 1, format!("row has {cols} columns, expected {} (label + {np} pairs): missing {} onwards", np + 1, names[cols - 1]))
+        let width = lead + np;
+        if cols != width {
+            let what = if lead == 2 { "label, t_s" } else { "label" };
+            let (col, what) = if cols < width {
+                let missing = if cols < lead { "t_s".to_string() } else { names[cols - lead].clone() };
+                (cols + 1, format!("row has {cols} columns, expected {width} ({what} + {np} pairs): missing {missing} onwards"))
             } else {
-                (np + 2, format!("row has {cols} columns, expected {} (label + {np} pairs): unexpected extra value", np + 1))
+                (width + 1, format!("row has {cols} columns, expected {width} ({what} + {np} pairs): unexpected extra value"))
             };
             return Err(InputError::new(path, format!("line {ln}, column {col}"), what));
         }
@@ -84,10 +97,19 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
         if label.is_empty() {
             return Err(InputError::new(path, format!("line {ln}, column 1"), "empty label"));
         }
+        let calibration = label == "empty" || label == "full";
+        if lead == 2 && !calibration {
+            let s = row.str(1);
+            let t: f64 = s.parse().map_err(|_| InputError::new(path, format!("line {ln}, column 2 (t_s)"), format!("not a number: `{s}`")))?;
+            if !t.is_finite() {
+                return Err(InputError::new(path, format!("line {ln}, column 2 (t_s)"), format!("not finite: `{s}`")));
+            }
+            times.push(t);
+        }
         let mut v = Vec::with_capacity(np);
         for (k, name) in names.iter().enumerate() {
-            let s = row.str(k + 1);
-            let place = || format!("line {ln}, column {} ({name})", k + 2);
+            let s = row.str(k + lead);
+            let place = || format!("line {ln}, column {} ({name})", k + lead + 1);
             let x: f64 = s.parse().map_err(|_| InputError::new(path, place(), format!("not a number: `{s}`")))?;
             if !x.is_finite() {
                 return Err(InputError::new(path, place(), format!("not finite: `{s}`")));
@@ -135,7 +157,71 @@ pub fn parse(path: &Path, text: &str, electrodes: usize) -> Result<Caps, InputEr
     if frames.is_empty() {
         return Err(InputError::new(path, "", "no frames to reconstruct (only calibration rows)"));
     }
-    Ok(Caps { labels, frames, empty: e, full: f, n_empty: er.len(), n_full: fr.len(), calib_var })
+    let times = (lead == 2).then_some(times);
+    Ok(Caps { labels, frames, empty: e, full: f, n_empty: er.len(), n_full: fr.len(), calib_var, times, unit })
+}
+
+/// The layout a header line names: the number of columns before the pairs
+/// (1: `label`; 2: `label,t_s`) and the unit suffix of the pair columns.
+fn header_layout(path: &Path, ln: u64, fields: &[&str], names: &[String]) -> Result<(usize, Option<String>), InputError> {
+    let np = names.len();
+    let lead = if fields.get(1).is_some_and(|f| f.eq_ignore_ascii_case("t_s")) { 2 } else { 1 };
+    let expected = if lead == 2 { "label, t_s" } else { "label" };
+    if fields.len() != lead + np {
+        return Err(InputError::new(
+            path,
+            format!("line {ln} (header), column {}", fields.len().min(lead + np) + 1),
+            format!("header has {} columns, expected {} ({expected} + {np} pairs c_1_2..{})", fields.len(), lead + np, names[np - 1]),
+        ));
+    }
+    let mut unit: Option<String> = None;
+    for (k, name) in names.iter().enumerate() {
+        let f = fields[k + lead];
+        let suffix = match f.strip_prefix(name.as_str()) {
+            Some("") => None,
+            Some(rest) if rest.starts_with('_') && rest.len() > 1 => Some(rest[1..].to_string()),
+            _ => return Err(InputError::new(path, format!("line {ln} (header), column {}", k + lead + 1), format!("`{f}` should be {name} (or {name}_UNIT)"))),
+        };
+        if k == 0 {
+            unit = suffix;
+        } else if suffix != unit {
+            return Err(InputError::new(
+                path,
+                format!("line {ln} (header), column {}", k + lead + 1),
+                format!("`{f}`: unit differs from the first pair's ({unit:?})"),
+            ));
+        }
+    }
+    Ok((lead, unit))
+}
+
+/// Write the timed layout: `label,t_s,c_1_2_UNIT,...`, the calibration rows
+/// first (empty `t_s`), then one row per frame with its time (s); values as
+/// in [`write`].
+#[allow(clippy::too_many_arguments)]
+pub fn write_timed(
+    path: &Path,
+    electrodes: usize,
+    unit: &str,
+    empty: &[f64],
+    full: &[f64],
+    labels: &[String],
+    times: &[f64],
+    frames: &[Vec<f64>],
+) -> Result<()> {
+    let mut w = TableWriter::create(path)?;
+    w.header(["label".to_string(), "t_s".to_string()].into_iter().chain(pair_names(electrodes).into_iter().map(|n| format!("{n}_{unit}"))))?;
+    let calib = [("empty", None, empty), ("full", None, full)];
+    let rows = calib.into_iter().chain(labels.iter().zip(times).zip(frames).map(|((l, t), f)| (l.as_str(), Some(*t), f.as_slice())));
+    let mut fields: Vec<String> = Vec::new();
+    for (label, t, values) in rows {
+        fields.clear();
+        fields.push(label.to_string());
+        fields.push(t.map(|t| format!("{t}")).unwrap_or_default());
+        fields.extend(values.iter().map(|x| format!("{x:e}")));
+        w.fields(&fields)?;
+    }
+    w.finish()
 }
 
 /// Read a CAPS.csv for `electrodes` electrodes.
@@ -163,6 +249,42 @@ pub fn write(path: &Path, electrodes: usize, empty: &[f64], full: &[f64], labels
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn timed_layout_carries_units_and_times_and_reads_back() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("caps_timed.csv");
+        let row = |v: f64| vec![v; 3];
+        let labels = ["f00000_t0.0125".to_string(), "f00001_t0.0250".to_string()];
+        write_timed(&p, 3, "pF", &row(1.0), &row(2.0), &labels, &[0.0125, 0.025], &[row(1.25), row(1.75)]).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(
+            text,
+            "label,t_s,c_1_2_pF,c_1_3_pF,c_2_3_pF\nempty,,1e0,1e0,1e0\nfull,,2e0,2e0,2e0\nf00000_t0.0125,0.0125,1.25e0,1.25e0,1.25e0\nf00001_t0.0250,0.025,1.75e0,1.75e0,1.75e0\n"
+        );
+        let c = read(&p, 3).unwrap();
+        assert_eq!(c.times, Some(vec![0.0125, 0.025]));
+        assert_eq!(c.unit.as_deref(), Some("pF"));
+        assert_eq!((c.labels, c.frames), (labels.to_vec(), vec![row(1.25), row(1.75)]));
+        assert_eq!((c.empty, c.full), (row(1.0), row(2.0)));
+    }
+
+    #[test]
+    fn timed_layout_errors_name_the_column() {
+        let p = Path::new("c.csv");
+        let head = "label,t_s,c_1_2_pF,c_1_3_pF,c_2_3_pF\nempty,,1,1,1\nfull,,2,2,2\n";
+        let e = parse(p, &format!("{head}f0,x,1.5,1.5,1.5\n"), 3).unwrap_err();
+        assert_eq!(e.to_string(), "c.csv: line 4, column 2 (t_s): not a number: `x`");
+        let e = parse(p, "label,t_s,c_1_2_pF,c_1_3_fF,c_2_3_pF\n", 3).unwrap_err();
+        assert!(e.to_string().starts_with("c.csv: line 1 (header), column 4: `c_1_3_fF`: unit differs"), "{e}");
+        let e = parse(p, "label,t_s,c_1_2,c_2_3,c_1_3\n", 3).unwrap_err();
+        assert!(e.field.ends_with("column 4"), "{e}");
+        let e = parse(p, &format!("{head}f0,0.1,1.5,1.5\n"), 3).unwrap_err();
+        assert!(e.to_string().contains("missing c_2_3 onwards"), "{e}");
+        // the plain layout still reads, without times
+        let c = parse(p, "label,c_1_2,c_1_3,c_2_3\nempty,1,1,1\nfull,2,2,2\nf0,1.5,1.5,1.5\n", 3).unwrap();
+        assert_eq!((c.times, c.unit), (None, None));
+    }
 
     #[test]
     fn labels_with_commas_round_trip_quoted() {

@@ -3,7 +3,8 @@
 //! the slab solids fraction at every frame (1 / frame_rate_hz of simulated
 //! time) and plane, then per plane emulate ([`super::emulate`]) -> analyse
 //! ([`super::analyse`], exactly as on a real sensor's CAPS.csv) -> score
-//! ([`super::score`]), writing `ect/caps_plane<k>.csv`, `image_plane<k>.csv`,
+//! ([`super::score`]), writing `ect/caps_plane<k>.csv` (and its timed layout
+//! `caps_plane<k>_timed.csv`, pF and s), `image_plane<k>.csv`,
 //! `truth_plane<k>.csv`, the maps and profiles, and the plots.
 
 use super::analyse::{analyse, Analysis, MethodSpec};
@@ -206,6 +207,8 @@ impl EctEmulator {
         let noise = Noise { level: self.cfg.noise, calibration_frames: self.cfg.calibration_frames };
         let raw = emulate_plane(&setup.forward, frames, noise, self.seed, k)?;
         caps::write(&dir.join(format!("caps_{tag}.csv")), self.sensor.electrodes, &raw.empty, &raw.full, &raw.labels, &raw.frames)?;
+        let times: Vec<f64> = frames.iter().map(|f| f.time_s).collect();
+        caps::write_timed(&dir.join(format!("caps_{tag}_timed.csv")), self.sensor.electrodes, "pF", &raw.empty, &raw.full, &raw.labels, &times, &raw.frames)?;
         let (n, r) = (self.sensor.pixels, self.sensor.inner_radius_m);
         let truth: Vec<Vec<f64>> = frames.iter().map(|f| truth_image(&f.frac, self.grid.ng, n, r, &setup.grid.active)).collect();
         let method = self.method.method(setup.recon.sigma2);

@@ -8,8 +8,8 @@
 //! beads of the IA's column) and the true depth-averaged eps_3D.
 //!
 //! Writes, under the instrument's folder: frames/ (16-bit TIFF), vectors/
-//! (one table per pair), ia_truth.csv, flux.csv; plots under the run's
-//! plots folder.
+//! (one table per pair in px, with `exchange`'s m/s, OpenPIV and JSON
+//! companions), ia_truth.csv, flux.csv; plots under the run's plots folder.
 
 use super::analyse::{analyse, VectorField};
 use super::camera::CameraDef;
@@ -286,6 +286,8 @@ impl PivEmulator {
         let vf = analyse(&fp.a, &fp.b, &self.settings()).map_err(|e| anyhow::anyhow!("PIV analysis of pair {k}: {e}"))?;
         let analysis_s = sw.elapsed().wall_s;
         vf.write_csv(&dir.join("vectors").join(format!("pair_{k:03}.csv")))?;
+        let scale = super::exchange::PhysicalScale::of_camera(cam, b.t - a.t);
+        super::exchange::write_pair(&dir.join("vectors"), &format!("pair_{k:03}"), super::exchange::PixelVectors::of(&vf), &scale, Some(a.t))?;
         let g = &vf.grid;
         let truth = ia_truth(
             cam,

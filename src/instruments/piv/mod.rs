@@ -11,7 +11,8 @@
 //!   DIA and flux against it, the typed metrics;
 //! - `instrument`: the instrument a run drives; `phantom`: known-motion
 //!   phantoms of a run's snapshot; `synth`: synthetic pairs; `image`: frame
-//!   and truth files; `plots`: figures;
+//!   and truth files; `exchange`: the vectors in m/s, OpenPIV's layout and
+//!   a JSON sidecar; `plots`: figures;
 //! - `cli`: the `piv` subcommands.
 //!
 //! Sweeps are in `crate::sweep::piv`, benchmarks in `crate::bench::piv`.
@@ -22,6 +23,7 @@ pub mod cli;
 pub mod correlate;
 pub mod deform;
 pub mod emulate;
+pub mod exchange;
 pub mod grid;
 pub mod image;
 pub mod instrument;
