@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Optional, Union
+from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -116,9 +116,41 @@ class Run:
         ``pept/locations.csv``, as a 2-D float array."""
         return np.atleast_2d(np.loadtxt(self.path / relpath, delimiter=",", skiprows=1))
 
+    def ect_images(self, plane: int = 1, pixels: Optional[int] = None) -> Tuple[List[str], np.ndarray, np.ndarray]:
+        """Frame labels, measured and true eps_p images (F, n, n) of ECT
+        plane `plane` (1-based) from ``ect/image_planeK.csv`` and
+        ``ect/truth_planeK.csv`` (0 outside the circle; n = `pixels`, else
+        the tables' largest row + 1)."""
+        labels, meas = _pixel_table(self.path / "ect" / f"image_plane{plane}.csv", "eps_p", pixels)
+        tl, truth = _pixel_table(self.path / "ect" / f"truth_plane{plane}.csv", "eps_p", meas.shape[1])
+        if tl != labels:
+            raise ValueError(f"{self.path}: ect: image and truth tables of plane {plane} hold different frames")
+        return labels, meas, truth
+
     def pept_truth_file(self) -> Path:
         """The tracer's true trajectory (t_ms, x, y, z mm, vx, vy, vz mm/s, segment, particle_id)."""
         return self.path / "pept" / "truth_trajectory.csv"
+
+
+def _pixel_table(path: Path, column: str, n: Optional[int]) -> Tuple[List[str], np.ndarray]:
+    """A `label,row,col,...` pixel table (IMAGE.csv layout) as (labels, (F, n, n))."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = csv.reader(f)
+        head = next(rows)
+        c = head.index(column)
+        recs = [(r[0], int(r[1]), int(r[2]), float(r[c])) for r in rows]
+    labels: List[str] = []
+    for r in recs:
+        if not labels or labels[-1] != r[0]:
+            labels.append(r[0])
+    size = n if n is not None else max(max(r[1], r[2]) for r in recs) + 1
+    out = np.zeros((len(labels), size, size))
+    index = {name: k for k, name in enumerate(labels)}
+    for lab, row, col, v in recs:
+        out[index[lab], row, col] = v
+    return labels, out
 
 
 def run(

@@ -242,13 +242,15 @@ def test_dia_fit_recovers_a_and_b():
 
 @pytest.fixture(scope="module")
 def pept_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("python_pept")
-    return sl.run(ROOT / "tests/data/python_pept.toml", out=out, threads=1, set=["seed=6"], force=True)
+    out = tmp_path_factory.mktemp("python_run")
+    cache = tmp_path_factory.mktemp("ect_run_cache")
+    over = ["seed=6", f'instruments.ect.calibration_dir="{cache}"']
+    return sl.run(ROOT / "tests/data/python_run.toml", out=out, threads=1, set=over, force=True)
 
 
 def test_reading_a_run(pept_run):
     rep = pept_run.report
-    assert rep["case"] == "python_pept" and "seed=6" in rep["overrides"]
+    assert rep["case"] == "python_run" and "seed=6" in rep["overrides"]
     assert rep["dem"]["particles"] == 240
     with pept_run.truth() as t:
         assert t.resolved_case["seed"] == 6
@@ -270,6 +272,20 @@ def test_rescoring_a_runs_locations_gives_the_reports_scores(pept_run):
     # the files hold 4 decimals of mm: the same score to 1e-3 mm
     assert s["rms_3d_mm"] == pytest.approx(m["location_rms_3d_mm"], abs=1e-3)
     assert s["bias_mm"][2] == pytest.approx(m["location_bias_z_mm"], abs=1e-3)
+
+
+def test_rescoring_a_runs_ect_images_gives_the_reports_scores(pept_run, sensor):
+    m = pept_run.metrics("ect")
+    labels, meas, truth = pept_run.ect_images(1)
+    assert meas.shape == truth.shape == (24, 32, 32) and len(labels) == 24
+    # the beads fall through the plane: some frames hold solids, the last ones none
+    assert truth.sum(axis=(1, 2)).max() > 1.0 and truth[-1].sum() == 0
+    s = sl.score.ect(sensor, meas, truth)
+    assert s["frames"] == m["plane1_frames"] == 24
+    # the tables hold 6 decimals of eps_p: the same scores to 1e-4
+    for key in ("mean_map_rel_error", "mean_map_correlation", "rms_map_rel_error", "frame_rms_error_eps_p", "true_mean_eps_p"):
+        assert s[key] == pytest.approx(m[f"plane1_{key}"], abs=1e-4), key
+    assert "residual_percent" not in s
 
 
 def test_a_bad_case_is_a_value_error(tmp_path):
