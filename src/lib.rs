@@ -8,7 +8,7 @@
 //! - the case file's schema and its own validation: [`config`];
 //! - file formats (tables, arrays, the HDF5 truth, atomic writes): [`io`];
 //! - the physics, each checking what it needs when the scene is built:
-//!   [`dem`], [`gas`], [`coupling`];
+//!   [`dem`], [`gas`], [`coupling`], and the wet particles and droplets [`wet`];
 //! - figures: [`plot`];
 //! - the simulation of a scene, its time loop and its recorder: [`sim`];
 //! - emulators (truth -> raw data), analyses (raw data -> measurement, also
@@ -38,3 +38,4 @@ pub mod sim;
 pub mod simd;
 pub mod study;
 pub mod sweep;
+pub mod wet;

@@ -55,6 +55,9 @@ pub struct Report {
     /// The on-line bed analysis (`[analysis]`); absent when the case has none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub analysis: Option<crate::sim::analysis::AnalysisReport>,
+    /// Wet particles and droplets (`[wet]`, `docs/wet.md`); absent for a dry scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet: Option<crate::wet::WetReport>,
     /// Warnings the run printed (too few steps per contact, ...).
     pub warnings: Vec<String>,
     /// Files the run wrote into its folder (relative, sorted; the report

@@ -37,6 +37,10 @@ pub struct Case {
     /// On-line bed analysis (`docs/scenes.md`, Analysis); absent = none.
     #[serde(default)]
     pub analysis: Option<super::analysis::AnalysisCase>,
+    /// Wet particles and droplets (`docs/wet.md`); absent = dry (and left
+    /// out of the resolved case, which a dry run writes as before).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wet: Option<super::wet::WetCase>,
     /// Instruments to emulate, `[instruments.<name>]` tables parsed by each
     /// instrument (see `crate::instruments`).
     #[serde(default)]

@@ -10,6 +10,7 @@ pub mod gas;
 pub mod load;
 pub mod resources;
 pub mod validate;
+pub mod wet;
 
 pub use case::{diameter_bounds, domain_bounds, Case};
 pub use load::{load_case, parse_case};

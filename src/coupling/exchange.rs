@@ -20,6 +20,10 @@ pub struct Coupling {
     pub kernel_radii: f64,
     /// Mapped particle volume per cell, m^3 (before any clamping).
     pub solid_vol: Vec<f64>,
+    /// Volume per cell (m^3) of a dispersed phase other than the particles
+    /// (droplets, `docs/wet.md`), added to the solids in the porosity;
+    /// empty when there is none.
+    pub extra_volume: Vec<f64>,
     /// Gas fraction at each particle (interpolated), for diagnostics.
     pub eps_at_particle: Vec<f64>,
     cell_b: Vec<f64>,
@@ -48,6 +52,7 @@ impl Coupling {
             law,
             kernel_radii,
             solid_vol: vec![0.0; ncell],
+            extra_volume: Vec::new(),
             eps_at_particle: Vec::new(),
             cell_b: vec![0.0; ncell],
             cell_bv: [vec![0.0; ncell], vec![0.0; ncell], vec![0.0; ncell]],
@@ -92,7 +97,11 @@ impl Coupling {
         let [sv] = out;
         let mut eps = std::mem::take(&mut self.eps_buf);
         eps.clear();
-        eps.extend(sv.iter().map(|v| 1.0 - v / vcell));
+        if self.extra_volume.is_empty() {
+            eps.extend(sv.iter().map(|v| 1.0 - v / vcell));
+        } else {
+            eps.extend(sv.iter().zip(&self.extra_volume).map(|(v, x)| 1.0 - (v + x) / vcell));
+        }
         self.solid_vol = sv;
         gas.set_porosity(&eps);
         self.eps_buf = eps;
@@ -169,31 +178,11 @@ impl Coupling {
         // inlet or a wall: every newton of drag the particles receive is
         // taken from some gas control volume ([2.4], momentum conserved in
         // the exchange; `docs/model.md`, section Coupling).
-        let g = &gas.grid;
-        let solved = |d: usize, f: u32| matches!(g.kind[d][f as usize], FaceKind::Interior { .. } | FaceKind::Outlet { .. });
         for d in 0..3 {
             gas.sink_b[d].fill(0.0);
             gas.sink_bv[d].fill(0.0);
-            for c in 0..g.ncell() {
-                if g.blocked[c] || self.cell_b[c] == 0.0 {
-                    continue;
-                }
-                let (f0, f1) = (g.cell_faces[c][2 * d], g.cell_faces[c][2 * d + 1]);
-                let (s0, s1) = (solved(d, f0), solved(d, f1));
-                let share = match (s0, s1) {
-                    (true, true) => 0.5,
-                    (false, false) => continue,
-                    _ => 1.0,
-                };
-                let (b, bv) = (share * self.cell_b[c], share * self.cell_bv[d][c]);
-                for (f, s) in [(f0, s0), (f1, s1)] {
-                    if s {
-                        gas.sink_b[d][f as usize] += b;
-                        gas.sink_bv[d][f as usize] += bv;
-                    }
-                }
-            }
         }
+        add_sink_to_faces(gas, &self.cell_b, &self.cell_bv);
         dem.drag_coef.clear();
         dem.drag_coef.extend(self.drag_out.iter().map(|o| o[0]));
     }
@@ -225,6 +214,37 @@ impl Coupling {
             *u = V3::new(a[0], a[1], a[2]);
             *f = -V3::new(a[3], a[4], a[5]) * (4.0 / 3.0 * std::f64::consts::PI * p.radius[i].powi(3));
         });
+    }
+}
+
+/// Add a cell-centred drag sink B (kg/(m^3 s)) and its velocity moment
+/// B v (kg/(m^2 s^2)) to the gas faces: each cell hands its sink to its
+/// solved faces along d, half to each, or all of it to the one solved face
+/// when the other is an inlet or a wall, so every newton of drag the
+/// dispersed phase receives is taken from some gas control volume.
+pub fn add_sink_to_faces(gas: &mut GasSystem, cell_b: &[f64], cell_bv: &[Vec<f64>; 3]) {
+    let g = &gas.grid;
+    let solved = |d: usize, f: u32| matches!(g.kind[d][f as usize], FaceKind::Interior { .. } | FaceKind::Outlet { .. });
+    for d in 0..3 {
+        for c in 0..g.ncell() {
+            if g.blocked[c] || cell_b[c] == 0.0 {
+                continue;
+            }
+            let (f0, f1) = (g.cell_faces[c][2 * d], g.cell_faces[c][2 * d + 1]);
+            let (s0, s1) = (solved(d, f0), solved(d, f1));
+            let share = match (s0, s1) {
+                (true, true) => 0.5,
+                (false, false) => continue,
+                _ => 1.0,
+            };
+            let (b, bv) = (share * cell_b[c], share * cell_bv[d][c]);
+            for (f, s) in [(f0, s0), (f1, s1)] {
+                if s {
+                    gas.sink_b[d][f as usize] += b;
+                    gas.sink_bv[d][f as usize] += bv;
+                }
+            }
+        }
     }
 }
 

@@ -17,7 +17,9 @@
 
 pub mod drag;
 pub mod exchange;
+pub mod hook;
 pub mod kernel;
 pub mod scatter;
 
 pub use exchange::Coupling;
+pub use hook::FlowHook;

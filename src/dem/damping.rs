@@ -112,12 +112,7 @@ pub fn prefactors(law: &LawConst, m_ab: f64, dt: f64) -> (f64, f64) {
         return v;
     }
     let sqrt_m = m_ab.sqrt();
-    let sn_base = if law.e_n >= 1.0 { damping_prefactor(ELASTIC_BASE) * law.k_n.sqrt() } else { law.sn };
-    let sn = if law.e_n > 0.0 {
-        sn_base * solve_scale(law.e_n.min(1.0), |s| mean_restitution(law, &PairMass { eta_n: sn_base * s * sqrt_m, eta_t: law.st * sqrt_m }, m_ab, dt, false))
-    } else {
-        law.sn
-    };
+    let sn = normal_prefactor(law, m_ab, dt);
     // The tangential test sticks throughout the compressive phase. Its
     // target is what the continuous law returns with this k_t (e_t itself
     // for the matched k_t): the same contact at a step small enough for the
@@ -135,6 +130,88 @@ pub fn prefactors(law: &LawConst, m_ab: f64, dt: f64) -> (f64, f64) {
         c.insert(key, (sn, st));
     }
     (sn, st)
+}
+
+/// The step-consistent normal prefactor sn of [`prefactors`] alone
+/// (eta_n = sn sqrt(m_ab)), with the law's own tangential damping.
+pub fn normal_prefactor(law: &LawConst, m_ab: f64, dt: f64) -> f64 {
+    let sqrt_m = m_ab.sqrt();
+    let sn_base = if law.e_n >= 1.0 { damping_prefactor(ELASTIC_BASE) * law.k_n.sqrt() } else { law.sn };
+    if law.e_n > 0.0 {
+        sn_base * solve_scale(law.e_n.min(1.0), |s| mean_restitution(law, &PairMass { eta_n: sn_base * s * sqrt_m, eta_t: law.st * sqrt_m }, m_ab, dt, false))
+    } else {
+        law.sn
+    }
+}
+
+/// Nodes of a [`RestitutionTable`] over e_n.
+const E_NODES: usize = 65;
+
+/// Step-consistent normal prefactors over a range of e_n at one reduced
+/// mass and step, for per-particle restitution (wet particles,
+/// `docs/wet.md`): eta_n = sn(e) sqrt(m_ab), sn linear between nodes.
+#[derive(Debug, Clone)]
+pub struct RestitutionTable {
+    e_lo: f64,
+    de: f64,
+    sn: Vec<f64>,
+}
+
+impl RestitutionTable {
+    /// A table for e_n in [e_lo, e_hi] of `law` (its k_n, k_t, e_t) at the
+    /// reduced mass `m_ab` (kg) and step `dt` (s).
+    pub fn new(law: &LawConst, e_lo: f64, e_hi: f64, m_ab: f64, dt: f64) -> Self {
+        let count = if e_hi - e_lo < 1e-12 { 1 } else { E_NODES };
+        let de = if count > 1 { (e_hi - e_lo) / (count - 1) as f64 } else { 0.0 };
+        let sn = (0..count)
+            .map(|k| {
+                let e = e_lo + de * k as f64;
+                let c_n = damping_prefactor(e);
+                normal_prefactor(&LawConst { e_n: e, c_n, sn: c_n * law.k_n.sqrt(), ..*law }, m_ab, dt)
+            })
+            .collect();
+        RestitutionTable { e_lo, de, sn }
+    }
+
+    /// Normal damping coefficient (kg/s) of a contact of restitution `e`
+    /// and reduced mass `m_ab` (kg); e outside the table takes its end.
+    #[inline]
+    pub fn eta_n(&self, e: f64, m_ab: f64) -> f64 {
+        let sn = if self.sn.len() <= 1 {
+            self.sn.first().copied().unwrap_or(0.0)
+        } else {
+            let x = ((e - self.e_lo) / self.de).clamp(0.0, (self.sn.len() - 1) as f64);
+            let k = (x as usize).min(self.sn.len() - 2);
+            let f = x - k as f64;
+            self.sn[k] + f * (self.sn[k + 1] - self.sn[k])
+        };
+        sn * m_ab.sqrt()
+    }
+}
+
+/// Per-particle normal restitution (wet particles, `docs/wet.md`): each
+/// particle carries its e_n, a pair takes the harmonic mean of its two
+/// [4.18], a wall contact the harmonic mean of the particle's and the wall
+/// law's e_n. The tangential damping stays the dry law's.
+#[derive(Debug, Clone)]
+pub struct PerParticleRestitution {
+    /// e_n of each particle, in particle order.
+    pub e_n: Vec<f64>,
+    /// e_n of the walls as partner in the harmonic mean.
+    pub e_wall: f64,
+    pub pp: RestitutionTable,
+    pub pw: RestitutionTable,
+}
+
+/// Harmonic mean of two restitution coefficients [4.18]: 1/e = (1/e_a + 1/e_b)/2.
+#[inline(always)]
+pub fn harmonic_mean(e_a: f64, e_b: f64) -> f64 {
+    let s = e_a + e_b;
+    if s > 0.0 {
+        2.0 * e_a * e_b / s
+    } else {
+        0.0
+    }
 }
 
 /// Damping scales over the reduced masses of a system, interpolated

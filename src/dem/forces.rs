@@ -15,8 +15,9 @@
 //! ascending, external, drag, walls) and every reduction is combined in a
 //! fixed tree, so results are bit-identical for any thread count.
 
+use crate::dem::contact::PairMass;
 use crate::dem::contact::{contact_force, Contact, History, LawConst, PairForce, V3};
-use crate::dem::damping::DampingTable;
+use crate::dem::damping::{harmonic_mean, DampingTable, PerParticleRestitution};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
@@ -123,10 +124,19 @@ impl DemSystem {
             reach: self.contact_reach,
             reach_of: &self.reach,
             damping: &self.pp_damping,
+            wet: self.restitution.as_ref(),
         };
-        let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf(&c, lo, hi, pieces) };
         let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
-        par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &|a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1))
+        let combine = |a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1);
+        // The choice of damping is made once per evaluation: the dry loop
+        // is the same code as without per-particle restitution.
+        if c.wet.is_some() {
+            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf_wet(&c, lo, hi, pieces) };
+            par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &combine)
+        } else {
+            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf(&c, lo, hi, pieces) };
+            par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &combine)
+        }
     }
 
     /// Complete each particle's force and torque: own pairs (from the pair
@@ -160,8 +170,8 @@ impl DemSystem {
             reach_of: &self.reach,
             mono: self.mono,
             wall_damping: &self.pw_damping,
+            wet: self.restitution.as_ref(),
         };
-        let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut { gather_leaf(&c, lo, hi, pieces) };
         let pieces = (
             Rows(&mut force[..], 1),
             Rows(&mut torque[..], 1),
@@ -170,13 +180,20 @@ impl DemSystem {
             Rows(&mut vel[..], 1),
             Rows(&mut omega[..], 1),
         );
-        let result = par_split(None, 0, n, pieces, &leaf, &|a: GatherOut, b: GatherOut| {
+        let combine = |a: GatherOut, b: GatherOut| {
             let mut wf = a.3;
             for (x, y) in wf.iter_mut().zip(&b.3) {
                 *x += y;
             }
             (a.0.max(b.0), a.1 + b.1, a.2 + b.2, wf, if !(b.4 <= a.4) { b.4 } else { a.4 })
-        });
+        };
+        let result = if c.wet.is_some() {
+            let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut { gather_leaf_wet(&c, lo, hi, pieces) };
+            par_split(None, 0, n, pieces, &leaf, &combine)
+        } else {
+            let leaf = |lo: usize, hi: usize, pieces: GatherPieces| -> GatherOut { gather_leaf(&c, lo, hi, pieces) };
+            par_split(None, 0, n, pieces, &leaf, &combine)
+        };
         self.p.force = force;
         self.p.torque = torque;
         self.p.pos = pos;
@@ -207,12 +224,66 @@ struct PairIn<'a> {
     /// Per particle, how far (m) it can move within half a step.
     reach_of: &'a [f64],
     damping: &'a DampingTable,
+    /// Per-particle restitution (wet particles); read only by the wet loop.
+    wet: Option<&'a PerParticleRestitution>,
+}
+
+/// How a contact finds its damping coefficients: [`Dry`] from the laws'
+/// tables (or the monodisperse constants), [`WetE`] with the normal one from
+/// per-particle restitution. The loops are generic over it, so the dry
+/// loop carries no test for the wet case.
+trait Damping {
+    /// Pair of particles i, j of masses m_a, m_b (kg).
+    fn pair(c: &PairIn, i: usize, j: usize, m_a: f64, m_b: f64) -> PairMass;
+    /// Particle i of mass m (kg) on a wall.
+    fn wall(c: &GatherIn, i: usize, m: f64) -> PairMass;
+}
+
+/// The dry system's damping.
+struct Dry;
+/// Per-particle normal restitution [4.18], dry tangential damping.
+struct WetE;
+
+impl Damping for Dry {
+    #[inline(always)]
+    fn pair(c: &PairIn, _: usize, _: usize, m_a: f64, m_b: f64) -> PairMass {
+        match c.mono {
+            Some(c) => c.pp,
+            None => c.damping.pair_mass(m_a * m_b / (m_a + m_b)),
+        }
+    }
+    #[inline(always)]
+    fn wall(c: &GatherIn, _: usize, m: f64) -> PairMass {
+        match c.mono {
+            Some(c) => c.pw,
+            None => c.wall_damping.pair_mass(m),
+        }
+    }
+}
+
+impl Damping for WetE {
+    #[inline(always)]
+    fn pair(c: &PairIn, i: usize, j: usize, m_a: f64, m_b: f64) -> PairMass {
+        let dry = Dry::pair(c, i, j, m_a, m_b);
+        match c.wet {
+            Some(w) => PairMass { eta_n: w.pp.eta_n(harmonic_mean(w.e_n[i], w.e_n[j]), m_a * m_b / (m_a + m_b)), eta_t: dry.eta_t },
+            None => dry,
+        }
+    }
+    #[inline(always)]
+    fn wall(c: &GatherIn, i: usize, m: f64) -> PairMass {
+        let dry = Dry::wall(c, i, m);
+        match c.wet {
+            Some(w) => PairMass { eta_n: w.pw.eta_n(harmonic_mean(w.e_n[i], w.e_wall), m), eta_t: dry.eta_t },
+            None => dry,
+        }
+    }
 }
 
 /// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`).
 #[inline(always)]
-fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
-    let PairIn { kx, km, partner, start, pp, g, mono, dt, reach, reach_of, damping } = *c;
+fn pair_leaf_body<D: Damping>(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
+    let PairIn { kx, km, partner, start, pp, g, mono, dt, reach, reach_of, .. } = *c;
     let base = start[lo] as usize;
     let mut worst = Worst::NONE;
     let mut started = 0u64;
@@ -249,10 +320,7 @@ fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pa
             let dist = dist2.sqrt();
             let nrm = d / dist;
             let delta = rs - dist;
-            let pm = match mono {
-                Some(c) => c.pp,
-                None => damping.pair_mass(am.m * bm.m / (am.m + bm.m)),
-            };
+            let pm = D::pair(c, i, j as usize, am.m, bm.m);
             let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
             let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
             let was_active = act[k] != 0;
@@ -294,7 +362,12 @@ fn pair_leaf_body(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pa
 crate::simd_multiversion!(
     /// [`pair_leaf_body`], compiled for AVX2 where available (wider registers,
     /// three-operand instructions; the same arithmetic and bits).
-    fn pair_leaf(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body
+    fn pair_leaf(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body::<Dry>
+);
+
+crate::simd_multiversion!(
+    /// The pair loop with per-particle restitution.
+    fn pair_leaf_wet(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body::<WetE>
 );
 
 /// Pieces of the per-particle arrays one gather task owns: force, torque,
@@ -323,18 +396,20 @@ struct GatherIn<'a> {
     reach_of: &'a [f64],
     mono: Option<Mono>,
     wall_damping: &'a DampingTable,
+    /// Per-particle restitution (wet particles); read only by the wet loop.
+    wet: Option<&'a PerParticleRestitution>,
 }
 
 /// The gather (and fused kick-drift) on particles `lo..hi` (see
 /// `DemSystem::gather`).
 #[inline(always)]
-fn gather_leaf_body(
+fn gather_leaf_body<D: Damping>(
     c: &GatherIn,
     lo: usize,
     hi: usize,
     (Rows(f, _), Rows(t, _), Rows(wh, _), Rows(xs, _), Rows(vs, _), Rows(ws, _)): GatherPieces,
 ) -> GatherOut {
-    let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick, reach_of, mono, wall_damping } = *c;
+    let GatherIn { half, nw, stride, dt, pw, walls, wall_mask, p, nl, own, built, ext, drag_c, drag_u, track, kick, reach_of, .. } = *c;
     let mut worst = Worst::NONE;
     let mut contacts = 0usize;
     let mut started = 0u64;
@@ -375,10 +450,7 @@ fn gather_leaf_body(
                     let v_ab = v_i + (w_i * ri).cross(&gap.normal);
                     let v_drift = v + (w * ri).cross(&gap.normal);
                     let was_active = slot.is_active();
-                    let pm = match mono {
-                        Some(c) => c.pw,
-                        None => wall_damping.pair_mass(p.mass[i]),
-                    };
+                    let pm = D::wall(c, i, p.mass[i]);
                     contact_force(&pw, &Contact { n: gap.normal, delta, v_ab, v_drift, active: was_active }, &pm, slot, dt).map(|pf| (pf, delta, was_active))
                 }
                 None => None,
@@ -424,5 +496,10 @@ fn gather_leaf_body(
 
 crate::simd_multiversion!(
     /// [`gather_leaf_body`], compiled for AVX2 where available (the same bits).
-    fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut => gather_leaf_body
+    fn gather_leaf(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut => gather_leaf_body::<Dry>
+);
+
+crate::simd_multiversion!(
+    /// The gather with per-particle restitution.
+    fn gather_leaf_wet(c: &GatherIn, lo: usize, hi: usize, pieces: GatherPieces) -> GatherOut => gather_leaf_body::<WetE>
 );

@@ -138,6 +138,21 @@ impl NeighborList {
         self.partner.len()
     }
 
+    /// Call `f(j)` for every particle binned, at the last build, in the 27
+    /// cells around `x` (point queries: droplet capture, `docs/wet.md`).
+    /// Every particle within one [`Self::cell_size`] of `x` per axis, at its
+    /// position at the build, is visited.
+    pub fn for_near(&self, x: &V3, f: impl FnMut(u32)) {
+        if self.builds > 0 {
+            self.grid.for_near(x, f);
+        }
+    }
+
+    /// Width of the binning cells (at least the largest diameter plus the skin), m.
+    pub fn cell_size(&self) -> f64 {
+        1.0 / self.grid.inv_size
+    }
+
     /// Whether some particle moved more than skin/2 since the last build.
     pub fn needs_rebuild(&self, max_disp_sq: f64) -> bool {
         self.builds == 0 || max_disp_sq > 0.25 * self.skin * self.skin

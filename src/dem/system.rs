@@ -8,7 +8,7 @@
 
 use crate::config::case::Integrator;
 use crate::dem::contact::{History, LawConst};
-use crate::dem::damping::DampingTable;
+use crate::dem::damping::{DampingTable, PerParticleRestitution};
 use crate::dem::neighbor::NeighborList;
 use crate::dem::packed::{KinM, KinX, Mono, Own};
 use crate::dem::particles::Particles;
@@ -90,6 +90,9 @@ pub struct DemSystem {
     /// Step-consistent damping over the reduced masses present (pairs, walls).
     pub(super) pp_damping: DampingTable,
     pub(super) pw_damping: DampingTable,
+    /// Per-particle normal restitution (wet particles, `docs/wet.md`);
+    /// `None` for a dry system, whose contacts use the laws' e_n.
+    pub restitution: Option<PerParticleRestitution>,
     /// Constants of a monodisperse system, refreshed at each neighbour build.
     pub(super) mono: Option<Mono>,
     /// Per particle, the walls within reach (radius + skin) at the last
@@ -153,6 +156,7 @@ impl DemSystem {
             mono: None,
             pp_damping: DampingTable::empty(),
             pw_damping: DampingTable::empty(),
+            restitution: None,
             contact_reach: 0.0,
             reach: Vec::new(),
             max_disp_sq: 0.0,
@@ -171,6 +175,19 @@ impl DemSystem {
             self.pp_damping = DampingTable::new(&self.pp, 0.5 * lo, 0.5 * hi, self.dt);
             self.pw_damping = DampingTable::new(&self.pw, lo, hi, self.dt);
         }
+    }
+
+    /// After particle masses or radii changed between steps (droplets
+    /// captured, `docs/wet.md`): refresh the damping tables and the
+    /// monodisperse constants; with `radii` also make the next step
+    /// rebuild the neighbour list.
+    pub fn particles_changed(&mut self, radii: bool) {
+        self.refresh_damping();
+        self.mono = Mono::of(&self.p.mass, &self.p.radius, &self.pp_damping, &self.pw_damping);
+        if radii {
+            self.max_disp_sq = f64::INFINITY;
+        }
+        self.forces_valid = false;
     }
 
     /// Particle-particle contacts active in the last evaluation.

@@ -6,7 +6,7 @@
 
 use crate::config::gas::{substeps, DragChoice, GasCase};
 use crate::config::Case;
-use crate::coupling::{kernel, Coupling};
+use crate::coupling::{kernel, Coupling, FlowHook};
 use crate::dem::DemSystem;
 use crate::error::{InputError, NumericalError};
 use crate::gas::solver::StepStats;
@@ -166,12 +166,24 @@ impl Flow {
 
     /// One flow step: map, gas, interpolate, sub-cycle the particles.
     pub fn flow_step(&mut self, dem: &mut DemSystem) -> Result<StepStats, NumericalError> {
+        self.flow_step_with(dem, None)
+    }
+
+    /// [`Self::flow_step`] with a stage that also exchanges with the gas
+    /// (droplets, [`FlowHook`]).
+    pub fn flow_step_with(&mut self, dem: &mut DemSystem, mut hook: Option<&mut dyn FlowHook>) -> Result<StepStats, NumericalError> {
         let c0 = process_cpu_s();
         let t0 = Instant::now();
         let has_p = !dem.p.is_empty();
+        if let Some(h) = hook.as_deref_mut() {
+            h.before_map(&mut self.gas, &mut self.coupling);
+        }
         if has_p {
             self.coupling.map_porosity(&mut self.gas, dem);
             self.coupling.map_drag(&mut self.gas, dem);
+            if let Some(h) = hook.as_deref_mut() {
+                h.add_sink(&mut self.gas);
+            }
         } else {
             let eps = self.gas.eps.clone();
             self.gas.set_porosity(&eps);
@@ -197,6 +209,9 @@ impl Flow {
         } else {
             // Keep the clocks together when the particles do not move.
             dem.time += self.substeps as f64 * dem.dt;
+        }
+        if let Some(h) = hook {
+            h.after_step(&mut self.gas, &self.coupling, dem)?;
         }
         let t4 = Instant::now();
         let c4 = process_cpu_s();

@@ -21,6 +21,7 @@ pub mod run_dir;
 pub mod spectrum;
 pub mod stages;
 pub mod state;
+pub mod wet_stage;
 
 pub use flow::{Flow, GasReport};
 pub use recorder::Recorder;
@@ -57,13 +58,19 @@ pub struct Simulation {
     pub flow: Option<Flow>,
     /// The on-line bed analysis of `[analysis]`; `None` when the case has none.
     pub analysis: Option<analysis::Analysis>,
+    /// Wet particles and droplets of `[wet]` (`docs/wet.md`); `None` for a dry scene.
+    pub wet: Option<crate::wet::Wet>,
 }
 
 impl Simulation {
     /// Build the stages of a validated case; each stage checks what it needs
     /// (contact time against the step, grid, kernel footprint, placement).
     pub fn build(path: &Path, case: &Case) -> Result<Self, InputError> {
-        let dem = dem::build(path, case)?;
+        let mut dem = dem::build(path, case)?;
+        let wet = match &case.wet {
+            Some(w) => Some(crate::wet::build::build(path, case, w, &mut dem)?),
+            None => None,
+        };
         let flow = match &case.gas {
             Some(g) => Some(Flow::build(path, case, g, &dem)?),
             None => None,
@@ -73,7 +80,7 @@ impl Simulation {
             Some(a) => Some(analysis::Analysis::build(path, case, a, flow.as_ref().map(|f| &f.gas), k)?),
             None => None,
         };
-        Ok(Simulation { dem, flow, analysis })
+        Ok(Simulation { dem, flow, analysis, wet })
     }
 
     /// Simulated time, s.
@@ -92,7 +99,10 @@ impl Simulation {
             Some(f) => {
                 let mut q = 0;
                 while q < steps {
-                    f.flow_step(&mut self.dem)?;
+                    match self.wet.as_mut() {
+                        Some(w) => f.flow_step_with(&mut self.dem, Some(w as &mut dyn crate::coupling::FlowHook))?,
+                        None => f.flow_step(&mut self.dem)?,
+                    };
                     q += f.substeps;
                     if let Some(a) = self.analysis.as_mut() {
                         a.after_step(&self.dem, Some(&f.gas));
@@ -102,6 +112,9 @@ impl Simulation {
             None => {
                 for _ in 0..steps {
                     self.dem.step()?;
+                    if let Some(w) = self.wet.as_mut() {
+                        w.sample(&self.dem, self.dem.time);
+                    }
                     if let Some(a) = self.analysis.as_mut() {
                         a.after_step(&self.dem, None);
                     }

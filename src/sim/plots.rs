@@ -42,6 +42,9 @@ pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSer
         plot::bed_vz::bed_snapshot_vz(&dir.join("bed_vz.png"), &sim.dem.p, lo, hi, z_top, &title)?;
         super::analysis_plots::plots(a, dir, &case.name)?;
     }
+    if let Some(w) = &sim.wet {
+        crate::wet::plots::plots(w, dir, &case.name)?;
+    }
     Ok(())
 }
 

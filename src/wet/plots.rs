@@ -1,0 +1,59 @@
+//! Figures of the wet stage (`docs/wet.md`, Outputs): the bed's mean
+//! restitution over time (the thesis's Figure 4.2), the mean moisture with
+//! its spread, the final moisture distribution, the bed height.
+
+use super::report::histogram;
+use super::Wet;
+use crate::plot::{self, Axes, Series};
+use anyhow::Result;
+use std::path::Path;
+
+/// Write `wet_e_n.png`, `wet_moisture.png`, `wet_moisture_histogram.png`
+/// and `wet_bed_height.png` into `dir`.
+pub fn plots(wet: &Wet, dir: &Path, name: &str) -> Result<()> {
+    let s = &wet.series;
+    let pts = |v: &[f64]| s.t_s.iter().cloned().zip(v.iter().cloned()).collect::<Vec<_>>();
+    plot::chart(
+        &dir.join("wet_e_n.png"),
+        &format!("{name}: mean normal restitution"),
+        "t [s]",
+        "<e_n> [-]",
+        &[Series::line("mean over particles", pts(&s.mean_e_n))],
+        Axes::default(),
+    )?;
+    let hi: Vec<f64> = s.mean_x_w.iter().zip(&s.sd_x_w).map(|(m, d)| m + d).collect();
+    let lo: Vec<f64> = s.mean_x_w.iter().zip(&s.sd_x_w).map(|(m, d)| (m - d).max(0.0)).collect();
+    plot::chart(
+        &dir.join("wet_moisture.png"),
+        &format!("{name}: moisture content X_w [4.16]"),
+        "t [s]",
+        "X_w [kg/kg]",
+        &[
+            Series::line("mean", pts(&s.mean_x_w)),
+            Series::line("mean + sd", pts(&hi)),
+            Series::line("mean - sd", pts(&lo)),
+            Series::line("max", pts(&s.max_x_w)),
+        ],
+        Axes::default(),
+    )?;
+    let xs: Vec<f64> = (0..wet.moisture.len()).map(|i| wet.moisture.x_w(i)).collect();
+    let h = histogram(&xs, 20);
+    let bars: Vec<(f64, f64)> = h.counts.iter().enumerate().map(|(k, &c)| (0.5 * (h.edges[k] + h.edges[k + 1]), c as f64)).collect();
+    plot::chart(
+        &dir.join("wet_moisture_histogram.png"),
+        &format!("{name}: final moisture distribution"),
+        "X_w [kg/kg]",
+        "particles",
+        &[Series::markers("per bin", bars)],
+        Axes::default(),
+    )?;
+    plot::chart(
+        &dir.join("wet_bed_height.png"),
+        &format!("{name}: mean particle height"),
+        "t [s]",
+        "<z> [m]",
+        &[Series::line("bed height", pts(&s.bed_height_m))],
+        Axes::default(),
+    )?;
+    Ok(())
+}

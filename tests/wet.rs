@@ -1,0 +1,365 @@
+//! Wet particles and droplets (`docs/wet.md`) against independent answers:
+//! capture conserves mass and momentum [4.12]-[4.15]; the moisture
+//! restitution [4.17] and the pair's harmonic mean [4.18] in real DEM
+//! collisions; evaporation of one particle against the Gunn / Clausius-
+//! Clapeyron rate integrated here; the heat balance against the mixing
+//! rule and the exponential relaxation; a short coupled run with droplets.
+
+use spoutlab::config::case::{Integrator, PairLaw};
+use spoutlab::config::parse_case;
+use spoutlab::config::wet::RestitutionModel;
+use spoutlab::dem::particles::Particles;
+use spoutlab::dem::probe::{self, run_impact};
+use spoutlab::dem::DemSystem;
+use spoutlab::sim::Simulation;
+use spoutlab::wet::evaporation::{advance, Drop, Surroundings};
+use spoutlab::wet::restitution::{harmonic_mean, MoistureRestitution};
+use spoutlab::wet::{Droplets, Wet, WetParams};
+use spoutlab::V3;
+use std::f64::consts::PI;
+use std::path::Path;
+
+const D: f64 = 4.0e-3;
+const RHO: f64 = 2526.0;
+
+fn law(e_n: f64) -> PairLaw {
+    PairLaw { e_n, e_t: 0.33, mu: 0.1, k_n: 1.0e4, k_t: None }
+}
+
+fn params(model: RestitutionModel, mass_change: bool, evaporation: bool) -> WetParams {
+    WetParams {
+        model,
+        law: MoistureRestitution { e_dry: 0.94, e_sat: 0.13 },
+        mass_change,
+        volume_growth: false,
+        evaporation,
+        t_gas: 301.7,
+        cp_dry: 837.0,
+        every_s: 0.01,
+        spray: None,
+        seed: 3,
+        drag: Default::default(),
+        mu: 1.81e-5,
+        dt_flow: 1.0e-4,
+    }
+}
+
+fn stage(dem: &DemSystem, par: WetParams, t0: f64) -> Wet {
+    let m: Vec<f64> = dem.p.mass.clone();
+    let v: Vec<f64> = dem.p.radius.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).collect();
+    let drops = Droplets { d: 4.0e-4, rho: 998.0, t: 318.4, ..Default::default() };
+    Wet::new(par, m, v, 0.0, t0, drops)
+}
+
+fn system(p: Particles, e: f64, dt: f64) -> DemSystem {
+    probe::system(
+        p,
+        vec![probe::plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])],
+        &law(e),
+        &law(e),
+        V3::zeros(),
+        dt,
+        Integrator::SymplecticEuler,
+        V3::zeros(),
+        V3::repeat(0.1),
+    )
+}
+
+#[test]
+fn capture_conserves_mass_and_momentum_and_leaves_no_droplet() {
+    let mut p = Particles::default();
+    p.push(0, D / 2.0, RHO, V3::new(0.05, 0.05, 0.05), V3::zeros());
+    p.push(0, D / 2.0, RHO, V3::new(0.05, 0.05, 0.0563), V3::new(0.13, 0.0, -0.07));
+    let mut dem = system(p, 0.9, 1.3e-5);
+    dem.step().unwrap();
+    let mut wet = stage(&dem, params(RestitutionModel::Variable, true, false), 300.0);
+    // Three droplets rising fast along the axis through both particles,
+    // one passing beside them; the path over the step is longer than a
+    // particle (no test at the step's end alone would see the hit).
+    let v_d = [V3::new(0.3, -0.2, 41.3), V3::new(-0.11, 0.05, 37.9), V3::new(0.0, 0.0, 44.0)];
+    let x_d = [V3::new(0.0501, 0.0499, 0.043), V3::new(0.0499, 0.0502, 0.041), V3::new(0.05, 0.0572, 0.046)];
+    for k in 0..3 {
+        wet.drops.pos.push(x_d[k]);
+        wet.drops.vel.push(v_d[k]);
+        wet.drops.coef.push(0.0);
+    }
+    let m_d = wet.drops.mass();
+    let mom = |dem: &DemSystem, wet: &Wet| (0..2).fold(V3::zeros(), |a, i| a + dem.p.vel[i] * dem.p.mass[i]) + wet.drops.momentum();
+    let mass = |dem: &DemSystem, wet: &Wet| dem.p.mass.iter().sum::<f64>() + m_d * wet.drops.len() as f64;
+    let (m0, p0) = (mass(&dem, &wet), mom(&dem, &wet));
+    let dt = 3.0e-4;
+    // Unchanged velocities over the step (no drag): the momentum each
+    // droplet brings is its own.
+    let next: Vec<(V3, V3)> = (0..3).map(|k| (x_d[k] + v_d[k] * dt, v_d[k])).collect();
+    let captured = wet.settle_moves(&mut dem, &next);
+    assert_eq!(captured, 2);
+    assert_eq!(wet.drops.len(), 1, "the droplet beside the particles flies on");
+    assert!((mass(&dem, &wet) - m0).abs() <= 1e-15 * m0, "mass {} vs {m0}", mass(&dem, &wet));
+    let p1 = mom(&dem, &wet);
+    assert!((p1 - p0).norm() <= 1e-14 * p0.norm(), "momentum {p1:?} vs {p0:?}");
+    // Both droplets on the axis hit the lower particle first.
+    assert!((wet.moisture.water[0] - 2.0 * m_d).abs() <= 1e-20);
+    assert_eq!(wet.moisture.water[1], 0.0);
+    assert_eq!(dem.p.pos[0], V3::new(0.05, 0.05, 0.05), "position unchanged");
+    assert_eq!(wet.stats.captured, 2);
+    // The third droplet passes 7.2 mm off the axis, beyond r_p + r_d = 2.2 mm.
+    let next: Vec<(V3, V3)> = vec![(wet.drops.pos[0] + V3::new(0.0, 0.0, 0.02), v_d[2])];
+    assert_eq!(wet.settle_moves(&mut dem, &next), 0);
+}
+
+/// A head-on collision of two 4 mm beads with per-particle restitution
+/// from moisture contents `x` (the wet stage's own path into the DEM);
+/// returns the measured restitution.
+fn wet_pair(x: [f64; 2], steps_per_contact: f64) -> (f64, [f64; 2]) {
+    let m = RHO * PI * D.powi(3) / 6.0;
+    let tc = spoutlab::dem::contact::LawConst::from_law(&law(0.94)).contact_time(m / 2.0);
+    let dt = tc / steps_per_contact;
+    let v = 0.73;
+    let gap0 = (10.0 + 0.37) * v * dt;
+    let mut p = Particles::default();
+    p.push(0, D / 2.0, RHO, V3::new(0.05 - D / 2.0 - gap0 / 2.0, 0.05, 0.05), V3::new(v / 2.0, 0.0, 0.0));
+    p.push(0, D / 2.0, RHO, V3::new(0.05 + D / 2.0 + gap0 / 2.0, 0.05, 0.05), V3::new(-v / 2.0, 0.0, 0.0));
+    let mut dem = system(p, 0.94, dt);
+    let mut wet = stage(&dem, params(RestitutionModel::Variable, false, false), 300.0);
+    for i in 0..2 {
+        wet.moisture.water[i] = wet.moisture.dry_mass[i] * x[i] / (1.0 - x[i]);
+    }
+    spoutlab::wet::build::install(&mut wet, &mut dem, 0.94);
+    let e = [wet.e_n(0), wet.e_n(1)];
+    let imp =
+        run_impact(&mut dem, |s| (s.p.pos[1] - s.p.pos[0]).norm() - D, |s| (s.p.vel[0] - s.p.vel[1]).dot(&(s.p.pos[1] - s.p.pos[0]).normalize()), 80.0 * tc)
+            .unwrap();
+    (imp.e_n, e)
+}
+
+#[test]
+fn moisture_restitution_limits_and_harmonic_mean() {
+    let law = MoistureRestitution { e_dry: 0.91, e_sat: 0.17 };
+    assert_eq!(law.e_n(0.0), 0.91);
+    assert!((law.e_n(3.0) - 0.17).abs() < 1e-12);
+    // 10^(-5 X): X = 0.2 leaves a tenth of the span.
+    assert!((law.e_n(0.2) - (0.17 + 0.074)).abs() < 1e-12);
+    for e in [0.13, 0.5, 0.94] {
+        assert!((harmonic_mean(e, e) - e).abs() < 1e-15);
+    }
+    assert!((harmonic_mean(0.2, 0.8) - 0.32).abs() < 1e-15);
+}
+
+#[test]
+fn collisions_rebound_with_the_harmonic_mean_restitution() {
+    for spc in [17.3, 29.7] {
+        // Dry with wet, and two equally wet particles.
+        for x in [[0.0, 0.071], [0.013, 0.13], [0.046, 0.046]] {
+            let (e, e_ab) = wet_pair(x, spc);
+            let target = harmonic_mean(e_ab[0], e_ab[1]);
+            assert!((e - target).abs() <= 0.01 * target, "X = {x:?}, {spc} steps: e {e} vs harmonic mean {target} of {e_ab:?}");
+        }
+    }
+}
+
+#[test]
+fn wet_particle_on_a_wall_rebounds_with_the_harmonic_mean() {
+    let m = RHO * PI * D.powi(3) / 6.0;
+    let e_w = 0.94;
+    let tc = spoutlab::dem::contact::LawConst::from_law(&law(e_w)).contact_time(m);
+    let dt = tc / 21.9;
+    let v = 0.61;
+    let mut p = Particles::default();
+    p.push(0, D / 2.0, RHO, V3::new(0.05, 0.05, D / 2.0 + 10.43 * v * dt), V3::new(0.0, 0.0, -v));
+    let mut dem = system(p, e_w, dt);
+    let mut wet = stage(&dem, params(RestitutionModel::Variable, false, false), 300.0);
+    wet.moisture.water[0] = wet.moisture.dry_mass[0] * 0.09;
+    spoutlab::wet::build::install(&mut wet, &mut dem, e_w);
+    let target = harmonic_mean(wet.e_n(0), e_w);
+    let imp = run_impact(&mut dem, |s| s.p.pos[0].z - D / 2.0, |s| -s.p.vel[0].z, 80.0 * tc).unwrap();
+    assert!((imp.e_n - target).abs() <= 0.01 * target, "e {} vs {target}", imp.e_n);
+}
+
+/// Gunn's correlation, written out again here.
+fn gunn_here(eps: f64, re: f64, pr: f64) -> f64 {
+    (7.0 - 10.0 * eps + 5.0 * eps.powi(2)) * (1.0 + 0.7 * re.powf(0.2) * pr.powf(1.0 / 3.0))
+        + (1.33 - 2.4 * eps + 1.2 * eps.powi(2)) * re.powf(0.7) * pr.powf(1.0 / 3.0)
+}
+
+#[test]
+fn single_particle_evaporation_follows_the_correlation_and_stops_at_zero() {
+    let (eps, slip, rho, mu, t_g) = (0.63, 1.37, 1.17, 1.81e-5, 318.0);
+    let (m_dry, cp) = (RHO * PI * D.powi(3) / 6.0, 837.0);
+    let env = Surroundings { eps, slip, rho, mu, t_gas: t_g };
+    let w0 = 3.1e-7;
+    // The same balance integrated independently: RK4 at a fine step,
+    // saturation pressure from Clausius-Clapeyron through (298.15 K, 3169.9 Pa).
+    let (lam, dv, cpa, mw, r) = (0.0262, 2.6e-5, 1005.0, 0.018015, 8.314462618);
+    let re = eps * rho * slip * D / mu;
+    let area = PI * D * D;
+    let k = gunn_here(eps, re, mu / (rho * dv)) * dv / D;
+    let alpha = gunn_here(eps, re, cpa * mu / lam) * lam / D;
+    let h = |t: f64| 2.501e6 - 2370.0 * (t - 273.15);
+    let w_star = |t: f64| 3169.9 * (2.442e6 * mw / r * (1.0 / 298.15 - 1.0 / t)).exp() * mw / (r * t);
+    let f = |w: f64, t: f64| {
+        let phi = if w > 0.0 { k * area * w_star(t) } else { 0.0 };
+        (-phi, (alpha * area * (t_g - t) - phi * h(t)) / (m_dry * cp + w * 4182.0))
+    };
+    let (mut w, mut t, mut time) = (w0, 296.0, 0.0);
+    let fine = 2.0e-4;
+    let mut truth = vec![(0.0, w0)];
+    while w > 0.0 {
+        let (a1, b1) = f(w, t);
+        let (a2, b2) = f(w + 0.5 * fine * a1, t + 0.5 * fine * b1);
+        let (a3, b3) = f(w + 0.5 * fine * a2, t + 0.5 * fine * b2);
+        let (a4, b4) = f(w + fine * a3, t + fine * b3);
+        w += fine / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
+        t += fine / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+        time += fine;
+        truth.push((time, w.max(0.0)));
+    }
+    let t_dry = time;
+    assert!(t_dry > 1.0 && t_dry < 1000.0, "dry after {t_dry} s");
+    // The model at its own step (a flow step that divides nothing here).
+    let dt = 1.07e-4;
+    let mut p = Drop { d: D, m_dry, water: w0, t: 296.0 };
+    let (mut time, mut lost, mut steps) = (0.0, 0.0, 0u32);
+    let mut k_truth = 0;
+    let mut dry_at = f64::NAN;
+    while time < 1.3 * t_dry {
+        lost += advance(&mut p, &env, cp, true, dt);
+        time += dt;
+        steps += 1;
+        assert!(p.water >= 0.0, "negative moisture {} at {time}", p.water);
+        if p.water == 0.0 && dry_at.is_nan() {
+            dry_at = time;
+        }
+        while k_truth + 1 < truth.len() && truth[k_truth + 1].0 <= time {
+            k_truth += 1;
+        }
+        let (tt, wt) = truth[k_truth];
+        if wt > 0.2 * w0 && time - tt < 1e-9 + fine {
+            assert!((p.water - wt).abs() <= 0.02 * wt + w0 * 1e-3, "t = {time}: {} vs {wt}", p.water);
+        }
+    }
+    assert_eq!(p.water, 0.0);
+    // All of it evaporated: the sum of the steps' losses to its round-off.
+    assert!((lost - w0).abs() <= f64::from(steps) * f64::EPSILON * w0, "evaporated {lost} of {w0}");
+    assert!((dry_at - t_dry).abs() <= 0.02 * t_dry, "dry at {dry_at} s vs {t_dry} s");
+}
+
+#[test]
+fn heat_balance_mixes_droplets_and_relaxes_exponentially() {
+    let mut p = Particles::default();
+    p.push(0, D / 2.0, RHO, V3::new(0.05, 0.05, 0.05), V3::zeros());
+    let mut dem = system(p, 0.9, 1.3e-5);
+    let mut wet = stage(&dem, params(RestitutionModel::Constant, true, false), 293.4);
+    let (m0, cp, cw) = (wet.moisture.dry_mass[0], 837.0, 4182.0);
+    let (t_p, t_d) = (293.4, wet.drops.t);
+    let n = 37;
+    for _ in 0..n {
+        wet.capture_on(&mut dem, 0, V3::zeros());
+    }
+    let m_w = n as f64 * wet.drops.mass();
+    // Every droplet's heat with the particle's: the heat-capacity-weighted mean.
+    let mixed = (m0 * cp * t_p + m_w * cw * t_d) / (m0 * cp + m_w * cw);
+    assert!((wet.moisture.temperature[0] - mixed).abs() <= 1e-12 * mixed, "{} vs {mixed}", wet.moisture.temperature[0]);
+    // Then, evaporation off, it relaxes to the gas by convection at the
+    // Gunn rate: T_g + (T - T_g) exp(-alpha A t / C).
+    let env = Surroundings { eps: 0.71, slip: 0.83, rho: 1.18, mu: 1.81e-5, t_gas: 333.0 };
+    let (ha, _) = spoutlab::wet::evaporation::coefficients(D, &env);
+    let c = m0 * cp + m_w * cw;
+    let mut s = Drop { d: D, m_dry: m0, water: m_w, t: wet.moisture.temperature[0] };
+    let dt = 1.13e-3;
+    let mut time = 0.0;
+    for step in 1..=20000 {
+        assert_eq!(advance(&mut s, &env, cp, false, dt), 0.0);
+        time += dt;
+        if step % 2000 == 0 {
+            let exact = 333.0 + (mixed - 333.0) * (-ha * time / c).exp();
+            assert!((s.t - exact).abs() <= 1e-4 * (333.0 - mixed).abs(), "t = {time}: {} vs {exact}", s.t);
+        }
+    }
+    assert_eq!(s.water, m_w, "no evaporation: the water stays");
+}
+
+/// A small spouted bed with droplets through the spout (0.03 s): droplets
+/// are injected and captured, water is conserved, every droplet is
+/// accounted for, and the same seed gives the same state on 1 and 2 threads.
+fn small_case() -> String {
+    r#"
+name = "wet_small"
+seed = 5
+[domain]
+shape = "box"
+size_m = [0.045, 0.012, 0.2]
+[[species]]
+name = "glass"
+diameter_m = 3.0e-3
+density_kg_m3 = 2505.0
+[contact.pp]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.9
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = 600
+method = "lattice"
+region_max_m = [0.045, 0.012, 0.06]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.03
+snapshot_every_s = 0.01
+[gas]
+cells = [9, 2, 40]
+dt_flow_s = 1.0e-4
+background_velocity_m_s = 1.0
+temperature_k = 333.15
+[[gas.inlet]]
+name = "spout"
+min_m = [0.0175, 0.0]
+max_m = [0.0275, 0.012]
+velocity_m_s = 25.0
+[wet]
+evaporation = true
+[wet.droplets]
+inlet = "spout"
+rate_per_s = 2.0e5
+diameter_m = 4.0e-4
+"#
+    .to_string()
+}
+
+fn run_small(threads: usize) -> Simulation {
+    let case = parse_case(Path::new("wet_small.toml"), &small_case(), &[]).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut sim = Simulation::build(Path::new("wet_small.toml"), &case).unwrap();
+        let steps = (0.03 / 1.0e-5_f64).round() as u64;
+        sim.advance(steps).unwrap();
+        sim
+    })
+}
+
+#[test]
+fn coupled_run_with_droplets_conserves_water_and_is_deterministic() {
+    let a = run_small(1);
+    let w = a.wet.as_ref().unwrap();
+    let st = w.stats;
+    assert_eq!(st.injected, 6000, "2e5 drops/s for 0.03 s");
+    assert!(st.captured > 0, "{st:?}");
+    assert_eq!(st.injected, st.captured + st.left_top + st.on_walls + w.drops.len() as u64, "{st:?}");
+    let held: f64 = w.moisture.water.iter().sum();
+    let m_d = w.drops.mass();
+    assert!((st.water_captured_kg - st.captured as f64 * m_d).abs() <= 1e-12 * st.water_captured_kg);
+    assert!((st.water_captured_kg - st.water_evaporated_kg - held).abs() <= 1e-12 * st.water_captured_kg);
+    assert!(st.water_evaporated_kg > 0.0);
+    // Mass change: every particle's mass is its dry mass plus its water.
+    for i in 0..a.dem.p.len() {
+        assert!((a.dem.p.mass[i] - (w.moisture.dry_mass[i] + w.moisture.water[i])).abs() <= 1e-15 * a.dem.p.mass[i]);
+    }
+    let b = run_small(2);
+    assert_eq!(a.dem.p.pos, b.dem.p.pos);
+    assert_eq!(w.to_words(), b.wet.as_ref().unwrap().to_words());
+}
