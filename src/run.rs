@@ -186,7 +186,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
         report.gas = Some(f.finish_report());
     }
     report.analysis = sim.analysis.as_ref().map(|a| a.report());
-    report.wet = sim.wet.as_ref().map(|w| w.report(&sim.dem, case.analysis.as_ref().map_or((0.1 * case.time.end_s).min(2.0), |a| a.start_s)));
+    report.wet = sim.wet.as_ref().map(|w| w.report(&sim.dem));
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
     finish_instruments(&mut insts, &out_dir, &mut report)?;

@@ -36,6 +36,8 @@ fn params(model: RestitutionModel, mass_change: bool, evaporation: bool) -> WetP
         t_gas: 301.7,
         cp_dry: 837.0,
         every_s: 0.01,
+        average_from_s: 0.0,
+        map: spoutlab::wet::MapBins { n: [5, 5], lo: [0.0, 0.0], h: [0.02, 0.02] },
         spray: None,
         seed: 3,
         drag: Default::default(),

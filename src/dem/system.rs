@@ -102,6 +102,10 @@ pub struct DemSystem {
     pub(super) forces_valid: bool,
 }
 
+/// Factor on the largest mass of the damping tables made when masses change
+/// during a run ([`DemSystem::particles_changed`]).
+const MASS_HEADROOM: f64 = 1.25;
+
 /// Settings of a DEM system that are not particle or wall state.
 #[derive(Debug, Clone, Copy)]
 pub struct DemParams {
@@ -182,7 +186,14 @@ impl DemSystem {
     /// monodisperse constants; with `radii` also make the next step
     /// rebuild the neighbour list.
     pub fn particles_changed(&mut self, radii: bool) {
-        self.refresh_damping();
+        // Tables with headroom above the heaviest particle, so that masses
+        // growing step by step do not rebuild them every step.
+        let (lo, hi) = self.p.mass.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &m| (a.min(m), b.max(m)));
+        if lo > 0.0 && hi.is_finite() && !(self.pw_damping.covers(lo) && self.pw_damping.covers(hi)) {
+            let top = hi * MASS_HEADROOM;
+            self.pp_damping = DampingTable::new(&self.pp, 0.5 * lo, 0.5 * top, self.dt);
+            self.pw_damping = DampingTable::new(&self.pw, lo, top, self.dt);
+        }
         self.mono = Mono::of(&self.p.mass, &self.p.radius, &self.pp_damping, &self.pw_damping);
         if radii {
             self.max_disp_sq = f64::INFINITY;

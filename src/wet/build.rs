@@ -1,7 +1,7 @@
 //! The wet stage of a case: `[wet]` checked and turned into a [`Wet`]
 //! around the DEM system, whose contacts get their per-particle e_n here.
 
-use super::{Droplets, Moisture, Spray, Wet, WetParams};
+use super::{Droplets, MapBins, Moisture, Spray, Wet, WetParams};
 use crate::config::wet::{RestitutionModel, WetCase};
 use crate::config::Case;
 use crate::dem::damping::{PerParticleRestitution, RestitutionTable};
@@ -73,6 +73,8 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
         t_gas: gas.map_or(w.particle_temperature_k, |g| g.temperature_k),
         cp_dry: w.particle_heat_capacity_j_kg_k,
         every_s: w.every_s,
+        average_from_s: case.analysis.as_ref().map_or((0.1 * case.time.end_s).min(2.0), |a| a.start_s),
+        map: map_bins(case),
         spray,
         seed: case.seed,
         drag: gas.map_or(Default::default(), |g| g.drag),
@@ -89,6 +91,14 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
     wet.initial_water_kg = wet.moisture.water.iter().sum();
     install(&mut wet, dem, case.contact.pw.e_n);
     Ok(wet)
+}
+
+/// The e_n map's bins: the gas grid's columns and layers, or 20 x 20 over
+/// the vessel without gas.
+fn map_bins(case: &Case) -> MapBins {
+    let (lo, hi) = crate::config::domain_bounds(&case.domain);
+    let n = case.gas.as_ref().map_or([20, 20], |g| [g.cells[0], g.cells[2]]);
+    MapBins { n, lo: [lo[0], lo[2]], h: [(hi[0] - lo[0]) / n[0] as f64, (hi[2] - lo[2]) / n[1] as f64] }
 }
 
 /// Give the DEM the stage's per-particle e_n (variable model) and, with

@@ -66,7 +66,7 @@ impl Wet {
         let s = &self.stats;
         o.extend([s.injected, s.captured, s.left_top, s.on_walls, s.water_captured_kg.to_bits(), s.water_evaporated_kg.to_bits()]);
         let q = &self.series;
-        for v in [&q.t_s, &q.mean_e_n, &q.mean_x_w, &q.sd_x_w, &q.max_x_w, &q.mean_t_k, &q.droplets, &q.bed_height_m] {
+        for v in [&q.t_s, &q.mean_e_n, &q.mean_x_w, &q.sd_x_w, &q.max_x_w, &q.mean_t_k, &q.droplets, &q.bed_height_m, &self.map_sum, &self.map_count] {
             put(&mut o, v);
         }
         o
@@ -107,11 +107,16 @@ impl Wet {
             droplets: r.vec()?,
             bed_height_m: r.vec()?,
         };
+        let (map_sum, map_count) = (r.vec()?, r.vec()?);
+        if map_sum.len() != self.map_sum.len() || map_count.len() != self.map_count.len() {
+            return Err(format!("wet state: e_n map of {} bins, this run's has {}", map_sum.len(), self.map_sum.len()));
+        }
         if !r.0.is_empty() {
             return Err(format!("wet state: {} words left over", r.0.len()));
         }
         (self.steps, self.carry, self.next_sample_s) = (steps, carry, next);
         (self.moisture, self.drops, self.stats, self.series) = (moisture, drops, stats, series);
+        (self.map_sum, self.map_count) = (map_sum, map_count);
         Ok(())
     }
 }
@@ -132,6 +137,8 @@ mod tests {
             t_gas: 311.3,
             cp_dry: 790.0,
             every_s: 0.013,
+            average_from_s: 0.02,
+            map: crate::wet::MapBins { n: [3, 4], lo: [0.0, 0.0], h: [0.01, 0.02] },
             spray: None,
             seed: 7,
             drag: Default::default(),
@@ -154,6 +161,8 @@ mod tests {
         a.stats = WetStats { injected: 99, captured: 90, left_top: 4, on_walls: 3, water_captured_kg: 3.01e-6, water_evaporated_kg: 1.7e-9 };
         a.series.t_s = vec![0.0, 0.013];
         a.series.mean_e_n = vec![0.93, 0.91];
+        a.map_sum[5] = 2.71;
+        a.map_count[5] = 3.0;
         let w = a.to_words();
         let mut b = stage();
         b.restore_words(&w).unwrap();

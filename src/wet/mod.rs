@@ -45,6 +45,23 @@ pub struct Spray {
     pub end_s: f64,
 }
 
+/// Bins of the time-averaged e_n map over (x, z), averaged over y.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MapBins {
+    pub n: [usize; 2],
+    pub lo: [f64; 2],
+    pub h: [f64; 2],
+}
+
+impl MapBins {
+    /// Bin of a position (clamped to the map), row-major with z the row.
+    #[inline]
+    pub fn bin(&self, x: f64, z: f64) -> usize {
+        let b = |v: f64, k: usize| (((v - self.lo[k]) / self.h[k]).floor().max(0.0) as usize).min(self.n[k] - 1);
+        b(z, 1) * self.n[0] + b(x, 0)
+    }
+}
+
 /// Settings of the wet stage (from `[wet]`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WetParams {
@@ -58,6 +75,10 @@ pub struct WetParams {
     pub cp_dry: f64,
     /// Interval of the time series, s.
     pub every_s: f64,
+    /// Time averages (report, e_n map) take the samples from this time on, s.
+    pub average_from_s: f64,
+    /// The e_n map's bins: count along x and z, lower corner and bin size (m).
+    pub map: MapBins,
     pub spray: Option<Spray>,
     /// Master seed of the droplet positions (one stream per flow step).
     pub seed: u64,
@@ -83,6 +104,10 @@ pub struct Wet {
     pub next_sample_s: f64,
     /// Water the particles held at the start, kg.
     pub initial_water_kg: f64,
+    /// Sum of the particles' e_n and the number of particle samples per
+    /// map bin, over the samples after `average_from_s`.
+    pub map_sum: Vec<f64>,
+    pub map_count: Vec<f64>,
     kern: Vec<ParticleKernel>,
     cell_b: Vec<f64>,
     cell_bv: [Vec<f64>; 3],
@@ -104,6 +129,8 @@ impl Wet {
             carry: 0.0,
             next_sample_s: 0.0,
             initial_water_kg: water * n as f64,
+            map_sum: vec![0.0; par.map.n[0] * par.map.n[1]],
+            map_count: vec![0.0; par.map.n[0] * par.map.n[1]],
             kern: Vec::new(),
             cell_b: Vec::new(),
             cell_bv: [Vec::new(), Vec::new(), Vec::new()],

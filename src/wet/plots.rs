@@ -9,7 +9,7 @@ use anyhow::Result;
 use std::path::Path;
 
 /// Write `wet_e_n.png`, `wet_moisture.png`, `wet_moisture_histogram.png`
-/// and `wet_bed_height.png` into `dir`.
+/// `wet_e_n_map.png` and `wet_bed_height.png` into `dir`.
 pub fn plots(wet: &Wet, dir: &Path, name: &str) -> Result<()> {
     let s = &wet.series;
     let pts = |v: &[f64]| s.t_s.iter().cloned().zip(v.iter().cloned()).collect::<Vec<_>>();
@@ -46,6 +46,21 @@ pub fn plots(wet: &Wet, dir: &Path, name: &str) -> Result<()> {
         "particles",
         &[Series::markers("per bin", bars)],
         Axes::default(),
+    )?;
+    let m = wet.par.map;
+    let (e_lo, e_hi) = (wet.par.law.e_sat, wet.par.law.e_dry);
+    plot::heatmap(
+        &dir.join("wet_e_n_map.png"),
+        &format!("{name}: time-averaged e_n (y-average)"),
+        "x [m]",
+        "z [m]",
+        &wet.e_n_map(),
+        m.n[1],
+        m.n[0],
+        (m.lo[0], m.lo[0] + m.n[0] as f64 * m.h[0]),
+        (m.lo[1], m.lo[1] + m.n[1] as f64 * m.h[1]),
+        e_lo,
+        e_hi,
     )?;
     plot::chart(
         &dir.join("wet_bed_height.png"),

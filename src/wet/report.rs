@@ -71,6 +71,11 @@ pub struct WetReport {
     pub time_mean_x_w: f64,
     pub time_mean_bed_height_m: f64,
     pub x_w_histogram: Histogram,
+    /// Time-averaged e_n over (x, z), averaged over y: `e_n_map[k][i]` is
+    /// column i, layer k of the map bins (null where no particle came).
+    pub e_n_map_bins: [usize; 2],
+    pub e_n_map_cell_m: [f64; 2],
+    pub e_n_map: Vec<Vec<Option<f64>>>,
     pub series: WetSeries,
 }
 
@@ -105,10 +110,26 @@ impl Wet {
         s.bed_height_m.push(dem.p.pos.iter().map(|x| x.z).sum::<f64>() / nf);
         let e = self.mean_e_n(dem);
         self.series.mean_e_n.push(e);
+        if time + 1e-12 >= self.par.average_from_s {
+            for (i, x) in dem.p.pos.iter().enumerate() {
+                let b = self.par.map.bin(x.x, x.z);
+                self.map_sum[b] += match (self.par.model, dem.restitution.as_ref()) {
+                    (RestitutionModel::Variable, Some(r)) => r.e_n[i],
+                    _ => dem.pp.e_n,
+                };
+                self.map_count[b] += 1.0;
+            }
+        }
+    }
+
+    /// Time-averaged e_n per map bin (NaN where no particle came), rows along z.
+    pub fn e_n_map(&self) -> Vec<f64> {
+        self.map_sum.iter().zip(&self.map_count).map(|(s, c)| if *c > 0.0 { s / c } else { f64::NAN }).collect()
     }
 
     /// The report of the run; averages over samples at or after `from_s`.
-    pub fn report(&self, dem: &DemSystem, from_s: f64) -> WetReport {
+    pub fn report(&self, dem: &DemSystem) -> WetReport {
+        let from_s = self.par.average_from_s;
         let initial_water_kg = self.initial_water_kg;
         let s = &self.series;
         let avg = |v: &[f64]| {
@@ -141,6 +162,9 @@ impl Wet {
             time_mean_x_w: avg(&s.mean_x_w),
             time_mean_bed_height_m: avg(&s.bed_height_m),
             x_w_histogram: histogram(&xs, 20),
+            e_n_map_bins: self.par.map.n,
+            e_n_map_cell_m: self.par.map.h,
+            e_n_map: self.e_n_map().chunks(self.par.map.n[0]).map(|r| r.iter().map(|v| v.is_finite().then_some(*v)).collect()).collect(),
             series: s.clone(),
         }
     }
