@@ -23,7 +23,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// File name of the page in the run folder.
-pub const PAGE: &str = "report.html";
+pub use crate::sim::run_dir::PAGE;
 
 /// `s` with the five HTML special characters escaped.
 pub fn escape(s: &str) -> String {

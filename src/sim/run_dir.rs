@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 pub const REPORT: &str = "report.json";
 
 /// Top-level names a run writes besides its instruments' folders.
-const OWN: [&str; 4] = [REPORT, crate::summary_page::PAGE, "truth.h5", "plots"];
+/// The run summary page (`crate::summary_page`).
+pub const PAGE: &str = "report.html";
+
+const OWN: [&str; 4] = [REPORT, PAGE, "truth.h5", "plots"];
 
 /// A prepared output folder and the files it held before the run.
 #[derive(Debug, Clone)]
