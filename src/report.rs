@@ -63,6 +63,10 @@ pub struct Report {
     /// Present when a stop signal ended the run early.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interrupted: Option<Interruption>,
+    /// Simulated time of the checkpoint this run went on from, s
+    /// (`spoutlab run --resume`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub resumed_from_s: Option<f64>,
 }
 
 /// How a run was cut short: its truth ends at `time_s`, the instruments'

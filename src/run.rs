@@ -8,9 +8,11 @@ use crate::dem::timestep::{contact_times, warnings};
 use crate::dem::DemSystem;
 use crate::error::Interrupted;
 use crate::instruments::Instrument;
+use crate::io::checkpoint::Sections;
 use crate::report::{DemReport, Interruption, Report};
 use crate::runtime::signals;
 use crate::runtime::threads::{thread_count, with_pool};
+use crate::sim::driver::{Checkpoints, RunKey};
 use crate::sim::run_dir::{self, RunDir};
 use crate::sim::state::{load_state, save_state};
 use crate::sim::{self, driver, Observer, Recorder, Simulation};
@@ -35,9 +37,19 @@ pub struct RunOptions {
     pub from_state: Option<PathBuf>,
     /// Save the final particle state here (`state.bin` format).
     pub save_state: Option<PathBuf>,
+    /// Simulated seconds between checkpoints (`None`: the default
+    /// [`DEFAULT_CHECKPOINT_EVERY_S`]; 0: only when a stop signal arrives).
+    pub checkpoint_every_s: Option<f64>,
+    /// Go on from the checkpoint in the output folder.
+    pub resume: bool,
     /// Suppress progress output (tests).
     pub quiet: bool,
 }
+
+/// Simulated seconds between checkpoints by default: a few wall minutes to
+/// an hour of work for the seed's scenes (`docs/notes/issue-16.md`), at a
+/// cost of a few per mille of the run time at most.
+pub const DEFAULT_CHECKPOINT_EVERY_S: f64 = 0.5;
 
 /// Outcome of a run, for callers that continue with it (tests, sweeps).
 pub struct RunResult {
@@ -141,13 +153,28 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     let t_wall = Instant::now();
     let path = &opts.case_path;
     let t0 = Instant::now();
-    let mut sim = build_simulation(path, case, opts.from_state.as_deref())?;
+    let mut sim = build_simulation(path, case, if opts.resume { None } else { opts.from_state.as_deref() })?;
     let mut insts = crate::instruments::build_all(path, case)?;
     let setup_s = t0.elapsed().as_secs_f64();
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
     let names: Vec<&str> = insts.iter().map(|i| i.name()).collect();
-    let run_dir = RunDir::prepare(&out_dir, &names, opts.force)?;
     let mut report = new_report(opts, case, threads, started)?;
+    let resolved = serde_json::to_string_pretty(&report.resolved_case)?;
+    let mut plan = Checkpoints {
+        path: out_dir.join(run_dir::CHECKPOINT),
+        every_s: opts.checkpoint_every_s.unwrap_or(DEFAULT_CHECKPOINT_EVERY_S),
+        key: RunKey::of(&resolved, case.seed),
+        resume_at: None,
+    };
+    // A checkpoint to resume from is checked before the folder is touched.
+    let saved = if opts.resume {
+        let sections = Sections::read(&plan.path)?;
+        let step = driver::resume_step(&sections, &plan.path, plan.key)?;
+        Some((sections, step))
+    } else {
+        None
+    };
+    let run_dir = if opts.resume { RunDir::prepare_resume(&out_dir, &names)? } else { RunDir::prepare(&out_dir, &names, opts.force)? };
     for w in warnings(case) {
         if !opts.quiet {
             eprintln!("warning: {}: {w}", path.display());
@@ -157,18 +184,25 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     report.add_stage("setup", setup_s);
 
     let truth_path = out_dir.join("truth.h5");
-    let resolved = serde_json::to_string_pretty(&report.resolved_case)?;
-    let mut recorder = Recorder::create(case.output.truth.then_some(truth_path.as_path()), &case.name, case.seed, &resolved)?;
+    let mut recorder = Recorder::create(case.output.truth.then_some(truth_path.as_path()), &case.name, case.seed, &resolved, opts.resume)?;
     let mut progress = Progress::new(case.time.end_s, opts.quiet);
     let looped = {
         let mut observers: Vec<&mut dyn Observer> = insts.iter_mut().map(|i| i.as_mut() as &mut dyn Observer).collect();
-        driver::run(&mut sim, case.time.end_s, case.time.snapshot_every_s, &mut recorder, &mut observers, &mut |t| progress.update(t))
+        if let Some((sections, step)) = &saved {
+            let t_r = Instant::now();
+            restore(sections, &plan.path, &mut sim, &mut recorder, &mut observers)?;
+            plan.resume_at = Some(*step);
+            report.resumed_from_s = Some(sim.time());
+            report.add_stage("checkpoint", t_r.elapsed().as_secs_f64());
+        }
+        driver::run(&mut sim, case.time.end_s, case.time.snapshot_every_s, &mut recorder, &mut observers, Some(&plan), &mut |t| progress.update(t))
     };
     progress.finish();
     let times = match looped {
         Ok(t) => t,
         Err(e) => {
             recorder.abandon();
+            let _ = std::fs::remove_file(&plan.path);
             return Err(e);
         }
     };
@@ -193,10 +227,35 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     if let Some(p) = &opts.save_state {
         save_state(p, &sim.dem)?;
     }
+    // Complete: the checkpoint and the spool are no longer needed.
+    for f in [run_dir::CHECKPOINT, sim::recorder::SPOOL] {
+        remove_if_present(&out_dir.join(f))?;
+    }
     report.files = run_dir.written();
     report.wall_time_s = t_wall.elapsed().as_secs_f64();
     report.write(&out_dir.join(run_dir::REPORT))?;
     Ok(RunResult { report, out_dir, dem: sim.dem })
+}
+
+/// Hand every stage, the recorder and every observer its section of the
+/// checkpoint `file`; a section that does not fit the scene is bad input.
+fn restore(sections: &Sections, file: &Path, sim: &mut Simulation, recorder: &mut Recorder, observers: &mut [&mut dyn Observer]) -> Result<()> {
+    let mut stages = sim.stages_mut();
+    stages.push(recorder);
+    for o in observers.iter_mut() {
+        let c: &mut dyn crate::io::checkpoint::Checkpoint = &mut **o;
+        stages.push(c);
+    }
+    sections.restore(file, &mut stages)?;
+    Ok(())
+}
+
+/// Remove a file; one that is not there is fine.
+fn remove_if_present(p: &Path) -> Result<()> {
+    match std::fs::remove_file(p) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(anyhow::anyhow!("removing {}: {e}", p.display())),
+        _ => Ok(()),
+    }
 }
 
 /// A run a stop signal ended: the truth up to the time reached (its last
@@ -244,6 +303,7 @@ fn record_loop_stages(report: &mut Report, sim: &Simulation, insts: &[Box<dyn In
     };
     report.add_stage("dem", dem_s);
     report.add_stage("io", io_s);
+    report.add_stage("checkpoint", times.checkpoint_s);
 }
 
 /// Let every instrument write its data and analysis, and take its metrics.

@@ -67,7 +67,7 @@ fn interrupt(tag: &str, signal: &str) -> (Option<i32>, PathBuf) {
         .spawn()
         .unwrap();
     let start = Instant::now();
-    let stepping = || std::fs::read_dir(&out).map(|rd| rd.flatten().any(|e| e.file_name().to_string_lossy().starts_with(".truth.h5"))).unwrap_or(false);
+    let stepping = || std::fs::read_dir(&out).map(|rd| rd.flatten().any(|e| e.file_name() == "truth.spool")).unwrap_or(false);
     while !stepping() {
         assert!(start.elapsed() < Duration::from_secs(60), "the run never started");
         assert!(child.try_wait().unwrap().is_none(), "the run ended before the signal");

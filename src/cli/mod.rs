@@ -52,6 +52,14 @@ enum Command {
         /// settled bed for --from-state.
         #[arg(long)]
         save_state: Option<PathBuf>,
+        /// Simulated seconds between checkpoints (OUT/checkpoint.bin; default
+        /// 0.5; 0: only when interrupted by SIGINT/SIGTERM).
+        #[arg(long, value_name = "S", allow_negative_numbers = true, value_parser = non_negative)]
+        checkpoint_every: Option<f64>,
+        /// Go on from the checkpoint in the output folder (same case, --set,
+        /// --seed and --until as the run that wrote it).
+        #[arg(long, conflicts_with_all = ["force", "from_state"])]
+        resume: bool,
     },
     /// Validate a case without running it; print derived quantities.
     Check {
@@ -197,6 +205,15 @@ pub fn main() -> i32 {
     }
 }
 
+/// A finite number >= 0 (a flag's value).
+fn non_negative(s: &str) -> Result<f64, String> {
+    let v = crate::runtime::limits::finite(s)?;
+    if v < 0.0 {
+        return Err(format!("must be >= 0, got {v}"));
+    }
+    Ok(v)
+}
+
 /// A command-line parsing error as one `<command line>: FLAG: PROBLEM`
 /// line: clap's message without its `error:` prefix, usage and hints
 /// folded into one line, the flag it names as FIELD.
@@ -217,8 +234,21 @@ fn clap_error_line(e: &clap::Error) -> String {
 fn dispatch(cmd: Command) -> anyhow::Result<()> {
     match cmd {
         Command::Study { cmd } => study::run(cmd),
-        Command::Run { case, out, threads, seed, until, set, force, from_state, save_state } => {
-            let opts = crate::run::RunOptions { case_path: case, out, threads, seed, until, overrides: set, force, from_state, save_state, quiet: false };
+        Command::Run { case, out, threads, seed, until, set, force, from_state, save_state, checkpoint_every, resume } => {
+            let opts = crate::run::RunOptions {
+                case_path: case,
+                out,
+                threads,
+                seed,
+                until,
+                overrides: set,
+                force,
+                from_state,
+                save_state,
+                checkpoint_every_s: checkpoint_every,
+                resume,
+                quiet: false,
+            };
             crate::runtime::signals::install()?;
             let res = crate::run::run(&opts)?;
             print_run_summary(&res);

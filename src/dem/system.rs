@@ -18,6 +18,8 @@ use crate::error::NumericalError;
 use crate::V3;
 use rayon::prelude::*;
 
+mod checkpoint;
+
 /// Running statistics of a DEM run.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DemStats {

@@ -25,6 +25,8 @@ use crate::gas::par::{for_chunks, for_chunks2_sum, Blocks, Shared, CHUNK};
 use crate::gas::pressure::{self, CgScratch, CholeskyCache, SolveStats, Stencil};
 use crate::gas::R_GAS;
 
+mod checkpoint;
+
 /// Gas properties and numerical settings.
 #[derive(Debug, Clone)]
 pub struct GasParams {

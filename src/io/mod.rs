@@ -3,6 +3,7 @@
 //! HDF5 ground truth ([`truth`]) and its XDMF sidecar ([`xdmf`]).
 
 pub mod atomic;
+pub mod checkpoint;
 pub mod lookup;
 pub mod npy;
 pub mod table;

@@ -18,6 +18,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+mod checkpoint;
+
 /// A line of [`AnalysisCase::profile`].
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Line {

@@ -17,6 +17,8 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
+mod checkpoint;
+
 /// Running statistics of the gas stage (report.json "gas").
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct GasReport {

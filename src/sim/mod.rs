@@ -12,7 +12,6 @@ pub mod analysis;
 pub mod analysis_plots;
 pub mod analysis_truth;
 pub mod cell_average;
-pub mod checkpoint;
 pub mod driver;
 pub mod flow;
 pub mod plots;
@@ -40,8 +39,9 @@ pub struct SampleContext<'a> {
     pub particles: &'a Particles,
 }
 
-/// Something sampled during the run (an instrument's emulator).
-pub trait Observer {
+/// Something sampled during the run (an instrument's emulator); its
+/// sampled state goes into checkpoints.
+pub trait Observer: crate::io::checkpoint::Checkpoint {
     /// Name of its output folder and report entry.
     fn name(&self) -> &str;
     /// Simulated time between samples, s (it is sampled at multiples of it).
@@ -74,6 +74,33 @@ impl Simulation {
             None => None,
         };
         Ok(Simulation { dem, flow, analysis })
+    }
+
+    /// The stages whose state a checkpoint holds, in a fixed order:
+    /// particles, then the optional stages exactly as the case built them
+    /// (`docs/architecture.md`, Checkpoints). Adding a stage to
+    /// [`Simulation`] means listing it here and in [`Self::stages_mut`].
+    pub fn stages(&self) -> Vec<&dyn crate::io::checkpoint::Checkpoint> {
+        let mut v: Vec<&dyn crate::io::checkpoint::Checkpoint> = vec![&self.dem];
+        if let Some(f) = &self.flow {
+            v.push(f);
+        }
+        if let Some(a) = &self.analysis {
+            v.push(a);
+        }
+        v
+    }
+
+    /// [`Self::stages`], mutable (to restore them).
+    pub fn stages_mut(&mut self) -> Vec<&mut dyn crate::io::checkpoint::Checkpoint> {
+        let mut v: Vec<&mut dyn crate::io::checkpoint::Checkpoint> = vec![&mut self.dem];
+        if let Some(f) = self.flow.as_mut() {
+            v.push(f);
+        }
+        if let Some(a) = self.analysis.as_mut() {
+            v.push(a);
+        }
+        v
     }
 
     /// Simulated time, s.

@@ -5,7 +5,9 @@
 //! file the run wrote. A folder holding another run's outputs is refused
 //! unless the run is forced, which removes them (the report first, so a
 //! folder is never left with an old report beside new data); files that
-//! are not a run's outputs are left alone.
+//! are not a run's outputs are left alone. A folder whose run left a
+//! checkpoint can be resumed: its other outputs are cleared, the
+//! checkpoint and the truth spool kept.
 
 use crate::error::InputError;
 use std::collections::BTreeSet;
@@ -14,8 +16,14 @@ use std::path::{Path, PathBuf};
 /// The completion mark and index of a run folder.
 pub const REPORT: &str = "report.json";
 
+/// The checkpoint of an unfinished run (`docs/architecture.md`, Checkpoints).
+pub const CHECKPOINT: &str = "checkpoint.bin";
+
 /// Top-level names a run writes besides its instruments' folders.
-const OWN: [&str; 3] = [REPORT, "truth.h5", "plots"];
+const OWN: [&str; 6] = [REPORT, "truth.h5", "truth.xmf", "plots", CHECKPOINT, crate::sim::recorder::SPOOL];
+
+/// What a resumed run keeps of the folder.
+const KEPT_ON_RESUME: [&str; 2] = [CHECKPOINT, crate::sim::recorder::SPOOL];
 
 /// A prepared output folder and the files it held before the run.
 #[derive(Debug, Clone)]
@@ -95,7 +103,25 @@ impl RunDir {
         if dir.exists() && !dir.is_dir() {
             return Err(flag("exists and is not a folder".into()));
         }
-        let found = run_outputs(dir, instruments);
+        Self::clear(dir, run_outputs(dir, instruments), force)
+    }
+
+    /// Make the folder of an unfinished run ready to go on from its
+    /// checkpoint: everything else the run wrote is removed (it is written
+    /// again), the checkpoint and the truth spool are kept.
+    pub fn prepare_resume(dir: &Path, instruments: &[&str]) -> Result<RunDir, InputError> {
+        if !dir.join(CHECKPOINT).is_file() {
+            return Err(InputError::arg("--resume", format!("{}: holds no {CHECKPOINT} to resume from", dir.display())));
+        }
+        let keep: Vec<PathBuf> = KEPT_ON_RESUME.iter().map(|k| dir.join(k)).collect();
+        let found = run_outputs(dir, instruments).into_iter().filter(|p| !keep.contains(p)).collect();
+        Self::clear(dir, found, true)
+    }
+
+    /// Remove `found` (a run's outputs) when `force`, refuse otherwise;
+    /// create the folder.
+    fn clear(dir: &Path, found: Vec<PathBuf>, force: bool) -> Result<RunDir, InputError> {
+        let flag = |problem: String| InputError::arg("--out", format!("{}: {problem}", dir.display()));
         if !found.is_empty() {
             if !force {
                 let names: Vec<String> = found.iter().take(4).filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned())).collect();
@@ -143,6 +169,24 @@ mod tests {
         std::fs::write(d.join("plots/a.png"), "x").unwrap();
         std::fs::write(d.join(REPORT), "{}").unwrap();
         assert_eq!(rd.written(), vec!["plots/a.png".to_string()]);
+    }
+
+    #[test]
+    fn a_resumed_folder_keeps_its_checkpoint_and_spool_only() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path().join("run");
+        let e = RunDir::prepare_resume(&d, &["ect"]).unwrap_err().to_string();
+        assert!(e.starts_with("<command line>: --resume: ") && e.contains("no checkpoint.bin"), "{e}");
+        std::fs::create_dir_all(d.join("ect")).unwrap();
+        for f in [CHECKPOINT, crate::sim::recorder::SPOOL, "truth.h5", REPORT, ".checkpoint.bin.a1b2c3.tmp", "ect/frames.csv", "mine.txt"] {
+            std::fs::write(d.join(f), "x").unwrap();
+        }
+        let e = RunDir::prepare(&d, &["ect"], false).unwrap_err().to_string();
+        assert!(e.contains("another run"), "a leftover checkpoint marks a used folder: {e}");
+        RunDir::prepare_resume(&d, &["ect"]).unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&d).unwrap().flatten().map(|e| e.file_name().to_string_lossy().into_owned()).collect();
+        left.sort();
+        assert_eq!(left, vec![CHECKPOINT, "mine.txt", crate::sim::recorder::SPOOL]);
     }
 
     #[test]

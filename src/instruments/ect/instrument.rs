@@ -26,6 +26,8 @@ use anyhow::Result;
 use serde::Deserialize;
 use std::path::Path;
 
+mod checkpoint;
+
 fn default_sensor() -> String {
     "ect_seed".into()
 }

@@ -32,6 +32,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 use serde::Deserialize;
 use std::path::Path;
 
+mod checkpoint;
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
 enum FoptValue {

@@ -20,6 +20,7 @@
 //! section is handed to a stage.
 
 use crate::error::InputError;
+use crate::V3;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -177,6 +178,49 @@ impl Encoder {
         self.u64(v.len() as u64);
         self.bytes.extend_from_slice(v);
     }
+
+    pub fn bool(&mut self, v: bool) {
+        self.u64(u64::from(v));
+    }
+
+    /// A length-prefixed slice of u32.
+    pub fn u32s(&mut self, v: &[u32]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.bytes.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+
+    /// A length-prefixed slice of u64.
+    pub fn u64s(&mut self, v: &[u64]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.u64(x);
+        }
+    }
+
+    /// A length-prefixed slice of 3-vectors (x, y, z each).
+    pub fn v3s(&mut self, v: &[V3]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            self.f64(x.x);
+            self.f64(x.y);
+            self.f64(x.z);
+        }
+    }
+
+    /// A length-prefixed slice of [f64; 3].
+    pub fn arr3s(&mut self, v: &[[f64; 3]]) {
+        self.u64(v.len() as u64);
+        for x in v {
+            x.iter().for_each(|&c| self.f64(c));
+        }
+    }
+
+    /// A UTF-8 string.
+    pub fn str(&mut self, v: &str) {
+        self.raw(v.as_bytes());
+    }
 }
 
 /// Reads what an [`Encoder`] wrote; every read is bounds-checked.
@@ -228,6 +272,73 @@ impl<'a> Decoder<'a> {
     pub fn raw(&mut self) -> Result<&'a [u8], String> {
         let n = self.u64()? as usize;
         self.take(n)
+    }
+
+    pub fn bool(&mut self) -> Result<bool, String> {
+        match self.u64()? {
+            0 => Ok(false),
+            1 => Ok(true),
+            v => Err(format!("{v} is not a flag (0 or 1)")),
+        }
+    }
+
+    /// A length announced for items of `size` bytes, checked against what is left.
+    fn count(&mut self, size: usize) -> Result<usize, String> {
+        let n = self.u64()? as usize;
+        if n > self.rest.len() / size {
+            return Err(format!("{n} values announced, {} bytes left", self.rest.len()));
+        }
+        Ok(n)
+    }
+
+    /// A length-prefixed slice of u32.
+    pub fn u32s(&mut self) -> Result<Vec<u32>, String> {
+        let n = self.count(4)?;
+        (0..n).map(|_| self.u32()).collect()
+    }
+
+    /// A length-prefixed slice of u64.
+    pub fn u64s(&mut self) -> Result<Vec<u64>, String> {
+        let n = self.count(8)?;
+        (0..n).map(|_| self.u64()).collect()
+    }
+
+    /// A length-prefixed slice of 3-vectors.
+    pub fn v3s(&mut self) -> Result<Vec<V3>, String> {
+        let n = self.count(24)?;
+        (0..n).map(|_| Ok(V3::new(self.f64()?, self.f64()?, self.f64()?))).collect()
+    }
+
+    /// A length-prefixed slice of [f64; 3].
+    pub fn arr3s(&mut self) -> Result<Vec<[f64; 3]>, String> {
+        let n = self.count(24)?;
+        (0..n).map(|_| Ok([self.f64()?, self.f64()?, self.f64()?])).collect()
+    }
+
+    /// A UTF-8 string.
+    pub fn str(&mut self) -> Result<String, String> {
+        String::from_utf8(self.raw()?.to_vec()).map_err(|_| "a string that is not UTF-8".to_string())
+    }
+
+    /// A vector of exactly `n` f64 (a field whose size the case fixes).
+    pub fn f64s_of(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
+        let v = self.f64s()?;
+        same_len(v, n, what)
+    }
+
+    /// A vector of exactly `n` 3-vectors.
+    pub fn v3s_of(&mut self, n: usize, what: &str) -> Result<Vec<V3>, String> {
+        let v = self.v3s()?;
+        same_len(v, n, what)
+    }
+}
+
+/// `v` when it holds `n` items, else the mismatch (a checkpoint of another scene).
+pub fn same_len<T>(v: Vec<T>, n: usize, what: &str) -> Result<Vec<T>, String> {
+    if v.len() == n {
+        Ok(v)
+    } else {
+        Err(format!("{what}: {} values saved, the scene has {n}", v.len()))
     }
 }
 
