@@ -129,9 +129,12 @@ mod tests {
     fn a_restored_system_steps_like_the_original() {
         let case = crate::config::load_case(Path::new("cases/quickstart.toml"), &["time.end_s=0.01".to_string()]).unwrap();
         let mut a = crate::dem::build(Path::new("q"), &case).unwrap();
-        for _ in 0..137 {
+        // The lattice has settled onto the floor by then: pair and wall
+        // contacts carry histories across the checkpoint.
+        for _ in 0..1437 {
             a.step().unwrap();
         }
+        assert!(a.pair_contacts() > 0 && a.stats.wall_contacts > 0, "{} pair, {} wall contacts", a.pair_contacts(), a.stats.wall_contacts);
         let sec = Sections::of(&[&a]);
         let mut b = crate::dem::build(Path::new("q"), &case).unwrap();
         sec.restore(Path::new("c"), &mut [&mut b]).unwrap();
@@ -140,9 +143,10 @@ mod tests {
             b.step().unwrap();
         }
         let bits = |v: &[V3]| v.iter().flat_map(|x| [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()]).collect::<Vec<_>>();
-        assert_eq!(bits(&a.p.pos), bits(&b.p.pos));
-        assert_eq!(bits(&a.p.vel), bits(&b.p.vel));
-        assert_eq!(bits(&a.p.omega), bits(&b.p.omega));
+        for (what, x, y) in [("positions", &a.p.pos, &b.p.pos), ("velocities", &a.p.vel, &b.p.vel), ("spins", &a.p.omega, &b.p.omega)] {
+            let differ = bits(x).iter().zip(bits(y)).filter(|(u, v)| *u != v).count();
+            assert_eq!(differ, 0, "{what}: {differ} components differ after the restore");
+        }
         assert_eq!(a.stats.pp_collisions, b.stats.pp_collisions);
     }
 }
