@@ -4,7 +4,8 @@
 //! the last step before the run finished), resumed, and compared byte for
 //! byte with the same run uninterrupted: truth.h5, every instrument and
 //! plot file, and report.json without its timings and provenance times.
-//! A truncated, a damaged and a foreign checkpoint are refused (exit 2).
+//! The same for a pure-DEM run filmed by PIV. A truncated, a damaged and a
+//! foreign checkpoint are refused (exit 2).
 
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -104,8 +105,12 @@ fn setup(tag: &str) -> (PathBuf, PathBuf) {
 /// `spoutlab run CASE --out OUT` with `extra` flags, aborting after step
 /// `abort_at` when given.
 fn run(case: &Path, out: &Path, extra: &[&str], abort_at: Option<u64>) -> Output {
+    run_every(case, out, EVERY, extra, abort_at)
+}
+
+fn run_every(case: &Path, out: &Path, every: &str, extra: &[&str], abort_at: Option<u64>) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_spoutlab"));
-    c.current_dir(root()).arg("run").arg(case).arg("--out").arg(out).args(["--threads", "2", "--checkpoint-every", EVERY]).args(extra);
+    c.current_dir(root()).arg("run").arg(case).arg("--out").arg(out).args(["--threads", "2", "--checkpoint-every", every]).args(extra);
     c.env_remove("SPOUTLAB_TEST_ABORT_AT_STEP");
     if let Some(s) = abort_at {
         c.env("SPOUTLAB_TEST_ABORT_AT_STEP", s.to_string());
@@ -131,7 +136,7 @@ fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 
 /// Keys that hold wall or CPU times or rates, or when and from where a run
 /// started (everything else of report.json must match).
-const TIMINGS: [&str; 15] = [
+const TIMINGS: [&str; 17] = [
     "wall_time_s",
     "stages_s",
     "started_at",
@@ -147,6 +152,8 @@ const TIMINGS: [&str; 15] = [
     "emulate_s",
     "locate_s",
     "locations_per_s",
+    "piv_analysis_s",
+    "piv_vectors_per_s",
 ];
 
 fn strip(v: &mut Value) {
@@ -212,6 +219,71 @@ fn a_killed_run_resumed_gives_the_same_outputs_as_the_run_uninterrupted() {
         assert!((from - expect).abs() < 1e-9, "abort at {abort_at}: resumed from {from} s, expected {expect} s");
         assert_same(&reference, &out, &format!("abort at {abort_at}"));
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A pure-DEM pseudo-2D box filmed by the PIV/DIA camera (frames 1.6 ms
+/// apart): pairs start at 2, 5.7 and 9.4 ms; 2400 collision steps,
+/// checkpoints every 660 steps (3.3 ms).
+const PIV_CASE: &str = r#"
+name = "checkpoint_piv"
+seed = 5
+[domain]
+shape = "box"
+size_m = [0.087, 0.015, 0.3]
+[[species]]
+name = "glass"
+diameter_m = 3.0e-3
+density_kg_m3 = 2505.0
+[contact.pp]
+e_n = 0.97
+e_t = 0.33
+mu = 0.1
+k_n = 1.0e4
+[contact.pw]
+e_n = 0.97
+e_t = 0.33
+mu = 0.3
+k_n = 1.0e4
+[[placement]]
+species = "glass"
+count = 500
+method = "lattice"
+jitter = 0.3
+[time]
+dt_coll_s = 5.0e-6
+end_s = 0.012
+snapshot_every_s = 0.0029
+[instruments.piv]
+camera = "camera_608x1280"
+start_s = 0.002
+pairs = 3
+pair_every_s = 0.0037
+window = 32
+overlap = 0.5
+passes = 2
+mode = "occlusion"
+blur_samples = 1
+"#;
+
+#[test]
+fn a_killed_pure_dem_run_with_piv_resumes_to_the_same_outputs() {
+    let (d, _) = setup("piv");
+    let case = d.join("piv.toml");
+    std::fs::write(&case, PIV_CASE).unwrap();
+    let reference = d.join("reference");
+    let o = run_every(&case, &reference, "0.0033", &[], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(files(&reference).keys().any(|k| k.starts_with("piv/")), "no PIV output");
+    // Step 1500 (7.5 ms) lies between the checkpoints at 6.6 and 9.9 ms;
+    // the one at 6.6 ms holds the second pair's first frame only, and the
+    // third pair is filmed after the resume.
+    let out = d.join("killed");
+    let o = run_every(&case, &out, "0.0033", &[], Some(1500));
+    assert!(o.status.code().is_none(), "{:?} {}", o.status, stderr(&o));
+    let o = run_every(&case, &out, "0.0033", &["--resume"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_same(&reference, &out, "piv, abort at 1500");
     let _ = std::fs::remove_dir_all(&d);
 }
 
