@@ -3,10 +3,11 @@
 //! temperature (and dry mass and volume), every droplet, the counters,
 //! the series, the droplet stream's position. The stream of each flow
 //! step is derived from the seed and the step's index, so the step count
-//! is the whole random state. `sim::wet_stage` puts the words into the
-//! run's checkpoint section `wet`.
+//! is the whole random state. The words go into the run's checkpoint
+//! section `wet` ([`Checkpoint`]).
 
 use super::{Droplets, Moisture, Wet, WetSeries, WetStats};
+use crate::io::checkpoint::{Checkpoint, Decoder, Encoder};
 use crate::V3;
 
 /// Format version of the words.
@@ -118,6 +119,26 @@ impl Wet {
         (self.moisture, self.drops, self.stats, self.series) = (moisture, drops, stats, series);
         (self.map_sum, self.map_count) = (map_sum, map_count);
         Ok(())
+    }
+}
+
+impl Checkpoint for Wet {
+    fn section(&self) -> String {
+        "wet".to_string()
+    }
+
+    fn save(&self, out: &mut Encoder) {
+        let w = self.to_words();
+        out.u64(w.len() as u64);
+        for x in w {
+            out.u64(x);
+        }
+    }
+
+    fn restore(&mut self, data: &mut Decoder) -> Result<(), String> {
+        let n = data.u64()? as usize;
+        let words = (0..n).map(|_| data.u64()).collect::<Result<Vec<u64>, String>>()?;
+        self.restore_words(&words)
     }
 }
 
