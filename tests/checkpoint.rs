@@ -183,7 +183,9 @@ fn assert_same(reference: &Path, resumed: &Path, tag: &str) {
     let names = |m: &BTreeMap<String, Vec<u8>>| m.keys().cloned().collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b), "{tag}: the folders hold different files");
     for (name, bytes) in &a {
-        if name != "report.json" {
+        // The report (compared below without its timings) and its page,
+        // which shows the timings, differ by wall times alone.
+        if name != "report.json" && name != "report.html" {
             assert!(*bytes == b[name], "{tag}: {name} differs ({} vs {} bytes)", bytes.len(), b[name].len());
         }
     }

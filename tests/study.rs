@@ -128,8 +128,9 @@ fn a_stop_signal_to_the_study_alone_stops_its_runs_and_leaves_them_pending() {
     // passed on and stop as a stopped run does (report.json marked
     // interrupted) before the study exits 130; nothing runs on without it.
     use std::os::unix::process::CommandExt;
-    // Two at a time, each long enough (3 s simulated, minutes) to be running.
-    let (study, out) = setup("sigint", &GRID.replace("base = \"tiny.toml\"", "base = \"tiny.toml\"\nset = [\"time.end_s=3.0\"]"));
+    // Two at a time, each long enough (0.3 s simulated, about 10 s of CPU)
+    // to be running when the signal comes.
+    let (study, out) = setup("sigint", &GRID.replace("base = \"tiny.toml\"", "base = \"tiny.toml\"\nset = [\"time.end_s=0.3\"]"));
     let mut child = Command::new(bin()).args(["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]).process_group(0).spawn().unwrap();
     let started = |i: usize| out.join(format!("runs/v{i:04}")).exists();
     let t0 = std::time::Instant::now();
@@ -149,6 +150,17 @@ fn a_stop_signal_to_the_study_alone_stops_its_runs_and_leaves_them_pending() {
     assert!(!started(2), "no variant starts after the signal");
     let o = spoutlab(&["study", "status", out.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("0 done, 0 failed, 3 pending"), "{}", String::from_utf8_lossy(&o.stdout));
+    // The stopped variants wrote a checkpoint; running the study again
+    // continues them from it (their reports say from when) and runs the third.
+    let o = spoutlab(&["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for i in 0..2 {
+        let r = report(&out.join(format!("runs/v{i:04}/report.json")));
+        let from = r["resumed_from_s"].as_f64().unwrap_or_else(|| panic!("variant {i} resumed: {r}"));
+        assert!(from > 0.0 && from < 0.3, "variant {i} resumed from {from} s");
+        assert!(r["interrupted"].is_null());
+    }
+    assert!(report(&out.join("runs/v0002/report.json"))["resumed_from_s"].as_f64().is_none());
     let _ = std::fs::remove_dir_all(out.parent().unwrap());
 }
 

@@ -79,6 +79,9 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
     }
     let stem = task_stem(dir, &v.id);
     std::fs::create_dir_all(dir.join("tasks")).with_context(|| format!("creating {}", dir.join("tasks").display()))?;
+    // An interrupted attempt that left a checkpoint continues from it; any
+    // other earlier attempt's folder is replaced.
+    let resume = state(plan, dir, i) == State::Pending && rd.join(crate::sim::run_dir::CHECKPOINT).is_file();
     // A new attempt: the old record no longer describes the run folder.
     let _ = std::fs::remove_file(stem.with_extension("json"));
     let again = rd.exists();
@@ -93,8 +96,9 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
     for o in plan.overrides(i) {
         cmd.arg("--set").arg(o);
     }
-    if again {
-        // What an interrupted attempt left in the run folder is replaced.
+    if resume {
+        cmd.arg("--resume");
+    } else if again {
         cmd.arg("--force");
     }
     let (out_path, err_path) = (stem.with_extension("out"), stem.with_extension("err"));
