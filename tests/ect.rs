@@ -592,3 +592,33 @@ fn discrepancy_principle_stops_at_the_noise_level_and_noise_is_estimated_from_re
     assert!(String::from_utf8_lossy(&out.stderr).contains("--noise"));
     assert!(!dir.join("img.csv").exists());
 }
+
+#[test]
+fn a_damaged_sensitivity_cache_is_recomputed_not_used() {
+    // A cached S with a NaN (a half-written or edited cache file) is
+    // refused by the reader, so the matrix is computed again, identical to
+    // the first computation, and the cache rewritten.
+    use spoutlab::instruments::ect::sensitivity::{cache_path, load_or_compute};
+    let sensor = Sensor::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("instruments/ect_small.toml")).expect("small sensor");
+    let dir = std::env::temp_dir().join(format!("spoutlab-ect-cache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (first, cached) = load_or_compute(&dir, &sensor).unwrap();
+    assert!(!cached);
+    let path = cache_path(&dir, &sensor);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let row = lines.len() / 2;
+    let mut fields: Vec<&str> = lines[row].split(',').collect();
+    let col = fields.len() / 3;
+    fields[col] = "NaN";
+    lines[row] = fields.join(",");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let (again, cached) = load_or_compute(&dir, &sensor).unwrap();
+    assert!(!cached, "a damaged cache is not used");
+    assert!(again.s.iter().all(|x| x.is_finite()));
+    assert_eq!(again.s, first.s, "computed again, the same matrix");
+    let (_, cached) = load_or_compute(&dir, &sensor).unwrap();
+    assert!(cached, "the rewritten cache is good");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -4,7 +4,9 @@
 //! temperature, k = Sh D_v / d_p and alpha = Nu lambda / d_p from Gunn's
 //! correlations, and
 //!
-//!     C dT/dt = alpha A_p (T_g - T) - Phi_m h_lv(T),   C = m_p,0 c_p + m_w c_w.
+//! ```text
+//! C dT/dt = alpha A_p (T_g - T) - Phi_m h_lv(T),   C = m_p,0 c_p + m_w c_w.
+//! ```
 //!
 //! Integrated over a flow step by Heun's method; the last of the water
 //! evaporates within a step and the moisture never goes negative.
