@@ -2,6 +2,9 @@
 //! fields and pressure signals built to be one regime each: a triple-spout
 //! bed of 5 mm cells, spouts 0.145 m apart, a bed surface at 0.40 m.
 
+mod common_gas;
+
+use common_gas::glass_header;
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use spoutlab::study::regime::{classify, spectral_peak, AveragedField, Classification, Regime, Thresholds};
@@ -14,6 +17,7 @@ const H: f64 = 0.005;
 const BED: usize = 80;
 const SPOUTS: [f64; 3] = [0.0725, 0.2175, 0.3625];
 const RATE: f64 = 250.0;
+const ALL_WALLS: &str = r#""x-", "x+", "y-", "y+", "z-", "z+""#;
 
 /// What each synthetic bed looks like.
 struct Bed {
@@ -149,26 +153,9 @@ fn the_regime_map_studies_keep_the_windbox_matched_at_every_point() {
 
 /// A small pseudo-2D spouted bed with the analysis of scene C (pressure
 /// drop 0.01 m above the plate, averaged fields), 0.06 s.
-const SPOUTED: &str = r#"
-name = "regime_probe"
-[domain]
-shape = "box"
-size_m = [0.075, 0.01, 0.3]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.1
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
+fn spouted_case() -> String {
+    glass_header("regime_probe", [0.075, 0.01, 0.3], ALL_WALLS, 3e-3, 1e4, 0.3)
+        + r#"[[placement]]
 species = "glass"
 count = 600
 method = "lattice"
@@ -191,7 +178,8 @@ every_s = 0.002
 [[analysis.pressure_drop]]
 name = "plate_0.01"
 heights_m = [0.01, 0.3]
-"#;
+"#
+}
 
 #[test]
 fn a_run_folder_is_classified_from_its_truth_and_report() {
@@ -199,7 +187,7 @@ fn a_run_folder_is_classified_from_its_truth_and_report() {
     let d = std::env::temp_dir().join(format!("spoutlab-regime-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    std::fs::write(d.join("case.toml"), SPOUTED).unwrap();
+    std::fs::write(d.join("case.toml"), spouted_case()).unwrap();
     let bin = env!("CARGO_BIN_EXE_spoutlab");
     let st =
         Command::new(bin).args(["run", "--threads", "2", "--set", "output.plots=false", "--out"]).arg(d.join("run")).arg(d.join("case.toml")).output().unwrap();

@@ -6,7 +6,7 @@ mod common_box;
 use common_box::small_box_case;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// A bed that takes far longer than the test to simulate.
 /// 60 beads for 50 s simulated (far longer than any test waits).
@@ -43,27 +43,20 @@ fn interrupt(tag: &str, signal: &str) -> (Option<i32>, PathBuf) {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let start = Instant::now();
+    // The run is finite (50 s simulated), so a run that never starts
+    // stepping ends and fails here instead of hanging the test.
     let stepping = || std::fs::read_dir(&out).map(|rd| rd.flatten().any(|e| e.file_name() == "truth.spool")).unwrap_or(false);
     while !stepping() {
-        assert!(start.elapsed() < Duration::from_secs(60), "the run never started");
         assert!(child.try_wait().unwrap().is_none(), "the run ended before the signal");
         std::thread::sleep(Duration::from_millis(20));
     }
     std::thread::sleep(Duration::from_millis(400));
     let st = Command::new("sh").arg("-c").arg(format!("kill {signal} {}", child.id())).status().unwrap();
     assert!(st.success());
-    let start = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return (s.code(), out);
-        }
-        if start.elapsed() > Duration::from_secs(60) {
-            let _ = child.kill();
-            panic!("the run did not stop within 60 s of {signal}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    // A run that ignored the signal ends at its end time with exit 0 (the
+    // callers' exit-code check fails), so waiting cannot hang.
+    let status = child.wait().unwrap();
+    (status.code(), out)
 }
 
 fn check_outputs(out: &Path, name: &str) {

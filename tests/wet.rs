@@ -5,6 +5,9 @@
 //! Clapeyron rate integrated here; the heat balance against the mixing
 //! rule and the exponential relaxation; a short coupled run with droplets.
 
+mod common_gas;
+
+use common_gas::glass_header;
 use spoutlab::config::case::{Integrator, PairLaw};
 use spoutlab::config::parse_case;
 use spoutlab::config::wet::RestitutionModel;
@@ -284,27 +287,9 @@ fn heat_balance_mixes_droplets_and_relaxes_exponentially() {
 /// are injected and captured, water is conserved, every droplet is
 /// accounted for, and the same seed gives the same state on 1 and 2 threads.
 fn small_case() -> String {
-    r#"
-name = "wet_small"
-seed = 5
-[domain]
-shape = "box"
-size_m = [0.045, 0.012, 0.2]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.9
-e_t = 0.33
-mu = 0.1
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.9
-e_t = 0.33
-mu = 0.1
-k_n = 1.0e4
-[[placement]]
+    let walls = r#""x-", "x+", "y-", "y+", "z-", "z+""#;
+    format!("seed = 5\n{}", glass_header("wet_small", [0.045, 0.012, 0.2], walls, 3e-3, 1e4, 0.1))
+        + r#"[[placement]]
 species = "glass"
 count = 600
 method = "lattice"
@@ -330,7 +315,6 @@ inlet = "spout"
 rate_per_s = 2.0e5
 diameter_m = 4.0e-4
 "#
-    .to_string()
 }
 
 fn run_small(threads: usize) -> Simulation {

@@ -217,7 +217,7 @@ pub fn classify(drop_pa: &[f64], rate_hz: f64, field: &AveragedField, spouts_x_m
         axis_max = axis_max.max(top);
         let reach = if top > 0.0 { vz.iter().position(|&v| !(v >= th.channel * top)).unwrap_or(rows) } else { 0 };
         penetration.push(if rows > 0 { reach as f64 / rows as f64 } else { 0.0 });
-        let lower = (reach / 2).max(1).min(reach.max(1));
+        let lower = (reach / 2).max(1);
         let (mut r, mut m) = (0.0, 0.0);
         for k in 0..lower.min(rows) {
             let (a, b) = (field.at(field.rms_vz, i, k), field.at(field.mean_vz, i, k));

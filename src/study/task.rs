@@ -74,14 +74,15 @@ pub fn spoutlab_bin() -> Result<PathBuf> {
 pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<TaskRecord> {
     let v = &plan.variants[i];
     let rd = plan.run_dir(dir, i);
-    if state(plan, dir, i) == State::Done {
+    let before = state(plan, dir, i);
+    if before == State::Done {
         return read_record(dir, &v.id).context("reading a finished task record");
     }
     let stem = task_stem(dir, &v.id);
     std::fs::create_dir_all(dir.join("tasks")).with_context(|| format!("creating {}", dir.join("tasks").display()))?;
     // An interrupted attempt that left a checkpoint continues from it; any
     // other earlier attempt's folder is replaced.
-    let resume = state(plan, dir, i) == State::Pending && rd.join(crate::sim::run_dir::CHECKPOINT).is_file();
+    let resume = before == State::Pending && rd.join(crate::sim::run_dir::CHECKPOINT).is_file();
     // A new attempt: the old record no longer describes the run folder.
     let _ = std::fs::remove_file(stem.with_extension("json"));
     let again = rd.exists();
