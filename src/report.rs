@@ -13,6 +13,9 @@ use std::path::Path;
 /// in alphabetical order).
 pub type Metrics = serde_json::Map<String, serde_json::Value>;
 
+/// The metrics of several analyses of one instrument, by analysis name.
+pub type AnalysisMetrics = std::collections::BTreeMap<String, Metrics>;
+
 /// The report form of typed metrics (a struct whose fields are the metric
 /// names, or a map of them).
 pub fn metrics_of<T: Serialize>(m: &T) -> Metrics {
@@ -118,6 +121,10 @@ pub struct InstrumentReport {
     /// Metrics scored on the data their parameters were fitted to (zero or
     /// optimistic by construction): reported, never shown as headlines.
     pub in_sample: Vec<String>,
+    /// The metrics of each outside analysis run on this instrument's raw
+    /// data (`crate::instruments::plugin`), by its name.
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub analyses: AnalysisMetrics,
 }
 
 /// Git commit the binary was built from (`build.rs`), when known.

@@ -6,7 +6,9 @@
 use crate::config::{load_case, Case};
 use crate::dem::timestep::{contact_times, warnings};
 use crate::dem::DemSystem;
+use crate::error::InputError;
 use crate::error::Interrupted;
+use crate::instruments::plugin::Analyses;
 use crate::instruments::Instrument;
 use crate::io::checkpoint::Sections;
 use crate::report::{DemReport, Interruption, Report};
@@ -76,11 +78,27 @@ pub fn resolve_case(opts: &RunOptions) -> Result<Case> {
     Ok(load_case(&opts.case_path, &overrides_of(opts))?)
 }
 
+/// Run a case: the `spoutlab run` command.
 pub fn run(opts: &RunOptions) -> Result<RunResult> {
+    run_with(opts, &mut Analyses::default())
+}
+
+/// As [`run`], with the user's analyses run and scored beside the built-in
+/// ones (`report.json`: `instruments.<instrument>.analyses.<name>`) and the
+/// user's instruments built from their case tables
+/// ([`crate::instruments::plugin`]).
+pub fn run_with(opts: &RunOptions, analyses: &mut Analyses) -> Result<RunResult> {
     let started = std::time::SystemTime::now();
     let case = resolve_case(opts)?;
+    for (&kind, &n) in analyses.counts() {
+        if !case.instruments.contains_key(kind) {
+            return Err(
+                InputError::new(&opts.case_path, "instruments", format!("{n} {kind} analyses are given but the case lists no [instruments.{kind}]")).into()
+            );
+        }
+    }
     let threads = thread_count(opts.threads);
-    with_pool(threads, || run_case(opts, &case, threads, started))?
+    with_pool(threads, || run_case(opts, &case, threads, started, analyses))?
 }
 
 /// The report's header: what produced the run (`docs/interface.md`).
@@ -149,12 +167,12 @@ impl Progress {
     }
 }
 
-fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::SystemTime) -> Result<RunResult> {
+fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::SystemTime, analyses: &mut Analyses) -> Result<RunResult> {
     let t_wall = Instant::now();
     let path = &opts.case_path;
     let t0 = Instant::now();
     let mut sim = build_simulation(path, case, if opts.resume { None } else { opts.from_state.as_deref() })?;
-    let mut insts = crate::instruments::build_all(path, case)?;
+    let mut insts = crate::instruments::build_all_with(path, case, analyses)?;
     let setup_s = t0.elapsed().as_secs_f64();
     let out_dir = opts.out.clone().unwrap_or_else(|| Path::new("runs").join(&case.name));
     let names: Vec<&str> = insts.iter().map(|i| i.name()).collect();
@@ -223,7 +241,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     report.wet = sim.wet.as_ref().map(|w| w.report(&sim.dem));
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
-    finish_instruments(&mut insts, &out_dir, &mut report)?;
+    finish_instruments(&mut insts, &out_dir, &mut report, analyses)?;
     report.dem = Some(dem_report(case, &sim.dem, report.stages_s.get("dem").copied().unwrap_or(0.0)));
     if let Some(p) = &opts.save_state {
         save_state(p, &sim.dem)?;
@@ -317,15 +335,16 @@ fn record_loop_stages(report: &mut Report, sim: &Simulation, insts: &[Box<dyn In
 }
 
 /// Let every instrument write its data and analysis, and take its metrics.
-fn finish_instruments(insts: &mut [Box<dyn Instrument>], out_dir: &Path, report: &mut Report) -> Result<()> {
+fn finish_instruments(insts: &mut [Box<dyn Instrument>], out_dir: &Path, report: &mut Report, analyses: &mut Analyses) -> Result<()> {
     for inst in insts.iter_mut() {
         let t_i = Instant::now();
         let name = inst.name().to_string();
-        let metrics = inst.finish(&out_dir.join(&name), &out_dir.join("plots"))?;
+        let (metrics, outside) = inst.finish_with(&out_dir.join(&name), &out_dir.join("plots"), analyses)?;
         let dt_i = t_i.elapsed().as_secs_f64();
         let entry = report.instruments.entry(name.clone()).or_default();
         entry.in_sample = inst.in_sample(&metrics);
         entry.metrics = metrics;
+        entry.analyses = outside;
         entry.runtime_s += dt_i;
         report.add_stage(&name, dt_i);
     }

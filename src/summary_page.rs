@@ -118,7 +118,31 @@ fn instrument_section(page: &mut String, name: &str, inst: &Value, glossary: &BT
         }
         page.push_str("</table>\n");
     }
+    if let Some(Value::Object(outside)) = inst.get("analyses") {
+        outside_table(page, metrics, outside);
+    }
     page.push_str("</section>\n");
+}
+
+/// The outside analyses' scores beside the built-in analysis's, metric by
+/// metric (the keys any of them reports).
+fn outside_table(page: &mut String, builtin: &serde_json::Map<String, Value>, outside: &serde_json::Map<String, Value>) {
+    let mut keys: Vec<&String> = outside.values().filter_map(Value::as_object).flat_map(|m| m.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    page.push_str("<h4>Outside analyses on the same raw data</h4>\n<table class=\"metrics outside\">\n<tr><th>metric</th><th>built-in</th>");
+    for name in outside.keys() {
+        let _ = write!(page, "<th>{}</th>", escape(name));
+    }
+    page.push_str("</tr>\n");
+    for k in keys {
+        let _ = write!(page, "<tr><th>{}</th><td>{}</td>", escape(k), builtin.get(k).map_or(String::new(), |v| escape(&cell(v))));
+        for m in outside.values() {
+            let _ = write!(page, "<td>{}</td>", m.get(k).map_or(String::new(), |v| escape(&cell(v))));
+        }
+        page.push_str("</tr>\n");
+    }
+    page.push_str("</table>\n");
 }
 
 /// The plots among the run's files (`report.files`), embedded.
@@ -244,7 +268,8 @@ mod tests {
         let mut m = crate::report::Metrics::new();
         m.insert("score_a".into(), serde_json::json!(1.25));
         m.insert("fit_b".into(), serde_json::json!(0.0));
-        r.instruments.insert("piv".into(), crate::report::InstrumentReport { runtime_s: 1.0, metrics: m, in_sample: vec!["fit_b".into()] });
+        r.instruments
+            .insert("piv".into(), crate::report::InstrumentReport { runtime_s: 1.0, metrics: m, in_sample: vec!["fit_b".into()], ..Default::default() });
         let page = render(&r, Path::new(".")).unwrap();
         assert!(page.contains("<title>spoutlab run: c&lt;1&gt;</title>"));
         let scores = page.find("Scores against the truth").unwrap();

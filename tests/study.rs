@@ -224,3 +224,62 @@ fn bad_study_files_are_one_line_exit_2() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("holds another study"));
     let _ = std::fs::remove_dir_all(out.parent().unwrap());
 }
+
+#[test]
+fn a_study_with_a_saved_state_starts_every_variant_from_it() {
+    // The state: the tiny case run to its end, saved; the variants continue
+    // from it, as `run --from-state` does by hand.
+    let study_text = GRID.replace("threads = 1", "threads = 1\nfrom_state = \"state.bin\"\nuntil_s = 0.02");
+    let (study, out) = setup("from_state", &study_text);
+    let dir = out.parent().unwrap().to_path_buf();
+    let o = spoutlab(&["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "a missing state stops before any run");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("from_state") && err.contains("state.bin") && err.lines().count() == 1, "{err}");
+    assert!(!out.join("runs").exists(), "nothing ran");
+
+    let tiny = dir.join("tiny.toml");
+    let state = dir.join("state.bin");
+    let o = spoutlab(&["run", tiny.to_str().unwrap(), "--out", dir.join("settle").to_str().unwrap(), "--save-state", state.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = spoutlab(&["study", "run", study.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = spoutlab(&["study", "collect", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = csv_rows(&out.join("collected.csv"));
+    let direct = dir.join("direct");
+    let o = spoutlab(&[
+        "run",
+        tiny.to_str().unwrap(),
+        "--out",
+        direct.to_str().unwrap(),
+        "--from-state",
+        state.to_str().unwrap(),
+        "--until",
+        "0.02",
+        "--set",
+        "contact.pp.e_n=0.91",
+        "--set",
+        "contact.pw.e_n=0.93",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ke = report(&direct.join("report.json"))["dem"]["kinetic_energy_j"].as_f64().unwrap();
+    assert_eq!(rows[3][3].parse::<f64>().unwrap(), ke, "the variant ran from the state");
+    // Without the state the same variant is another run.
+    let fresh = dir.join("fresh");
+    let o = spoutlab(&[
+        "run",
+        tiny.to_str().unwrap(),
+        "--out",
+        fresh.to_str().unwrap(),
+        "--until",
+        "0.02",
+        "--set",
+        "contact.pp.e_n=0.91",
+        "--set",
+        "contact.pw.e_n=0.93",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ne!(report(&fresh.join("report.json"))["dem"]["kinetic_energy_j"].as_f64().unwrap(), ke);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -11,11 +11,13 @@ pub mod dia;
 pub mod ect;
 pub mod pept;
 pub mod piv;
+pub mod plugin;
 
 use crate::config::Case;
 use crate::error::InputError;
 use crate::report::Metrics;
 use anyhow::Result;
+use plugin::{Analyses, AnalysisMetrics};
 use std::path::Path;
 
 pub use crate::sim::{Observer, SampleContext};
@@ -33,18 +35,38 @@ pub trait Instrument: Observer {
     fn in_sample(&self, _metrics: &Metrics) -> Vec<String> {
         Vec::new()
     }
+
+    /// As [`Instrument::finish`], also running the user's `analyses` of this
+    /// instrument's kind on the same raw data and scoring each against the
+    /// truth ([`plugin`]). Instruments without outside analyses keep this
+    /// default.
+    fn finish_with(&mut self, dir: &Path, plots: &Path, _analyses: &mut Analyses) -> Result<(Metrics, AnalysisMetrics)> {
+        Ok((self.finish(dir, plots)?, AnalysisMetrics::new()))
+    }
 }
+
+/// The instruments spoutlab emulates itself.
+pub const BUILT_IN: [&str; 3] = ["ect", "pept", "piv"];
 
 /// Build every instrument the case lists, in name order.
 pub fn build_all(path: &Path, case: &Case) -> Result<Vec<Box<dyn Instrument>>, InputError> {
+    build_all_with(path, case, &Analyses::default())
+}
+
+/// As [`build_all`], with the instruments of new kinds registered in `extra`.
+pub fn build_all_with(path: &Path, case: &Case, extra: &Analyses) -> Result<Vec<Box<dyn Instrument>>, InputError> {
     let mut out: Vec<Box<dyn Instrument>> = Vec::new();
     for (name, table) in &case.instruments {
         let field = format!("instruments.{name}");
-        let inst: Box<dyn Instrument> = match name.as_str() {
-            "pept" => pept::emulator_from_case(path, case, table, &field)?,
-            "ect" => ect::emulator_from_case(path, case, table, &field)?,
-            "piv" => piv::emulator_from_case(path, case, table, &field)?,
-            other => return Err(InputError::new(path, field, format!("unknown instrument `{other}`, expected one of pept, ect, piv"))),
+        let inst: Box<dyn Instrument> = match (name.as_str(), extra.factory(name)) {
+            ("pept", _) => pept::emulator_from_case(path, case, table, &field)?,
+            ("ect", _) => ect::emulator_from_case(path, case, table, &field)?,
+            ("piv", _) => piv::emulator_from_case(path, case, table, &field)?,
+            (_, Some(make)) => make(path, case, table, &field)?,
+            (other, None) => {
+                let known: Vec<&str> = BUILT_IN.iter().copied().chain(extra.instrument_names()).collect();
+                return Err(InputError::new(path, field, format!("unknown instrument `{other}`, expected one of {}", known.join(", "))));
+            }
         };
         out.push(inst);
     }

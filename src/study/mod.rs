@@ -48,6 +48,9 @@ pub fn prepare(study: &Path, out: &Path, rerun_failed: bool) -> Result<(Plan, Ve
         crate::config::load::load_case(&plan.base, &plan.overrides(i))
             .map_err(|e| InputError::new(study, format!("variant {}", plan.variants[i].id), e.to_string()))?;
     }
+    if let Some(f) = plan.from_state.as_ref().filter(|f| !f.is_file()) {
+        return Err(InputError::new(study, "from_state", format!("{}: no such file (make the state first, docs/scenes.md)", f.display())).into());
+    }
     if out.is_file() {
         return Err(InputError::arg("--out", format!("{} is a file, not a folder", out.display())).into());
     }

@@ -39,6 +39,9 @@ pub struct Plan {
     pub set: Vec<String>,
     pub until_s: Option<f64>,
     pub threads: usize,
+    /// Absolute path of the saved state every variant starts from.
+    #[serde(default)]
+    pub from_state: Option<PathBuf>,
     pub collect: Vec<String>,
     /// Pressure drop the regime classifier reads ([`super::spec::StudyFile::regime_drop`]).
     #[serde(default)]
@@ -57,6 +60,12 @@ impl Plan {
         let dir = path.parent().unwrap_or(Path::new("."));
         let base = dir.join(&s.base);
         let base = base.canonicalize().map_err(|e| InputError::new(path, "base", format!("{}: {e}", base.display())))?;
+        // Its existence is checked when the study runs (`super::prepare`),
+        // so a study file naming a state not yet made still expands.
+        let from_state = match &s.from_state {
+            Some(f) => Some(std::path::absolute(dir.join(f)).map_err(|e| InputError::new(path, "from_state", e.to_string()))?),
+            None => None,
+        };
         let mut points: Vec<Vec<(String, String)>> = vec![vec![]];
         for a in &s.axis {
             let mut next = Vec::with_capacity(points.len() * a.values.len());
@@ -98,6 +107,7 @@ impl Plan {
             set: s.set.clone(),
             until_s: s.until_s,
             threads: s.threads,
+            from_state,
             collect: s.collect.clone(),
             regime_drop: s.regime_drop.clone(),
             param_names,

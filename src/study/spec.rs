@@ -27,6 +27,11 @@ pub struct StudyFile {
     /// Worker threads per run (results do not depend on it).
     #[serde(default = "one")]
     pub threads: usize,
+    /// Start every variant from this saved particle state (`spoutlab run
+    /// --from-state`: a raw `state.bin` or a `truth.h5`), relative to the
+    /// study file; e.g. a settled bed made once for all variants.
+    #[serde(default)]
+    pub from_state: Option<PathBuf>,
     /// Dotted paths into each `report.json` to gather, e.g. `dem.bed_height_m`.
     #[serde(default)]
     pub collect: Vec<String>,

@@ -99,8 +99,13 @@ pub fn run_variant(plan: &Plan, dir: &Path, i: usize, executor: &str) -> Result<
     }
     if resume {
         cmd.arg("--resume");
-    } else if again {
-        cmd.arg("--force");
+    } else {
+        if let Some(f) = &plan.from_state {
+            cmd.arg("--from-state").arg(f);
+        }
+        if again {
+            cmd.arg("--force");
+        }
     }
     let (out_path, err_path) = (stem.with_extension("out"), stem.with_extension("err"));
     let log = std::fs::File::create(&out_path).with_context(|| format!("creating {}", out_path.display()))?;

@@ -10,6 +10,7 @@
 use super::analyse::{analyse, Analysis, MethodSpec};
 use super::concentration::Concentration;
 use super::emulate::{emulate_plane, truth_image, FineGrid, Forward, Noise, PlaneCaps, PlaneFrame};
+use super::outside::{score_outside, EctPlane};
 use super::recon::Recon;
 use super::score::{score_plane, EctMetrics, PlaneMetrics, Totals};
 use super::sensitivity::load_or_compute;
@@ -19,6 +20,7 @@ use super::{caps, pixels::PixelGrid};
 use crate::config::case::Domain;
 use crate::config::Case;
 use crate::error::InputError;
+use crate::instruments::plugin::{Analyses, AnalysisMetrics};
 use crate::instruments::{parse_table, Instrument, Observer, SampleContext};
 use crate::io::lookup;
 use crate::report::{metrics_of, Metrics};
@@ -204,7 +206,17 @@ impl EctEmulator {
     }
 
     /// Emulate, analyse, write and score plane number `k` (0-based).
-    fn finish_plane(&self, k: usize, frames: &[PlaneFrame], setup: &Setup, dir: &Path, plots: &Path, totals: &mut Totals) -> Result<PlaneMetrics> {
+    #[allow(clippy::too_many_arguments)]
+    fn finish_plane(
+        &self,
+        k: usize,
+        frames: &[PlaneFrame],
+        setup: &Setup,
+        dir: &Path,
+        plots: &Path,
+        totals: &mut Totals,
+        analyses: (&mut Analyses, &mut AnalysisMetrics),
+    ) -> Result<PlaneMetrics> {
         let tag = format!("plane{}", k + 1);
         let noise = Noise { level: self.cfg.noise, calibration_frames: self.cfg.calibration_frames };
         let raw = emulate_plane(&setup.forward, frames, noise, self.seed, k)?;
@@ -217,6 +229,9 @@ impl EctEmulator {
         let an = analyse(&setup.recon, &self.sensor, &raw.frames, &raw.empty, &raw.full, method, self.cfg.concentration_model)?;
         self.write_plane(&tag, setup, &raw, frames, &truth, &an, dir, plots)?;
         let (metrics, scores) = score_plane(&an.eps, &truth, &an.residual, &setup.grid.active_idx);
+        let plane =
+            EctPlane { plane: k + 1, sensor: &self.sensor, recon: &setup.recon, empty: &raw.empty, full: &raw.full, frames: &raw.frames, times_s: &times };
+        score_outside(analyses.0, &plane, &truth, analyses.1)?;
         totals.add(frames.len(), raw.solve_s, an.recon_s, scores);
         Ok(metrics)
     }
@@ -269,7 +284,12 @@ impl Observer for EctEmulator {
 
 impl Instrument for EctEmulator {
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics> {
+        Ok(self.finish_with(dir, plots, &mut Analyses::default())?.0)
+    }
+
+    fn finish_with(&mut self, dir: &Path, plots: &Path, analyses: &mut Analyses) -> Result<(Metrics, AnalysisMetrics)> {
         std::fs::create_dir_all(dir)?;
+        let mut outside = AnalysisMetrics::new();
         std::fs::create_dir_all(plots)?;
         let clock = Stopwatch::start();
         let setup = self.setup()?;
@@ -277,10 +297,10 @@ impl Instrument for EctEmulator {
         let mut planes = Vec::new();
         for (k, frames) in self.frames.iter().enumerate() {
             if !frames.is_empty() {
-                planes.push((k + 1, self.finish_plane(k, frames, &setup, dir, plots, &mut totals)?));
+                planes.push((k + 1, self.finish_plane(k, frames, &setup, dir, plots, &mut totals, (analyses, &mut outside))?));
             }
         }
         let metrics = EctMetrics::new(setup.forward.fem.n_nodes(), setup.s_from_cache, &totals, planes, clock.elapsed().wall_s);
-        Ok(metrics_of(&metrics))
+        Ok((metrics_of(&metrics), outside))
     }
 }

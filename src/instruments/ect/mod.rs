@@ -29,6 +29,7 @@ pub mod fem;
 pub mod instrument;
 pub mod kernel;
 pub mod mesh;
+pub mod outside;
 pub mod phantoms;
 pub mod pixels;
 pub mod recon;

@@ -11,6 +11,7 @@ use super::camera::{load_camera, Camera};
 use super::emulate::{emulate, EmuParams, Emulated};
 use super::lor::write_lors;
 use super::maps::{bed_grids, occupancy, Grid, VelocityMap};
+use super::outside::{score_outside, PeptLors};
 use super::plots;
 use super::post::TrackOpts;
 use super::score::{
@@ -21,6 +22,7 @@ use super::track::Trajectory;
 use crate::config::domain_bounds;
 use crate::config::{case::Domain, Case};
 use crate::error::InputError;
+use crate::instruments::plugin::{Analyses, AnalysisMetrics};
 use crate::instruments::{Instrument, Observer, SampleContext};
 use crate::io::atomic::write_atomic;
 use crate::plot::{chart, Axes, Series};
@@ -392,10 +394,14 @@ impl Instrument for PeptInstrument {
     /// Emulate the chained measurement, analyse it, and score it against
     /// the truth (docs/pept.md, Metrics).
     fn finish(&mut self, dir: &Path, plots_dir: &Path) -> Result<Metrics> {
+        Ok(self.finish_with(dir, plots_dir, &mut Analyses::default())?.0)
+    }
+
+    fn finish_with(&mut self, dir: &Path, plots_dir: &Path, analyses: &mut Analyses) -> Result<(Metrics, AnalysisMetrics)> {
         std::fs::create_dir_all(dir)?;
         let (traj, seg_len) = self.chained();
         if traj.len() < 2 {
-            return Ok(metrics_of(&NothingRecorded { lors: 0 }));
+            return Ok((metrics_of(&NothingRecorded { lors: 0 }), AnalysisMetrics::new()));
         }
         let segments = self.tracer_ids.len();
         let ep = self.emu_params();
@@ -410,12 +416,14 @@ impl Instrument for PeptInstrument {
         };
         let an = analyse(&em.lors, &opts);
         an.write(dir)?;
+        let raw = PeptLors { lors: &em.lors, sample: self.cfg.sample_size, overlap: self.cfg.overlap };
+        let outside = score_outside(analyses, &raw, &traj, dir)?;
         let locate = LocateMetrics::new(&an.located, an.locate_time.wall_s);
         let location = LocationMetrics::from(&score_locations(&an.located.locations, &traj, true));
         let track = TrackMetrics::new(&an.track, &score_velocities(&an.track.velocities, &traj));
         let maps = self.maps(dir, plots_dir, &an)?;
         self.convergence(dir, plots_dir, &an, seg_len)?;
         plots::positions(plots_dir, "pept_positions", &an.located.locations, Some(&an.track), Some(&traj), Some(2.0 * seg_len))?;
-        Ok(metrics_of(&PeptMetrics { emulation, locate, location, track, maps }))
+        Ok((metrics_of(&PeptMetrics { emulation, locate, location, track, maps }), outside))
     }
 }

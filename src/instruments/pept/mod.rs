@@ -25,6 +25,7 @@ pub mod instrument;
 pub mod locations;
 pub mod lor;
 pub mod maps;
+pub mod outside;
 pub mod plots;
 pub mod post;
 pub mod score;

@@ -16,6 +16,7 @@ use super::camera::CameraDef;
 use super::emulate::{calibration_frames, pair_seeds, record_pair, Bead, Optics, RenderMode, Snapshot};
 use super::image::{write_u16, Img};
 use super::interp::Interp;
+use super::outside::{OutsideSamples, PivPair};
 use super::plots::{emulator_plots, RunFigures};
 use super::score::{DiaConversion, DiaMetrics, FluxMetrics, PairMetrics, PivMetrics, RunSamples, VectorMetrics, WallBiasMetrics};
 use super::settings::Settings;
@@ -25,6 +26,7 @@ use crate::config::Case;
 use crate::error::InputError;
 use crate::instruments::dia::analyse::{bed_mass_error, eps3d, fit_ab, flux, normalised, search_b};
 use crate::instruments::dia::calibration::Calibration;
+use crate::instruments::plugin::{Analyses, AnalysisMetrics};
 use crate::instruments::{Instrument, Observer, SampleContext};
 use crate::io::lookup;
 use crate::io::table::fmt::{Fixed, Sci};
@@ -218,12 +220,12 @@ impl PivEmulator {
     }
 
     /// Analyse and score the recorded pairs; write the folder `dir` and the plots.
-    pub(super) fn finish_pairs(&mut self, dir: &Path, plots: &Path) -> Result<PivMetrics> {
+    pub(super) fn finish_pairs(&mut self, dir: &Path, plots: &Path, analyses: &mut Analyses) -> Result<(PivMetrics, AnalysisMetrics)> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let n = self.pairs.len();
         if n == 0 {
             eprintln!("warning: piv: no frame pair was recorded (start_s {} beyond the run's end?)", self.cfg.start_s);
-            return Ok(PivMetrics { pairs: 0, scores: None });
+            return Ok((PivMetrics { pairs: 0, scores: None }, AnalysisMetrics::new()));
         }
         let (flat, dark) = calibration_frames(&self.cam, 16, self.seed ^ 0xF1A7);
         if self.cfg.write_frames {
@@ -232,8 +234,9 @@ impl PivEmulator {
         }
         let pairs = std::mem::take(&mut self.pairs);
         let mut res = Vec::with_capacity(n);
+        let mut outside = OutsideSamples::new(analyses);
         for (k, (a, b)) in pairs.iter().enumerate() {
-            res.push(self.process_pair(k, a, b, &flat, &dark, dir)?);
+            res.push(self.process_pair(k, (a, b), (&flat, &dark), dir, (analyses, &mut outside))?);
         }
         let mut samples = RunSamples::default();
         for r in &res {
@@ -265,7 +268,8 @@ impl PivEmulator {
                 locking: &samples.locking,
             },
         )?;
-        Ok(PivMetrics {
+        let outside = outside.metrics(dt, m);
+        let piv = PivMetrics {
             pairs: n,
             scores: Some(PairMetrics {
                 vectors: VectorMetrics::new(&samples, dt, m),
@@ -273,11 +277,20 @@ impl PivEmulator {
                 dia: dia.metrics,
                 flux: FluxMetrics::new(&flux_meas, &flux_true),
             }),
-        })
+        };
+        Ok((piv, outside))
     }
 
-    /// Record, analyse and compare one pair; writes its frames and vectors.
-    fn process_pair(&self, k: usize, a: &Snapshot, b: &Snapshot, flat: &Img, dark: &Img, dir: &Path) -> Result<PairResult> {
+    /// Record, analyse and compare one pair (also by the outside analyses);
+    /// writes its frames and vectors.
+    fn process_pair(
+        &self,
+        k: usize,
+        (a, b): (&Snapshot, &Snapshot),
+        (flat, dark): (&Img, &Img),
+        dir: &Path,
+        (analyses, outside): (&mut Analyses, &mut OutsideSamples),
+    ) -> Result<PairResult> {
         let cam = &self.cam;
         let fp = record_pair(cam, self.optics, a, b, pair_seeds(self.seed, k));
         if self.cfg.write_frames {
@@ -291,13 +304,11 @@ impl PivEmulator {
         let scale = super::exchange::PhysicalScale::of_camera(cam, b.t - a.t);
         super::exchange::write_pair(&dir.join("vectors"), &format!("pair_{k:03}"), super::exchange::PixelVectors::of(&vf), &scale, Some(a.t))?;
         let g = &vf.grid;
-        let truth = ia_truth(
-            cam,
-            g,
-            &Frame { beads: &a.beads, ids: &a.ids, rendered: &fp.rendered_a },
-            &Frame { beads: &b.beads, ids: &b.ids, rendered: &fp.rendered_b },
-            self.optics.depth_m,
-        );
+        let (frame_a, frame_b) =
+            (Frame { beads: &a.beads, ids: &a.ids, rendered: &fp.rendered_a }, Frame { beads: &b.beads, ids: &b.ids, rendered: &fp.rendered_b });
+        let truth = ia_truth(cam, g, &frame_a, &frame_b, self.optics.depth_m);
+        let raw = PivPair { index: k, a: &fp.a, b: &fp.b, dt_s: b.t - a.t, px_per_m: cam.magnification_px_per_m };
+        outside.add_pair(analyses, &raw, dir, |grid| ia_truth(cam, grid, &frame_a, &frame_b, self.optics.depth_m))?;
         // DIA's eps_2D per IA: normalised frames [3.2], IA means of A and B
         let (na, nb) = (normalised(&fp.a.data, &flat.data, &dark.data), normalised(&fp.b.data, &flat.data, &dark.data));
         let eps2d = (0..g.len())
@@ -405,7 +416,12 @@ impl Observer for PivEmulator {
 
 impl Instrument for PivEmulator {
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics> {
-        Ok(crate::report::metrics_of(&self.finish_pairs(dir, plots)?))
+        Ok(self.finish_with(dir, plots, &mut Analyses::default())?.0)
+    }
+
+    fn finish_with(&mut self, dir: &Path, plots: &Path, analyses: &mut Analyses) -> Result<(Metrics, AnalysisMetrics)> {
+        let (piv, outside) = self.finish_pairs(dir, plots, analyses)?;
+        Ok((crate::report::metrics_of(&piv), outside))
     }
 
     fn in_sample(&self, metrics: &Metrics) -> Vec<String> {

@@ -28,6 +28,7 @@ pub mod grid;
 pub mod image;
 pub mod instrument;
 pub mod interp;
+pub mod outside;
 pub mod pass;
 pub mod phantom;
 pub mod plots;

@@ -155,7 +155,7 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
     let dir = out.join("piv");
     let plots = out.join("plots");
     std::fs::create_dir_all(&plots).with_context(|| format!("creating {}", plots.display()))?;
-    let rep = em.finish_pairs(&dir, &plots)?;
+    let (rep, _) = em.finish_pairs(&dir, &plots, &mut crate::instruments::plugin::Analyses::default())?;
     let mut t = TableWriter::create(&dir.join("phantom_truth.csv"))?;
     for r in &rows {
         t.row(r)?;
