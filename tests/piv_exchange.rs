@@ -54,3 +54,60 @@ fn a_run_writes_its_vectors_in_m_s_and_in_openpiv_layout() {
     let measured = px.iter().filter(|p| p[4] == 1.0).count();
     assert!(measured > 0 && falling * 2 > measured, "{falling} of {measured} measured vectors fall");
 }
+
+/// `piv analyze` on outside frames writes the same exchange files when it is
+/// told the frames' scale and interval: a uniform shift of (dx, dy) px
+/// between frames M px/m and dt s apart is (dx, -dy) / (M dt) m/s (y down in
+/// the image, z up).
+#[test]
+fn piv_analyze_writes_exchange_files_for_frames_of_a_given_scale() {
+    let bin = env!("CARGO_BIN_EXE_spoutlab");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (dx, dy, m, dt) = (2.37, -1.41, 3175.0, 0.00185);
+    let synth = std::process::Command::new(bin)
+        .args(["piv", "synth", "--out-dir", d.to_str().unwrap(), "--width", "256", "--height", "192", "--field", "uniform"])
+        .args(["--dx", &dx.to_string(), "--dy", &dy.to_string(), "--seed", "3"])
+        .output()
+        .unwrap();
+    assert!(synth.status.success(), "{}", String::from_utf8_lossy(&synth.stderr));
+    let (a, b, out) = (d.join("pair_a.tif"), d.join("pair_b.tif"), d.join("vec.csv"));
+    let analyze = |extra: &[&str]| {
+        std::process::Command::new(bin)
+            .args(["piv", "analyze", a.to_str().unwrap(), b.to_str().unwrap(), "--out", out.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = analyze(&["--px-per-m", &m.to_string(), "--dt-s", &dt.to_string(), "--origin-m", "0.01,-0.02"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let side: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("vec.json")).unwrap()).unwrap();
+    assert_eq!(side["px_per_m"].as_f64(), Some(m));
+    assert_eq!(side["frame_interval_s"].as_f64(), Some(dt));
+    assert_eq!(side["height_px"].as_u64(), Some(192));
+    let px = rows(&std::fs::read_to_string(&out).unwrap(), ',');
+    let si = rows(&std::fs::read_to_string(d.join("vec_m_s.csv")).unwrap(), ',');
+    let op = rows(&std::fs::read_to_string(d.join("vec.openpiv.txt")).unwrap(), '\t');
+    assert!(px.len() > 20 && si.len() == px.len() && op.len() == px.len());
+    let (mut su, mut sw, mut n) = (0.0, 0.0, 0.0);
+    for (p, s) in px.iter().zip(&si) {
+        // Position: lower-left origin, z up: x = 0.01 + (x_px + 0.5) / M, z = -0.02 + (H - y_px - 0.5) / M.
+        assert!((s[0] - (0.01 + (p[0] + 0.5) / m)).abs() < 1e-6, "{s:?} {p:?}");
+        assert!((s[1] - (-0.02 + (192.0 - p[1] - 0.5) / m)).abs() < 1e-6, "{s:?} {p:?}");
+        if p[4] == 1.0 {
+            su += s[2];
+            sw += s[3];
+            n += 1.0;
+        }
+    }
+    let (u_true, w_true) = (dx / (m * dt), -dy / (m * dt));
+    assert!(n > 10.0);
+    assert!((su / n - u_true).abs() < 0.01 * u_true.abs(), "mean u {} m/s, true {u_true}", su / n);
+    assert!((sw / n - w_true).abs() < 0.01 * w_true.abs(), "mean w {} m/s, true {w_true}", sw / n);
+    // Half a scale, or a bad one, is refused.
+    for (extra, flag) in [(vec!["--px-per-m", "3175"], "--dt-s"), (vec!["--px-per-m", "-1", "--dt-s", "0.001"], "--px-per-m")] {
+        let o = analyze(&extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(flag), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+}

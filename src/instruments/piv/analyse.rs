@@ -320,6 +320,10 @@ pub struct FilesJob {
     pub json: Option<PathBuf>,
     /// Timed runs after a warm-up (`crate::bench::piv`); 0 = one run.
     pub repeat: usize,
+    /// With the frames' scale and interval (`--px-per-m`, `--dt-s`): also
+    /// the exchange files beside `out` (m/s CSV, OpenPIV text, JSON sidecar);
+    /// `height_px` is taken from the frames.
+    pub exchange: Option<super::exchange::PhysicalScale>,
 }
 
 /// The frames (and truth) of a [`FilesJob`], read and checked.
@@ -365,6 +369,12 @@ impl FilesJob {
     /// against the truth and append the JSON line (with `timing`'s fields).
     pub fn report(&self, input: &FilesInput, vf: &VectorField, timing: Option<(String, serde_json::Map<String, serde_json::Value>)>) -> Result<()> {
         vf.write_csv(&self.out)?;
+        if let Some(scale) = &self.exchange {
+            let dir = self.out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+            let stem = self.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "vectors".into());
+            let scale = super::exchange::PhysicalScale { height_px: input.a.h, ..scale.clone() };
+            super::exchange::write_pair(dir, &stem, super::exchange::PixelVectors::of(vf), &scale, None)?;
+        }
         let set = &self.settings;
         let nvec = vf.x.len();
         println!(

@@ -99,6 +99,17 @@ pub enum Command {
         /// Append a JSON line with timings (and scores) to this file.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Magnification of the frames, px/m: with --dt-s, also write the
+        /// vectors in m/s (`STEM_m_s.csv`), in OpenPIV's text layout
+        /// (`STEM.openpiv.txt`) and a JSON sidecar (`STEM.json`) beside --out.
+        #[arg(long, requires = "dt_s", allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
+        px_per_m: Option<f64>,
+        /// Time between frame A and frame B, s (with --px-per-m).
+        #[arg(long, requires = "px_per_m", allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
+        dt_s: Option<f64>,
+        /// Position of the image's lower-left corner, m, as X,Z (with --px-per-m).
+        #[arg(long, requires = "px_per_m", value_delimiter = ',', value_name = "X,Z", allow_negative_numbers = true)]
+        origin_m: Option<Vec<f64>>,
     },
     /// Generate synthetic tracer-image pairs with exact truth: PREFIX_a.tif,
     /// PREFIX_b.tif (16-bit), PREFIX_truth.npy (float64 (H, W, 2), px at
@@ -292,8 +303,12 @@ impl Command {
                 repeat,
                 threads,
                 json,
+                px_per_m,
+                dt_s,
+                origin_m,
             } => {
                 check_analyse_flags(median_threshold, min_std, border)?;
+                let exchange = exchange_scale(px_per_m, dt_s, origin_m)?;
                 let offset = interp_intermediate == "offset";
                 let intermediate = if offset {
                     Interp::Cubic
@@ -319,7 +334,7 @@ impl Command {
                     min_window_std: min_std,
                     ..Settings::default()
                 };
-                let job = FilesJob { frame_a, frame_b, out, settings, interp_intermediate, truth, border, threads, json, repeat };
+                let job = FilesJob { frame_a, frame_b, out, settings, interp_intermediate, truth, border, threads, json, repeat, exchange };
                 if repeat > 0 {
                     Action::TimedAnalyse(job)
                 } else {
@@ -444,4 +459,22 @@ pub fn run(cmd: Local) -> Result<()> {
             Ok(())
         }
     }
+}
+
+/// The physical scale of `piv analyze`'s exchange files: both of
+/// --px-per-m and --dt-s positive (the image height is taken from the
+/// frames when they are read).
+fn exchange_scale(px_per_m: Option<f64>, dt_s: Option<f64>, origin_m: Option<Vec<f64>>) -> Result<Option<super::exchange::PhysicalScale>, InputError> {
+    let (Some(m), Some(dt)) = (px_per_m, dt_s) else { return Ok(None) };
+    if m <= 0.0 {
+        return Err(InputError::arg("--px-per-m", format!("must be > 0, got {m}")));
+    }
+    if dt <= 0.0 {
+        return Err(InputError::arg("--dt-s", format!("must be > 0, got {dt}")));
+    }
+    let o = origin_m.unwrap_or_else(|| vec![0.0, 0.0]);
+    if o.len() != 2 || o.iter().any(|v| !v.is_finite()) {
+        return Err(InputError::arg("--origin-m", "must be two finite numbers X,Z"));
+    }
+    Ok(Some(super::exchange::PhysicalScale { px_per_m: m, frame_interval_s: dt, fov_origin_m: [o[0], o[1]], height_px: 0 }))
 }
