@@ -71,6 +71,7 @@ enum Command {
     },
     /// Measure DEM throughput (particle-steps per second) on a case.
     Bench {
+        /// The case file whose scene is timed.
         case: PathBuf,
         /// Collision steps to time (after placement).
         #[arg(long, default_value_t = 2000)]

@@ -28,10 +28,16 @@ pub enum StudyCommand {
         wait: Option<f64>,
     },
     /// One line per variant: done, failed (exit code, last stderr line) or pending.
-    Status { dir: PathBuf },
+    Status {
+        /// The study's output folder (`study run --out`).
+        dir: PathBuf,
+    },
     /// Gather the finished variants' report values into collected.csv and
     /// collected.h5, and plot them over the varied parameters.
-    Collect { dir: PathBuf },
+    Collect {
+        /// The study's output folder (`study run --out`).
+        dir: PathBuf,
+    },
     /// Classify the flow regime of finished runs (docs/regimes.md) from
     /// their truth.h5 analysis: one JSON line per run folder.
     Regime {
@@ -44,6 +50,7 @@ pub enum StudyCommand {
     },
     /// Run one variant of a study folder (what each Slurm array task runs).
     Task {
+        /// The study's output folder (`study run --out`).
         dir: PathBuf,
         #[arg(long)]
         index: usize,

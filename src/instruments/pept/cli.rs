@@ -27,9 +27,11 @@ pub enum PathKind {
 /// The analysis and emulation subcommands.
 #[derive(Subcommand)]
 pub enum Command {
-    /// Birmingham-method tracking of a LoR file (t,x1,y1,z1,x2,y2,z2; t in ms,
-    /// positions in mm). Writes t_ms,x_mm,y_mm,z_mm,error_mm then the extra
-    /// columns n_used,t_first_ms,t_last_ms,valid.
+    /// Birmingham-method tracking of a LoR file (t,x1,y1,z1,x2,y2,z2;
+    /// positions in mm, t in ms or s: from a t_ms / t_s header, else told
+    /// apart by the line rate, see --time-unit). Writes
+    /// t_ms,x_mm,y_mm,z_mm,error_mm then the extra columns
+    /// n_used,t_first_ms,t_last_ms,valid.
     Locate(LocateArgs),
     /// Synthetic LoRs from an analytic tracer path (camera frame: origin at the
     /// centre of the field of view, y between the heads). Writes

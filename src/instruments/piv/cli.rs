@@ -20,7 +20,9 @@ pub enum Command {
     /// origin, x right, y down; valid 0 = replaced after the median test or
     /// an empty window).
     Analyze {
+        /// First exposure (8/16-bit grey TIFF or PNG).
         frame_a: PathBuf,
+        /// Second exposure, same size.
         frame_b: PathBuf,
         #[arg(long)]
         out: PathBuf,
