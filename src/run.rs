@@ -220,7 +220,7 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
         report.gas = Some(f.finish_report());
     }
     report.analysis = sim.analysis.as_ref().map(|a| a.report());
-    report.wet = sim.wet.as_ref().map(|w| w.report(&sim.dem));
+    report.wet = sim.wet.as_ref().map(|w| w.report(&sim.dem, sim.flow.as_ref().map(|f| (&f.dp_t[..], &f.dp[..]))));
     report.add_stage("io", t_io.elapsed().as_secs_f64());
 
     finish_instruments(&mut insts, &out_dir, &mut report)?;

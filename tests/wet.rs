@@ -40,6 +40,8 @@ fn params(model: RestitutionModel, mass_change: bool, evaporation: bool) -> WetP
         cp_dry: 837.0,
         every_s: 0.01,
         average_from_s: 0.0,
+        end_s: 1.0,
+        stages: 3,
         map: spoutlab::wet::MapBins { n: [5, 5], lo: [0.0, 0.0], h: [0.02, 0.02] },
         spray: None,
         seed: 3,
@@ -348,4 +350,252 @@ fn coupled_run_with_droplets_conserves_water_and_is_deterministic() {
     let b = run_small(2);
     assert_eq!(a.dem.p.pos, b.dem.p.pos);
     assert_eq!(w.to_words(), b.wet.as_ref().unwrap().to_words());
+}
+
+/// All files under `dir`, by path relative to it.
+fn files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, d: &Path, out: &mut std::collections::BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                out.insert(p.strip_prefix(root).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut out = std::collections::BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// report.json without wall/CPU times and the run's start (keys holding
+/// `_s` timings of the stages, rates, `started_at`, `resumed_from_s`).
+fn report_without_timings(dir: &Path) -> serde_json::Value {
+    const TIMINGS: [&str; 9] =
+        ["wall_time_s", "stages_s", "started_at", "resumed_from_s", "runtime_s", "cpu_gas_s", "cpu_coupling_s", "cpu_dem_s", "particle_steps_per_s"];
+    fn strip(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::Object(m) => {
+                m.retain(|k, _| !TIMINGS.contains(&k.as_str()));
+                m.values_mut().for_each(strip);
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(strip),
+            _ => {}
+        }
+    }
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    strip(&mut v);
+    v
+}
+
+/// The small wet bed (0.03 s, 3000 collision steps, flow step 10 of them)
+/// run by the binary with checkpoints every 0.0071 s (710 steps), aborted
+/// (as SIGKILL would) after step `abort_at` when given.
+fn run_wet_binary(case: &Path, out: &Path, extra: &[&str], abort_at: Option<u64>) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab"));
+    c.arg("run").arg(case).arg("--out").arg(out).args(["--threads", "2", "--checkpoint-every", "0.0071"]).args(extra);
+    c.env_remove("SPOUTLAB_TEST_ABORT_AT_STEP");
+    if let Some(s) = abort_at {
+        c.env("SPOUTLAB_TEST_ABORT_AT_STEP", s.to_string());
+    }
+    c.output().unwrap()
+}
+
+#[test]
+fn a_killed_wet_run_resumes_to_the_same_outputs() {
+    let d = std::env::temp_dir().join(format!("spoutlab-wet-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let case = d.join("wet_small.toml");
+    // With the analysis (pressure drop) so that its series resume too.
+    let text = small_case() + "[analysis]\nstart_s = 0.004\nevery_s = 0.0013\n[[analysis.pressure_drop]]\nname = \"bed\"\nheights_m = [0.0, 0.1]\n";
+    std::fs::write(&case, text.replace("[wet]\n", "[wet]\nevery_s = 0.0023\n")).unwrap();
+    let reference = d.join("reference");
+    let o = run_wet_binary(&case, &reference, &[], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = report_without_timings(&reference);
+    assert_eq!(r["wet"]["stats"]["injected"].as_u64(), Some(6000), "{}", r["wet"]);
+    assert!(r["wet"]["stats"]["captured"].as_u64().unwrap() > 0);
+    let a = files(&reference);
+    assert!(a.contains_key("truth.h5") && !a.contains_key("checkpoint.bin"), "{:?}", a.keys());
+    wet_truth_matches_the_report(&reference, &r);
+    stages_split_the_series(&r);
+    assert!(a.contains_key("plots/wet_stages.png"), "{:?}", a.keys());
+    // 1930 lies between the checkpoints at 1420 and 2130 (the run goes back
+    // to 1420, droplets in flight, the droplet stream mid-way, the series
+    // half sampled); 3000 is after the last step, before the outputs.
+    for abort_at in [1930u64, 3000] {
+        let out = d.join(format!("killed_{abort_at}"));
+        let o = run_wet_binary(&case, &out, &[], Some(abort_at));
+        assert!(o.status.code().is_none(), "abort at {abort_at}: {:?} {}", o.status, String::from_utf8_lossy(&o.stderr));
+        assert!(out.join("checkpoint.bin").is_file() && !out.join("report.json").exists());
+        let o = run_wet_binary(&case, &out, &["--resume"], None);
+        assert!(o.status.success(), "resume after {abort_at}: {}", String::from_utf8_lossy(&o.stderr));
+        let b = files(&out);
+        assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>(), "abort at {abort_at}");
+        for (name, bytes) in &a {
+            if name != "report.json" && name != "report.html" {
+                assert!(*bytes == b[name], "abort at {abort_at}: {name} differs");
+            }
+        }
+        assert_eq!(r, report_without_timings(&out), "abort at {abort_at}: report.json differs beyond timings");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Two beads at rest, `gap` (m) apart beyond touching; the first one's
+/// stage grows with its water ([4.15]).
+fn growth_pair(gap: f64, growth: bool) -> (DemSystem, Wet) {
+    let mut p = Particles::default();
+    p.push(0, D / 2.0, RHO, V3::new(0.05, 0.05, 0.05), V3::zeros());
+    p.push(0, D / 2.0, RHO, V3::new(0.05 + D + gap, 0.05, 0.05), V3::zeros());
+    let mut dem = system(p, 0.9, 1.3e-5);
+    let mut par = params(RestitutionModel::Constant, true, false);
+    par.volume_growth = growth;
+    let mut wet = stage(&dem, par, 300.0);
+    spoutlab::wet::build::install(&mut wet, &mut dem, 0.9);
+    (dem, wet)
+}
+
+#[test]
+fn volume_growth_adds_the_water_volume_and_the_contact_sees_the_new_radius() {
+    let n = 23;
+    let (r0, m0) = (D / 2.0, RHO * PI * D.powi(3) / 6.0);
+    let v_drop = PI / 6.0 * 4.0e-4f64.powi(3);
+    // The growth of r from 23 droplets of 0.4 mm: V' = V_0 + 23 V_d.
+    let r_grown = (r0.powi(3) + n as f64 * v_drop * 3.0 / (4.0 * PI)).cbrt();
+    let gap = 0.5 * (r_grown - r0);
+    let (mut dem, mut wet) = growth_pair(gap, true);
+    dem.step().unwrap();
+    assert_eq!(dem.p.vel[1], V3::zeros(), "apart before the growth");
+    for _ in 0..n {
+        wet.capture_on(&mut dem, 0, V3::zeros());
+    }
+    dem.particles_changed(true);
+    wet.fit_skin(&mut dem, 0.0).unwrap();
+    let p = &dem.p;
+    let m_w = n as f64 * wet.drops.mass();
+    assert!((p.mass[0] - (m0 + m_w)).abs() <= 1e-15 * p.mass[0], "mass {} vs {}", p.mass[0], m0 + m_w);
+    let v_now = 4.0 / 3.0 * PI * p.radius[0].powi(3);
+    let v_want = 4.0 / 3.0 * PI * r0.powi(3) + n as f64 * v_drop;
+    assert!((v_now - v_want).abs() <= 1e-14 * v_want, "volume {v_now} vs {v_want}");
+    assert!((p.inv_inertia[0] * 0.4 * p.mass[0] * p.radius[0].powi(2) - 1.0).abs() <= 1e-14);
+    assert_eq!((p.radius[1], p.mass[1]), (r0, m0), "the other bead is unchanged");
+    // Now overlapping by half the growth: one step of the linear spring
+    // (at rest, no damping force) pushes both apart with k_n delta.
+    let (m_a, dt) = (p.mass[0], dem.dt);
+    dem.step().unwrap();
+    let f = 1.0e4 * gap;
+    let (va, vb) = (dem.p.vel[0].x, dem.p.vel[1].x);
+    assert!((vb - f * dt / m0).abs() <= 1e-9 * f * dt / m0, "pushed with {} N, expected {f}", vb * m0 / dt);
+    assert!((va + f * dt / m_a).abs() <= 1e-9 * f * dt / m_a, "grown bead: {} N", -va * m_a / dt);
+    // Without growth the same water leaves the radius and the gap.
+    let (mut dem, mut wet) = growth_pair(gap, false);
+    for _ in 0..n {
+        wet.capture_on(&mut dem, 0, V3::zeros());
+    }
+    dem.particles_changed(false);
+    dem.step().unwrap();
+    assert_eq!((dem.p.radius[0], dem.p.vel[1]), (r0, V3::zeros()));
+}
+
+#[test]
+fn a_particle_outgrowing_the_neighbour_list_stops_the_run() {
+    // A dense lattice, so that the list's cells are the design diameter
+    // plus the skin (1.2 d), not wider.
+    let mut p = Particles::default();
+    for k in 0..10 {
+        for j in 0..10 {
+            for i in 0..10 {
+                p.push(0, D / 2.0, RHO, V3::new(0.003 + 0.0044 * i as f64, 0.003 + 0.0044 * j as f64, 0.003 + 0.0044 * k as f64), V3::zeros());
+            }
+        }
+    }
+    let lo = V3::zeros();
+    let hi = V3::repeat(0.046);
+    let law = law(0.9);
+    let mut dem = probe::system(p, vec![], &law, &law, V3::zeros(), 1.3e-5, Integrator::SymplecticEuler, lo, hi);
+    let mut par = params(RestitutionModel::Constant, true, false);
+    par.volume_growth = true;
+    let mut wet = stage(&dem, par, 300.0);
+    wet.drops.d = 1.9e-3;
+    spoutlab::wet::build::install(&mut wet, &mut dem, 0.9);
+    dem.step().unwrap();
+    let (skin, cell) = (dem.nl.skin, dem.nl.cell_size());
+    assert!((skin - 0.2 * D).abs() < 1e-15 && (cell - 1.2 * D).abs() < 1e-12 * D, "skin {skin}, cell {cell}");
+    let limit = cell - 0.25 * skin;
+    let i = 300;
+    let mut captured = 0;
+    loop {
+        wet.capture_on(&mut dem, i, V3::zeros());
+        captured += 1;
+        let d = 2.0 * dem.p.radius[i];
+        match wet.fit_skin(&mut dem, 0.0) {
+            Ok(()) => {
+                assert!(d <= limit, "{d} m passed, limit {limit} m");
+                // The skin narrows so that d + skin still fits a cell.
+                assert_eq!(dem.nl.skin, skin.min(cell - d));
+                assert!(d + dem.nl.skin <= cell * (1.0 + 1e-15));
+            }
+            Err(e) => {
+                assert!(d > limit, "{d} m refused, limit {limit} m");
+                let e = e.to_string();
+                assert!(e.contains("particle 300") && e.contains("neighbour list") && e.contains("skin_over_d"), "{e}");
+                break;
+            }
+        }
+        assert!(captured < 100, "never refused");
+    }
+    // Grown by more than 0.15 d: several droplets of 1.9 mm were needed.
+    assert!(captured > 3, "{captured}");
+}
+
+/// truth.h5 of a wet run: `/wet` holds the report's series, every particle
+/// snapshot its moisture contents (the last one the final state's), and the
+/// XDMF sidecar lists them.
+fn wet_truth_matches_the_report(dir: &Path, r: &serde_json::Value) {
+    let f = hdf5::File::open(dir.join("truth.h5")).unwrap();
+    let series = |name: &str| f.dataset(&format!("wet/{name}")).unwrap().read_raw::<f64>().unwrap();
+    let json = |key: &str| r["wet"]["series"][key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<f64>>();
+    for (h5, key) in [("time_s", "t_s"), ("mean_e_n", "mean_e_n"), ("mean_x_w", "mean_x_w"), ("bed_height", "bed_height_m")] {
+        assert_eq!(series(h5), json(key), "/wet/{h5}");
+    }
+    assert!(series("time_s").len() >= 13, "0.03 s every 0.0023 s");
+    let snaps = f.dataset("particles/time_s").unwrap().read_raw::<f64>().unwrap();
+    let last = format!("particles/snap_{:06}/moisture", snaps.len() - 1);
+    let x: Vec<f64> = f.dataset(&last).unwrap().read_raw::<f64>().unwrap();
+    assert_eq!(x.len(), 600);
+    assert!(x.iter().all(|v| (0.0..1.0).contains(v)) && x.iter().any(|v| *v > 0.0));
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let want = r["wet"]["final_mean_x_w"].as_f64().unwrap();
+    assert!((mean - want).abs() <= 1e-12 * want, "snapshot mean X_w {mean} vs report {want}");
+    let xmf = std::fs::read_to_string(dir.join("truth.xmf")).unwrap();
+    assert_eq!(xmf.matches("Attribute Name=\"moisture\"").count(), snaps.len(), "one moisture field per snapshot");
+}
+
+/// report.json "wet.stages": three equal windows of [analysis.start_s,
+/// time.end_s] = [0.004, 0.03] s holding every series sample after the
+/// start once; the bed height's mean and RMS of the middle one recomputed
+/// here from the series; the pressure drop's from the gas series.
+fn stages_split_the_series(r: &serde_json::Value) {
+    let st = r["wet"]["stages"].as_array().unwrap();
+    assert_eq!(st.len(), 3);
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    assert!((f(&st[0], "from_s") - 0.004).abs() < 1e-15 && (f(&st[2], "to_s") - 0.03).abs() < 1e-15);
+    let t: Vec<f64> = r["wet"]["series"]["t_s"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let h: Vec<f64> = r["wet"]["series"]["bed_height_m"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    let after = t.iter().filter(|&&x| x >= 0.004 - 1e-12).count();
+    assert_eq!(st.iter().map(|s| s["samples"].as_u64().unwrap() as usize).sum::<usize>(), after);
+    let (a, b) = (f(&st[1], "from_s"), f(&st[1], "to_s"));
+    assert!((a - (0.004 + 0.026 / 3.0)).abs() < 1e-15 && (b - (0.004 + 0.052 / 3.0)).abs() < 1e-15);
+    let sel: Vec<f64> = t.iter().zip(&h).filter(|(t, _)| **t >= a && **t < b).map(|(_, h)| *h).collect();
+    assert!(sel.len() >= 3, "{sel:?}");
+    let m = sel.iter().sum::<f64>() / sel.len() as f64;
+    let rms = (sel.iter().map(|x| (x - m).powi(2)).sum::<f64>() / sel.len() as f64).sqrt();
+    assert!((f(&st[1], "bed_height_mean_m") - m).abs() <= 1e-12 * m && (f(&st[1], "bed_height_rms_m") - rms).abs() <= 1e-9 * m, "{} vs {m}, {rms}", st[1]);
+    assert!(rms > 0.0, "the bed moves");
+    for s in st {
+        assert!(s["pressure_samples"].as_u64().unwrap() > 0 && f(s, "pressure_drop_mean_pa") > 0.0, "{s}");
+    }
 }

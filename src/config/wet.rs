@@ -50,6 +50,11 @@ pub struct WetCase {
     /// Interval of the wet time series (mean e_n, moisture), s.
     #[serde(default = "every")]
     pub every_s: f64,
+    /// Stages of wetting the report splits the analysis window
+    /// [analysis.start_s, time.end_s] into: equal time windows
+    /// (`docs/wet.md`, Stages of wetting).
+    #[serde(default = "three")]
+    pub stages: usize,
     /// Droplets sprayed with the gas of one inlet; absent = none.
     #[serde(default)]
     pub droplets: Option<DropletCase>,
@@ -74,6 +79,21 @@ pub struct DropletCase {
     pub start_s: f64,
     #[serde(default)]
     pub end_s: Option<f64>,
+    /// Velocity the droplets enter the bed with (`docs/wet.md`, Droplets).
+    #[serde(default)]
+    pub injection: Injection,
+}
+
+/// The droplets' velocity at injection, along +z.
+#[derive(Debug, Clone, Copy, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Injection {
+    /// The inlet's superficial velocity: the gas speed in the nozzle the
+    /// droplets leave.
+    #[default]
+    Superficial,
+    /// The gas's interstitial velocity in the inlet cell, u_sup / eps_f.
+    Interstitial,
 }
 
 fn yes() -> bool {
@@ -88,6 +108,10 @@ fn t25() -> f64 {
 fn cp_glass() -> f64 {
     840.0
 }
+fn three() -> usize {
+    3
+}
+
 fn every() -> f64 {
     0.01
 }

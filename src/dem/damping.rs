@@ -255,6 +255,21 @@ impl DampingTable {
         PairMass { eta_n: s_n * sqrt_m, eta_t: s_t * sqrt_m }
     }
 
+    /// The table as numbers (checkpoints): ln m_0, d ln m, then (sn, st) per node.
+    pub fn to_f64s(&self) -> Vec<f64> {
+        let mut v = vec![self.ln_m0, self.d_ln_m];
+        v.extend(self.nodes.iter().flat_map(|&(a, b)| [a, b]));
+        v
+    }
+
+    /// A table from [`Self::to_f64s`].
+    pub fn from_f64s(v: &[f64]) -> Result<Self, String> {
+        if v.len() < 2 || !v.len().is_multiple_of(2) {
+            return Err(format!("damping table of {} numbers", v.len()));
+        }
+        Ok(DampingTable { ln_m0: v[0], d_ln_m: v[1], nodes: v[2..].chunks(2).map(|c| (c[0], c[1])).collect() })
+    }
+
     /// Whether `m_ab` lies inside the table's range.
     pub fn covers(&self, m_ab: f64) -> bool {
         let x = (m_ab.ln() - self.ln_m0) / self.d_ln_m.max(1e-300);

@@ -10,6 +10,7 @@
 //!     position            (N, 3)   m
 //!     velocity            (N, 3)   m/s
 //!     angular_velocity    (N, 3)   rad/s
+//!     moisture            (N)      kg/kg    X_w [4.16], wet runs only
 //! /series/<name>          (n)      time series, attr units (time in /series/time_s)
 //! /gas                    attrs: cells (3), cell_size_m (3), origin_m (3), axes
 //! /gas/inside             (nz, ny, nx) u8      1 inside the domain, 0 in a solid or outside a round column
@@ -19,6 +20,8 @@
 //!     eps_f               gas volume fraction
 //!     u_f                 interstitial gas velocity (m/s)
 //!     p                   gauge pressure relative to the outlet (Pa)
+//! /wet                    wet runs only (`docs/wet.md`), attrs: restitution, mass_change, volume_growth, evaporation
+//! /wet/<series>           (n)      the wet series every wet.every_s (time in /wet/time_s)
 //! ```
 //!
 //! Every dataset carries `units` and `axes` attributes; every non-empty
@@ -60,6 +63,8 @@ pub struct ParticleFields<'a> {
     pub velocity: &'a [V3],
     /// rad/s
     pub angular_velocity: &'a [V3],
+    /// Moisture content X_w, kg/kg (wet runs only).
+    pub moisture: Option<&'a [f64]>,
 }
 
 /// The gas grid of a snapshot: cells along (x, y, z), cell size and lower
@@ -170,7 +175,10 @@ impl TruthWriter {
         write_f64(&g, "position", &[n, 3], &flatten(p.position), "m")?;
         write_f64(&g, "velocity", &[n, 3], &flatten(p.velocity), "m/s")?;
         write_f64(&g, "angular_velocity", &[n, 3], &flatten(p.angular_velocity), "rad/s")?;
-        self.snaps.push(ParticleSnap { time_s: t, count: n, group: format!("/particles/{name}") });
+        if let Some(x) = p.moisture {
+            write_f64(&g, "moisture", &[n], x, "kg/kg")?;
+        }
+        self.snaps.push(ParticleSnap { time_s: t, count: n, group: format!("/particles/{name}"), moisture: p.moisture.is_some() });
         Ok(())
     }
 

@@ -20,6 +20,8 @@ pub struct ParticleSnap {
     pub time_s: f64,
     pub count: usize,
     pub group: String,
+    /// Whether the snapshot holds the moisture content X_w (wet runs).
+    pub moisture: bool,
 }
 
 /// The gas grid of a truth file and its snapshots (time s, HDF5 group).
@@ -65,6 +67,9 @@ fn particles_xml(h5: &str, snaps: &[ParticleSnap]) -> String {
         s.push_str(&attribute("velocity", "Vector", "Node", "m/s", &h5_item(h5, &format!("{g}/velocity"), &format!("{n} 3"), "Float", 8)));
         let w = h5_item(h5, &format!("{g}/angular_velocity"), &format!("{n} 3"), "Float", 8);
         s.push_str(&attribute("angular_velocity", "Vector", "Node", "rad/s", &w));
+        if p.moisture {
+            s.push_str(&attribute("moisture", "Scalar", "Node", "kg/kg", &h5_item(h5, &format!("{g}/moisture"), &n.to_string(), "Float", 8)));
+        }
         s.push_str("      </Grid>\n");
     }
     s.push_str("    </Grid>\n");
@@ -127,12 +132,16 @@ mod tests {
     fn the_grid_is_listed_slowest_axis_first() {
         let gas =
             GasLayout { cells: [4, 3, 2], h: [0.1, 0.2, 0.3], lo: [1.0, 2.0, 3.0], mask: "/gas/inside".into(), snaps: vec![(0.5, "/gas/snap_000000".into())] };
-        let p = [ParticleSnap { time_s: 0.5, count: 7, group: "/particles/snap_000000".into() }];
+        let p = [ParticleSnap { time_s: 0.5, count: 7, group: "/particles/snap_000000".into(), moisture: false }];
         let x = xdmf_text("truth.h5", &p, Some(&gas));
         assert!(x.contains("Dimensions=\"3 4 5\""), "corners (nz+1, ny+1, nx+1)");
         assert!(x.contains(">3e0 2e0 1e0<") && x.contains(">3e-1 2e-1 1e-1<"), "origin and spacing as (z, y, x)");
         assert!(x.contains("Dimensions=\"2 3 4 3\""), "u_f is (nz, ny, nx, 3)");
         assert!(x.contains("truth.h5:/particles/snap_000000/position") && x.contains("NumberOfElements=\"7\""));
         assert_eq!(x.matches("<Time ").count(), 2);
+        assert!(!x.contains("moisture"), "a dry snapshot has no moisture field");
+        let wet = [ParticleSnap { moisture: true, ..p[0].clone() }];
+        let x = xdmf_text("truth.h5", &wet, None);
+        assert!(x.contains("Attribute Name=\"moisture\"") && x.contains("truth.h5:/particles/snap_000000/moisture"), "{x}");
     }
 }

@@ -43,7 +43,7 @@ pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSer
         super::analysis_plots::plots(a, dir, &case.name)?;
     }
     if let Some(w) = &sim.wet {
-        crate::wet::plots::plots(w, dir, &case.name)?;
+        crate::wet::plots::plots(w, sim.flow.as_ref().map(|f| (&f.dp_t[..], &f.dp[..])), dir, &case.name)?;
     }
     Ok(())
 }

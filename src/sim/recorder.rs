@@ -59,7 +59,8 @@ pub struct Recorder {
 const PARTICLES: u64 = 0;
 const GAS: u64 = 1;
 
-fn particle_record(t: f64, p: &crate::dem::particles::Particles) -> Encoder {
+/// A particle record; `x_w` the moisture contents of a wet run.
+fn particle_record(t: f64, p: &crate::dem::particles::Particles, x_w: Option<Vec<f64>>) -> Encoder {
     let mut e = Encoder::default();
     e.u64(PARTICLES);
     e.f64(t);
@@ -68,6 +69,8 @@ fn particle_record(t: f64, p: &crate::dem::particles::Particles) -> Encoder {
     e.v3s(&p.pos);
     e.v3s(&p.vel);
     e.v3s(&p.omega);
+    e.bool(x_w.is_some());
+    e.f64s(x_w.as_deref().unwrap_or(&[]));
     e
 }
 
@@ -101,8 +104,13 @@ fn replay(w: &mut TruthWriter, rec: &[u8]) -> Result<(), String> {
             let id = d.u32s()?;
             let radius = d.f64s()?;
             let (position, velocity, angular_velocity): (Vec<V3>, Vec<V3>, Vec<V3>) = (d.v3s()?, d.v3s()?, d.v3s()?);
-            w.write_particles(t, &ParticleFields { id: &id, radius: &radius, position: &position, velocity: &velocity, angular_velocity: &angular_velocity })
-                .map_err(err)
+            let (wet, x_w) = (d.bool()?, d.f64s()?);
+            let moisture = wet.then_some(&x_w[..]);
+            w.write_particles(
+                t,
+                &ParticleFields { id: &id, radius: &radius, position: &position, velocity: &velocity, angular_velocity: &angular_velocity, moisture },
+            )
+            .map_err(err)
         }
         GAS => {
             let cells = [d.u64()? as usize, d.u64()? as usize, d.u64()? as usize];
@@ -181,7 +189,7 @@ impl Recorder {
         let Some(t) = self.truth.as_mut() else { return Ok(()) };
         let t_io = Instant::now();
         let time = sim.dem.time;
-        t.append(&particle_record(time, &sim.dem.p))?;
+        t.append(&particle_record(time, &sim.dem.p, sim.wet.as_ref().map(|w| w.x_w_all())))?;
         if let Some(rec) = sim.flow.as_mut().and_then(|f| gas_record(f, time)) {
             t.append(&rec)?;
         }
@@ -202,7 +210,7 @@ impl Recorder {
         let fresh = self.last_snapshot_s != Some(sim.dem.time);
         let time = sim.dem.time;
         if fresh {
-            replay(&mut t, &particle_record(time, &sim.dem.p).bytes).map_err(anyhow::Error::msg)?;
+            replay(&mut t, &particle_record(time, &sim.dem.p, sim.wet.as_ref().map(|w| w.x_w_all())).bytes).map_err(anyhow::Error::msg)?;
         }
         t.write_series("time_s", &self.series.t, "s")?;
         t.write_series("kinetic_energy", &self.series.ke, "J")?;
@@ -218,6 +226,9 @@ impl Recorder {
         }
         if let Some(a) = &sim.analysis {
             super::analysis_truth::write(a, t.file())?;
+        }
+        if let Some(w) = &sim.wet {
+            crate::wet::truth::write(w, t.file())?;
         }
         t.finish()?;
         self.io_s += t_io.elapsed().as_secs_f64();

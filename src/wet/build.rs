@@ -34,6 +34,9 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
             return Err(bad(path, f, format!("{v} must be positive")));
         }
     }
+    if !(1..=100).contains(&w.stages) {
+        return Err(bad(path, "stages", format!("{} is not in 1..=100", w.stages)));
+    }
     let gas = case.gas.as_ref();
     if (w.evaporation || w.droplets.is_some()) && gas.is_none() {
         return Err(bad(path, if w.evaporation { "evaporation" } else { "droplets" }, "needs a [gas] stage"));
@@ -59,7 +62,15 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
             if !(d.start_s >= 0.0 && end_s >= d.start_s) {
                 return Err(bad(path, "droplets.end_s", "must not precede start_s (>= 0)"));
             }
-            let spray = Spray { min: inlet.min_m, max: inlet.max_m, u_sup: inlet.velocity_m_s, rate_per_s: d.rate_per_s, start_s: d.start_s, end_s };
+            let spray = Spray {
+                min: inlet.min_m,
+                max: inlet.max_m,
+                u_sup: inlet.velocity_m_s,
+                rate_per_s: d.rate_per_s,
+                start_s: d.start_s,
+                end_s,
+                injection: d.injection,
+            };
             (Some(spray), Droplets { d: d.diameter_m, rho: d.density_kg_m3, t: d.temperature_k, ..Default::default() })
         }
         None => (None, Droplets::default()),
@@ -74,6 +85,8 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
         cp_dry: w.particle_heat_capacity_j_kg_k,
         every_s: w.every_s,
         average_from_s: case.analysis.as_ref().map_or((0.1 * case.time.end_s).min(2.0), |a| a.start_s),
+        end_s: case.time.end_s,
+        stages: w.stages,
         map: map_bins(case),
         spray,
         seed: case.seed,
@@ -90,6 +103,9 @@ pub fn build(path: &Path, case: &Case, w: &WetCase, dem: &mut DemSystem) -> Resu
     }
     wet.initial_water_kg = wet.moisture.water.iter().sum();
     install(&mut wet, dem, case.contact.pw.e_n);
+    if w.volume_growth {
+        wet.fit_skin(dem, 0.0).map_err(|e| bad(path, "initial_moisture", format!("{}: {e}", w.initial_moisture)))?;
+    }
     Ok(wet)
 }
 
@@ -104,6 +120,7 @@ fn map_bins(case: &Case) -> MapBins {
 /// Give the DEM the stage's per-particle e_n (variable model) and, with
 /// mass change or volume growth, the particles' wet masses and radii.
 pub fn install(wet: &mut Wet, dem: &mut DemSystem, e_wall: f64) {
+    wet.design_skin = dem.nl.skin;
     if wet.par.model == RestitutionModel::Variable && !dem.p.is_empty() {
         let law = wet.par.law;
         let (lo, hi) = (law.e_sat.min(e_wall), law.e_dry.max(e_wall));

@@ -27,13 +27,13 @@ pub fn mix_temperature(c_p: f64, t_p: f64, m_d: f64, t_d: f64) -> f64 {
 /// segment x0 -> x1 of a droplet of radius `r_d` (m) touches, with the
 /// particles at their current positions; candidates from the DEM cell
 /// lists (`dem.nl`), queried at points along the path close enough that
-/// no particle within reach is missed. `None`: no contact.
-pub fn first_hit(dem: &DemSystem, x0: V3, x1: V3, r_d: f64, scratch: &mut Vec<u32>) -> Option<(usize, f64)> {
+/// no particle within reach is missed; `r_max` (m) is the largest particle
+/// radius. `None`: no contact.
+pub fn first_hit(dem: &DemSystem, x0: V3, x1: V3, r_d: f64, r_max: f64, scratch: &mut Vec<u32>) -> Option<(usize, f64)> {
     let p = &dem.p;
     let len = (x1 - x0).norm();
     // A particle within r_p + r_d + skin/2 of the path is within one cell
     // of a query point when the points are at most 2 (cell - r_max - r_d - skin/2) apart.
-    let r_max = 0.5 * p.max_diameter();
     let spacing = (2.0 * (dem.nl.cell_size() - r_max - r_d - 0.5 * dem.nl.skin)).max(1e-3 * r_max).max(1e-12);
     let n = (len / spacing).ceil().max(1.0) as usize;
     scratch.clear();

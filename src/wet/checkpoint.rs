@@ -159,6 +159,8 @@ mod tests {
             cp_dry: 790.0,
             every_s: 0.013,
             average_from_s: 0.02,
+            end_s: 0.5,
+            stages: 3,
             map: crate::wet::MapBins { n: [3, 4], lo: [0.0, 0.0], h: [0.01, 0.02] },
             spray: None,
             seed: 7,

@@ -4,6 +4,7 @@
 //! mapped with a cube of half-width one grid cell, and their motion [4.3].
 
 use super::Wet;
+use crate::config::wet::Injection;
 use crate::coupling::exchange::add_sink_to_faces;
 use crate::coupling::kernel::ParticleKernel;
 use crate::coupling::{drag, Coupling, FlowHook};
@@ -32,7 +33,8 @@ fn stream(seed: u64, step: u64) -> Xoshiro256PlusPlus {
 impl Wet {
     /// Inject this step's droplets: uniform over the inlet rectangle, at
     /// heights spread over the first step's flight above the plate, with
-    /// the inlet gas's interstitial velocity.
+    /// the inlet's superficial velocity or the gas's interstitial one
+    /// ([`crate::config::wet::Injection`]).
     pub fn inject(&mut self, gas: &GasSystem, time: f64) {
         let Some(s) = self.par.spray else { return };
         let dt = self.par.dt_flow;
@@ -48,9 +50,12 @@ impl Wet {
             let x = rng.random_range(s.min[0] + r..=s.max[0] - r);
             let y = rng.random_range(s.min[1] + r..=s.max[1] - r);
             let z = g.lo[2] + r + rng.random::<f64>() * s.u_sup * dt;
-            let eps = gas.eps[g.locate(&[x, y, z])];
+            let w = match s.injection {
+                Injection::Superficial => s.u_sup,
+                Injection::Interstitial => s.u_sup / gas.eps[g.locate(&[x, y, z])],
+            };
             self.drops.pos.push(V3::new(x, y, z));
-            self.drops.vel.push(V3::new(0.0, 0.0, s.u_sup / eps));
+            self.drops.vel.push(V3::new(0.0, 0.0, w));
             self.drops.coef.push(0.0);
         }
         self.stats.injected += count as u64;
@@ -118,6 +123,9 @@ impl FlowHook for Wet {
     fn after_step(&mut self, gas: &mut GasSystem, coupling: &Coupling, dem: &mut DemSystem) -> Result<(), NumericalError> {
         self.move_droplets(gas, dem)?;
         self.particles_step(gas, coupling, dem);
+        if self.par.volume_growth {
+            self.fit_skin(dem, gas.time)?;
+        }
         self.steps += 1;
         Ok(())
     }
@@ -167,13 +175,14 @@ impl Wet {
     /// vessel or on a wall, else moved. Returns the number captured.
     pub fn settle_moves(&mut self, dem: &mut DemSystem, next: &[(V3, V3)]) -> u64 {
         let r_d = 0.5 * self.drops.d;
+        let r_max = 0.5 * dem.p.max_diameter();
         let (lo, hi) = dem.bbox;
         let mut keep = vec![true; self.drops.len()];
         let mut captured = 0;
         let mut near = std::mem::take(&mut self.near);
         for (i, &(x1, v1)) in next.iter().enumerate().take(self.drops.len()) {
             let (x0, v0) = (self.drops.pos[i], self.drops.vel[i]);
-            if let Some((j, s)) = super::capture::first_hit(dem, x0, x1, r_d, &mut near) {
+            if let Some((j, s)) = super::capture::first_hit(dem, x0, x1, r_d, r_max, &mut near) {
                 self.capture_on(dem, j, v0 + (v1 - v0) * s);
                 keep[i] = false;
                 captured += 1;

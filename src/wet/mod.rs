@@ -15,13 +15,16 @@ pub mod checkpoint;
 pub mod droplets;
 pub mod evaporation;
 pub mod gas;
+pub mod growth;
 pub mod moisture;
 pub mod plots;
 pub mod properties;
 pub mod report;
 pub mod restitution;
+pub mod stages;
 pub mod step;
 pub mod transfer;
+pub mod truth;
 
 use crate::config::gas::DragChoice;
 use crate::config::wet::RestitutionModel;
@@ -41,6 +44,8 @@ pub struct Spray {
     pub u_sup: f64,
     /// Droplets per second, between `start_s` and `end_s`.
     pub rate_per_s: f64,
+    /// Their velocity at injection.
+    pub injection: crate::config::wet::Injection,
     pub start_s: f64,
     pub end_s: f64,
 }
@@ -77,6 +82,10 @@ pub struct WetParams {
     pub every_s: f64,
     /// Time averages (report, e_n map) take the samples from this time on, s.
     pub average_from_s: f64,
+    /// End of the run (s) and the number of equal stages of wetting
+    /// between `average_from_s` and it.
+    pub end_s: f64,
+    pub stages: usize,
     /// The e_n map's bins: count along x and z, lower corner and bin size (m).
     pub map: MapBins,
     pub spray: Option<Spray>,
@@ -108,6 +117,9 @@ pub struct Wet {
     /// map bin, over the samples after `average_from_s`.
     pub map_sum: Vec<f64>,
     pub map_count: Vec<f64>,
+    /// The neighbour list's skin as the case designed it, m (volume growth
+    /// narrows the list's skin from it, [`growth`]).
+    pub design_skin: f64,
     kern: Vec<ParticleKernel>,
     cell_b: Vec<f64>,
     cell_bv: [Vec<f64>; 3],
@@ -131,6 +143,7 @@ impl Wet {
             initial_water_kg: water * n as f64,
             map_sum: vec![0.0; par.map.n[0] * par.map.n[1]],
             map_count: vec![0.0; par.map.n[0] * par.map.n[1]],
+            design_skin: 0.0,
             kern: Vec::new(),
             cell_b: Vec::new(),
             cell_bv: [Vec::new(), Vec::new(), Vec::new()],

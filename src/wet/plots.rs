@@ -9,8 +9,9 @@ use anyhow::Result;
 use std::path::Path;
 
 /// Write `wet_e_n.png`, `wet_moisture.png`, `wet_moisture_histogram.png`
-/// `wet_e_n_map.png` and `wet_bed_height.png` into `dir`.
-pub fn plots(wet: &Wet, dir: &Path, name: &str) -> Result<()> {
+/// `wet_e_n_map.png`, `wet_bed_height.png` and `wet_stages.png` into
+/// `dir`; `dp` the pressure-drop series (times s, Pa) when there is gas.
+pub fn plots(wet: &Wet, dp: Option<(&[f64], &[f64])>, dir: &Path, name: &str) -> Result<()> {
     let s = &wet.series;
     let pts = |v: &[f64]| s.t_s.iter().cloned().zip(v.iter().cloned()).collect::<Vec<_>>();
     plot::chart(
@@ -68,6 +69,36 @@ pub fn plots(wet: &Wet, dir: &Path, name: &str) -> Result<()> {
         "t [s]",
         "<z> [m]",
         &[Series::line("bed height", pts(&s.bed_height_m))],
+        Axes::default(),
+    )?;
+    stage_plot(wet, dp, dir, name)
+}
+
+/// `wet_stages.png`: per stage of wetting (at the window's mid time) the
+/// bed height's mean and mean +- RMS, and the same of the pressure drop
+/// scaled by the stages' largest mean (so both share one axis).
+fn stage_plot(wet: &Wet, dp: Option<(&[f64], &[f64])>, dir: &Path, name: &str) -> Result<()> {
+    let st = wet.stages(dp);
+    let mid = |k: usize| 0.5 * (st[k].from_s + st[k].to_s);
+    let h_top = st.iter().map(|s| s.bed_height_mean_m).fold(0.0, f64::max).max(1e-300);
+    let p_top = st.iter().map(|s| s.pressure_drop_mean_pa.abs()).fold(0.0, f64::max).max(1e-300);
+    let pick = |f: &dyn Fn(&super::stages::WetStage) -> f64| (0..st.len()).map(|k| (mid(k), f(&st[k]))).collect::<Vec<_>>();
+    let mut series = vec![
+        Series::markers("bed height mean / max", pick(&|s| s.bed_height_mean_m / h_top)),
+        Series::markers("bed height mean + RMS", pick(&|s| (s.bed_height_mean_m + s.bed_height_rms_m) / h_top)),
+        Series::markers("bed height mean - RMS", pick(&|s| (s.bed_height_mean_m - s.bed_height_rms_m) / h_top)),
+    ];
+    if dp.is_some() {
+        series.push(Series::markers(format!("pressure drop mean / {:.0} Pa", p_top), pick(&|s| s.pressure_drop_mean_pa / p_top)));
+        series.push(Series::markers("pressure drop mean + RMS", pick(&|s| (s.pressure_drop_mean_pa + s.pressure_drop_rms_pa) / p_top)));
+        series.push(Series::markers("pressure drop mean - RMS", pick(&|s| (s.pressure_drop_mean_pa - s.pressure_drop_rms_pa) / p_top)));
+    }
+    plot::chart(
+        &dir.join("wet_stages.png"),
+        &format!("{name}: stages of wetting (bed height max {:.4} m)", h_top),
+        "stage mid time [s]",
+        "value / largest stage mean [-]",
+        &series,
         Axes::default(),
     )?;
     Ok(())

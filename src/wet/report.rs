@@ -76,6 +76,8 @@ pub struct WetReport {
     pub e_n_map_bins: [usize; 2],
     pub e_n_map_cell_m: [f64; 2],
     pub e_n_map: Vec<Vec<Option<f64>>>,
+    /// Bed height and pressure drop per stage of wetting ([`super::stages`]).
+    pub stages: Vec<super::stages::WetStage>,
     pub series: WetSeries,
 }
 
@@ -127,8 +129,9 @@ impl Wet {
         self.map_sum.iter().zip(&self.map_count).map(|(s, c)| if *c > 0.0 { s / c } else { f64::NAN }).collect()
     }
 
-    /// The report of the run; averages over samples at or after `from_s`.
-    pub fn report(&self, dem: &DemSystem) -> WetReport {
+    /// The report of the run; averages over samples at or after `from_s`;
+    /// `dp` the pressure-drop series (times s, Pa) when there is gas.
+    pub fn report(&self, dem: &DemSystem, dp: Option<(&[f64], &[f64])>) -> WetReport {
         let from_s = self.par.average_from_s;
         let initial_water_kg = self.initial_water_kg;
         let s = &self.series;
@@ -165,6 +168,7 @@ impl Wet {
             e_n_map_bins: self.par.map.n,
             e_n_map_cell_m: self.par.map.h,
             e_n_map: self.e_n_map().chunks(self.par.map.n[0]).map(|r| r.iter().map(|v| v.is_finite().then_some(*v)).collect()).collect(),
+            stages: self.stages(dp),
             series: s.clone(),
         }
     }

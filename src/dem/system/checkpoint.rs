@@ -4,11 +4,14 @@
 //! partners, contact histories, last pair forces, activity flags, reverse
 //! index, positions at the last build), wall histories and masks, the
 //! coupling's per-particle forces, wall-force tracking, statistics, time
-//! and the displacement since the last build. Tables that follow from the
-//! case and the masses (damping, monodisperse constants) are rebuilt.
+//! and the displacement since the last build; the particles' masses, radii
+//! and inertias, per-particle restitution, skin and damping tables as they
+//! stand (wet particles change them, `docs/wet.md`). The monodisperse
+//! constants, which follow from those, are rebuilt.
 
 use super::DemSystem;
 use crate::dem::contact::{History, PairForce};
+use crate::dem::damping::DampingTable;
 use crate::dem::packed::Mono;
 use crate::io::checkpoint::{same_len, Checkpoint, Decoder, Encoder};
 
@@ -62,6 +65,13 @@ impl Checkpoint for DemSystem {
         out.f64(s.rebuild_s);
         out.f64(self.max_disp_sq);
         out.bool(self.forces_valid);
+        for v in [&p.mass, &p.inv_mass, &p.radius, &p.inv_inertia] {
+            out.f64s(v);
+        }
+        out.f64s(self.restitution.as_ref().map_or(&[][..], |r| &r.e_n[..]));
+        out.f64(self.nl.skin);
+        out.f64s(&self.pp_damping.to_f64s());
+        out.f64s(&self.pw_damping.to_f64s());
     }
 
     fn restore(&mut self, d: &mut Decoder) -> Result<(), String> {
@@ -110,9 +120,22 @@ impl Checkpoint for DemSystem {
         s.rebuild_s = d.f64()?;
         self.max_disp_sq = d.f64()?;
         self.forces_valid = d.bool()?;
+        self.p.mass = d.f64s_of(n, "masses")?;
+        self.p.inv_mass = d.f64s_of(n, "inverse masses")?;
+        self.p.radius = d.f64s_of(n, "radii")?;
+        self.p.inv_inertia = d.f64s_of(n, "inverse inertias")?;
+        let e_n = d.f64s()?;
+        match self.restitution.as_mut() {
+            Some(r) => r.e_n = same_len(e_n, n, "per-particle restitution")?,
+            None if !e_n.is_empty() => return Err("per-particle restitution saved, the scene has none".into()),
+            None => {}
+        }
+        self.nl.skin = d.f64()?;
+        let (pp, pw) = (d.f64s()?, d.f64s()?);
         if self.nl.builds > 0 {
+            self.pp_damping = DampingTable::from_f64s(&pp)?;
+            self.pw_damping = DampingTable::from_f64s(&pw)?;
             // What the last neighbour build derived from the masses.
-            self.refresh_damping();
             self.mono = Mono::of(&self.p.mass, &self.p.radius, &self.pp_damping, &self.pw_damping);
         }
         Ok(())
