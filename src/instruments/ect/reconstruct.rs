@@ -11,7 +11,7 @@ use super::concentration::Concentration;
 use super::recon::{Method, Recon, ReconError, DEFAULT_RELAXATION_FACTOR};
 use super::sensitivity::load_or_compute;
 use super::sensor::Sensor;
-use super::series::{plot_map, write_image_csv, write_series, ImageGeometry};
+use super::series::{plot_map, write_image, write_series, ImageGeometry};
 use crate::error::InputError;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
@@ -139,9 +139,9 @@ pub fn reconstruct_command(opts: &ReconstructOptions) -> Result<()> {
             an
         }
     };
-    write_image_csv(&opts.out, s.pixels, &recon, &c.labels, &an)?;
+    let g = ImageGeometry { n: s.pixels, r: s.inner_radius_m, active: &model.grid.active };
+    write_image(&opts.out, g, &recon, &c.labels, &an)?;
     if let Some(dir) = &opts.maps {
-        let g = ImageGeometry { n: s.pixels, r: s.inner_radius_m, active: &model.grid.active };
         write_series(dir, dir, "caps", g, &an.eps, None, s.packed_fraction)?;
         for j in 0..c.frames.len().min(MAP_TOMOGRAMS) {
             plot_map(&dir.join(format!("tomogram_{j:03}.png")), &format!("{}: eps_p", c.labels[j]), &an.eps[j], g.n, g.r, g.active, s.packed_fraction)?;

@@ -5,44 +5,67 @@
 
 use super::analyse::Analysis;
 use super::recon::Recon;
+use crate::io::bulk::Format;
+use crate::io::images::{self, Field, StackGeometry};
 use crate::io::table::TableWriter;
+use crate::io::text;
 use crate::plot::{chart, heatmap, Axes, Series};
 use anyhow::Result;
-use std::fmt::Write as _;
 use std::path::Path;
+
+/// Frames per block of [`write_pixel_table`] (about 0.8 MB of text at 812
+/// pixels a frame).
+const FRAMES_PER_BLOCK: usize = 24;
 
 /// A table with one line per frame and pixel, `label,row,col,NAME...`, the
 /// values with 6 decimals (IMAGE.csv layout). `values(frame, a, p, out)`
 /// fills the values of active pixel number `a` (pixel index `p` of the
-/// n x n grid) of frame `frame`. Lines stream through reused buffers
-/// (IMAGE.csv of a long record has millions of lines).
+/// n x n grid) of frame `frame`. Blocks of frames are formatted in parallel
+/// ([`crate::io::text`]: the bytes of `{:.6}`, the label quoted as the
+/// `csv` crate quotes it) and written in order.
 pub fn write_pixel_table(
     path: &Path,
     names: &[&str],
     n: usize,
     labels: &[String],
     pixels: &[usize],
-    mut values: impl FnMut(usize, usize, usize, &mut [f64]),
+    values: impl Fn(usize, usize, usize, &mut [f64]) + Sync,
 ) -> Result<()> {
-    let mut w = TableWriter::create(path)?;
-    w.header(["label", "row", "col"].iter().chain(names))?;
-    let mut text: Vec<String> = vec![String::new(); 2 + names.len()];
-    let mut v = vec![0.0; names.len()];
-    for (j, label) in labels.iter().enumerate() {
-        for (a, &p) in pixels.iter().enumerate() {
-            values(j, a, p, &mut v);
-            for s in text.iter_mut() {
-                s.clear();
-            }
-            let _ = write!(text[0], "{}", p / n);
-            let _ = write!(text[1], "{}", p % n);
-            for (s, x) in text[2..].iter_mut().zip(&v) {
-                let _ = write!(s, "{x:.6}");
-            }
-            w.fields(std::iter::once(label.as_str()).chain(text.iter().map(String::as_str)))?;
+    let mut head = Vec::new();
+    for (k, name) in ["label", "row", "col"].iter().chain(names).enumerate() {
+        if k > 0 {
+            head.push(b',');
         }
+        head.extend(text::csv_field(name));
     }
-    w.finish()
+    head.push(b'\n');
+    let quoted: Vec<Vec<u8>> = labels.iter().map(|l| text::csv_field(l)).collect();
+    let rowcol: Vec<Vec<u8>> = pixels
+        .iter()
+        .map(|&p| {
+            let mut b = vec![b','];
+            text::push_uint(&mut b, (p / n) as u64);
+            b.push(b',');
+            text::push_uint(&mut b, (p % n) as u64);
+            b
+        })
+        .collect();
+    let blocks = labels.len().div_ceil(FRAMES_PER_BLOCK);
+    text::write_blocks(path, &head, blocks, |k, buf| {
+        let mut v = vec![0.0; names.len()];
+        for j in k * FRAMES_PER_BLOCK..((k + 1) * FRAMES_PER_BLOCK).min(labels.len()) {
+            for (a, &p) in pixels.iter().enumerate() {
+                values(j, a, p, &mut v);
+                buf.extend_from_slice(&quoted[j]);
+                buf.extend_from_slice(&rowcol[a]);
+                for x in &v {
+                    buf.push(b',');
+                    text::push_fixed(buf, *x, 6);
+                }
+                buf.push(b'\n');
+            }
+        }
+    })
 }
 
 /// IMAGE.csv: label,row,col,eps_p,k_norm for the active pixels.
@@ -51,6 +74,38 @@ pub fn write_image_csv(path: &Path, n: usize, recon: &Recon, labels: &[String], 
         v[0] = an.eps[j][p];
         v[1] = an.k[(a, j)];
     })
+}
+
+/// The images of a reconstruction in the format `path`'s extension names
+/// ([`crate::io::bulk::Format`]): IMAGE.csv, IMAGE.npy (eps_p, with
+/// IMAGE_k_norm.npy and IMAGE_labels.csv) or IMAGE.h5 (docs/interface.md,
+/// "IMAGE.npy, IMAGE.h5").
+pub fn write_image(path: &Path, g: ImageGeometry, recon: &Recon, labels: &[String], an: &Analysis) -> Result<()> {
+    let format = Format::of(path);
+    if format == Format::Csv {
+        return write_image_csv(path, g.n, recon, labels, an);
+    }
+    // K is stored per active pixel: its row of each pixel index.
+    let mut row_of = vec![usize::MAX; g.n * g.n];
+    for (a, &p) in recon.active.iter().enumerate() {
+        row_of[p] = a;
+    }
+    let h = 2.0 * g.r / g.n as f64;
+    let sg = StackGeometry { n: g.n, pixel_size_m: h, origin_m: [-g.r, -g.r], active: g.active };
+    let eps = |j: usize, p: usize| an.eps[j][p];
+    let k = |j: usize, p: usize| an.k[(row_of[p], j)];
+    let fields = [Field { name: "eps_p", units: "1 (solids volume fraction)", value: &eps }, Field { name: "k_norm", units: "1 (0 empty, 1 full)", value: &k }];
+    match format {
+        Format::Npy => images::write_npy(path, labels, sg, &fields),
+        _ => images::write_h5(
+            path,
+            labels,
+            sg,
+            &fields,
+            &[("inner_radius_m", g.r)],
+            "ECT image series (spoutlab ect reconstruct): eps_p solids volume fraction, k_norm normalised permittivity",
+        ),
+    }
 }
 
 /// Pixel-wise time mean and RMS fluctuation (standard deviation) of images.

@@ -7,6 +7,8 @@ use super::birmingham::Location;
 use super::lor::{header_time_unit, TimeUnit};
 use super::post::{Track, VelocitySample};
 use crate::error::InputError;
+use crate::io::bulk::{Format, H5Out};
+use crate::io::npy;
 use crate::io::table::{self, fmt::Fixed, TableWriter};
 use anyhow::Result;
 use std::path::Path;
@@ -21,7 +23,49 @@ fn milli(v: f64) -> Fixed<4> {
     Fixed(v * 1e3)
 }
 
+/// The columns of [`LOCATIONS_HEADER`] for one location, in ms and mm.
+fn location_row(l: &Location) -> [f64; 9] {
+    let m = |v: f64| v * 1e3;
+    [m(l.t), m(l.pos[0]), m(l.pos[1]), m(l.pos[2]), m(l.error), f64::from(l.n_used), m(l.t_first), m(l.t_last), f64::from(u8::from(l.valid))]
+}
+
+/// A location from the columns of [`LOCATIONS_HEADER`] (ms, mm).
+fn location_of_row(r: &[f64]) -> Location {
+    let si = |v: f64| v * 1e-3;
+    Location { t: si(r[0]), pos: [si(r[1]), si(r[2]), si(r[3])], error: si(r[4]), n_used: r[5] as u32, t_first: si(r[6]), t_last: si(r[7]), valid: r[8] != 0.0 }
+}
+
+/// Units of the columns of [`LOCATIONS_HEADER`].
+const LOCATIONS_UNITS: [&str; 9] = ["ms", "mm", "mm", "mm", "mm", "1", "ms", "ms", "1"];
+
+/// Write locations in the format the extension names: CSV (4 decimals),
+/// `.npy` (float64 (n, 9), the CSV's columns and units at full precision)
+/// or `.h5` (one dataset per column, named and in the units of the CSV).
 pub fn write_locations(path: &Path, locs: &[Location]) -> Result<()> {
+    match Format::of(path) {
+        Format::Csv => write_locations_csv(path, locs),
+        Format::Npy => {
+            let data: Vec<f64> = locs.iter().flat_map(location_row).collect();
+            npy::write_f64(path, &[locs.len(), LOCATIONS_HEADER.len()], &data)
+        }
+        Format::Hdf5 => {
+            let h = H5Out::create(path)?;
+            h.attr_str("description", "PEPT locations (spoutlab pept locate): one value per location in each dataset")?;
+            let rows: Vec<[f64; 9]> = locs.iter().map(location_row).collect();
+            for (c, (name, units)) in LOCATIONS_HEADER.iter().zip(LOCATIONS_UNITS).enumerate() {
+                let col: Vec<f64> = rows.iter().map(|r| r[c]).collect();
+                match *name {
+                    "n_used" => h.dataset(name, &[col.len()], &col.iter().map(|v| *v as u32).collect::<Vec<_>>(), units, "location")?,
+                    "valid" => h.dataset(name, &[col.len()], &col.iter().map(|v| *v as u8).collect::<Vec<_>>(), units, "location")?,
+                    _ => h.dataset(name, &[col.len()], &col, units, "location")?,
+                }
+            }
+            h.finish()
+        }
+    }
+}
+
+fn write_locations_csv(path: &Path, locs: &[Location]) -> Result<()> {
     let mut w = TableWriter::create(path)?;
     w.header(LOCATIONS_HEADER)?;
     for l in locs {
@@ -33,7 +77,41 @@ pub fn write_locations(path: &Path, locs: &[Location]) -> Result<()> {
 /// Read a locations file: ours, or any `t,x,y,z[,error]` table (mm; t in
 /// the header's unit, else `unit`), e.g. the `pept` library's output.
 /// Missing columns: error NaN, n_used 0, the sample's span = t, valid.
+/// A `.npy` or `.h5` file written by [`write_locations`] reads back
+/// whole.
 pub fn read_locations(path: &Path, unit: TimeUnit) -> Result<Vec<Location>, InputError> {
+    match Format::of(path) {
+        Format::Csv => read_locations_csv(path, unit),
+        Format::Npy => {
+            let a = npy::read_f64(path)?;
+            if a.shape.len() != 2 || a.shape[1] != LOCATIONS_HEADER.len() {
+                return Err(InputError::new(
+                    path,
+                    "shape",
+                    format!("expected (n, {}) for the columns {}, got {:?}", LOCATIONS_HEADER.len(), LOCATIONS_HEADER.join(","), a.shape),
+                ));
+            }
+            Ok(a.data.chunks_exact(LOCATIONS_HEADER.len()).map(location_of_row).collect())
+        }
+        Format::Hdf5 => read_locations_h5(path),
+    }
+}
+
+fn read_locations_h5(path: &Path) -> Result<Vec<Location>, InputError> {
+    let f = hdf5::File::open(path).map_err(|e| InputError::new(path, "", format!("not a readable HDF5 file: {e}")))?;
+    let mut cols: Vec<Vec<f64>> = Vec::new();
+    for name in LOCATIONS_HEADER {
+        let ds = f.dataset(name).map_err(|_| InputError::new(path, name, "missing dataset"))?;
+        let v: Vec<f64> = ds.read_raw::<f64>().map_err(|e| InputError::new(path, name, format!("not readable as numbers: {e}")))?;
+        if cols.first().is_some_and(|c| c.len() != v.len()) {
+            return Err(InputError::new(path, name, format!("{} values, {} in t_ms", v.len(), cols[0].len())));
+        }
+        cols.push(v);
+    }
+    Ok((0..cols[0].len()).map(|k| location_of_row(&cols.iter().map(|c| c[k]).collect::<Vec<f64>>())).collect())
+}
+
+fn read_locations_csv(path: &Path, unit: TimeUnit) -> Result<Vec<Location>, InputError> {
     let tab = table::read_numeric(path, 4, None)?;
     let ts = header_time_unit(&tab.header, unit).to_s();
     let mut out = Vec::with_capacity(tab.rows.len());
@@ -89,5 +167,44 @@ mod tests {
         std::fs::write(&p, "t_s,x,y,z\n0.5,1,2,3\n").unwrap();
         let back = read_locations(&p, TimeUnit::Ms).unwrap();
         assert!(back[0].t == 0.5 && back[0].error.is_nan() && back[0].valid && back[0].t_first == 0.5);
+    }
+
+    #[test]
+    fn binary_locations_hold_the_csv_numbers() {
+        let d = tempfile::tempdir().unwrap();
+        let mut rng = 0.137f64;
+        let mut next = || {
+            rng = (rng * 3.7 + 0.219).fract();
+            rng
+        };
+        let locs: Vec<Location> = (0..57)
+            .map(|k| {
+                let t = 0.0123 + k as f64 * 0.00731;
+                let pos = [next() * 0.2 - 0.1, next() * 0.3 - 0.15, next() * 0.05];
+                Location { t, pos, error: next() * 1e-3, n_used: 100 + k as u32, t_first: t - 1.3e-3, t_last: t + 1.7e-3, valid: k % 5 != 2 }
+            })
+            .collect();
+        let csv = d.path().join("loc.csv");
+        write_locations(&csv, &locs).unwrap();
+        let text = std::fs::read_to_string(&csv).unwrap();
+        for ext in ["npy", "h5"] {
+            let p = d.path().join(format!("loc.{ext}"));
+            write_locations(&p, &locs).unwrap();
+            let back = read_locations(&p, TimeUnit::Ms).unwrap();
+            assert_eq!(back.len(), locs.len());
+            // the binary file at the CSV's precision is the CSV, line by line
+            for (line, l) in text.lines().skip(1).zip(&back) {
+                let r = location_row(l);
+                let fields: Vec<String> = r.iter().enumerate().map(|(c, v)| if c == 5 || c == 8 { format!("{v}") } else { format!("{v:.4}") }).collect();
+                assert_eq!(fields.join(","), line, "{ext}");
+            }
+            for (a, b) in back.iter().zip(&locs) {
+                assert!((a.t - b.t).abs() <= 1e-15 && a.n_used == b.n_used && a.valid == b.valid, "{ext}");
+                assert!(a.pos.iter().zip(&b.pos).all(|(x, y)| (x - y).abs() <= 4.0 * f64::EPSILON * y.abs()), "{ext}: full precision");
+            }
+        }
+        let p = d.path().join("bad.npy");
+        npy::write_f64(&p, &[2, 3], &[0.0; 6]).unwrap();
+        assert!(read_locations(&p, TimeUnit::Ms).unwrap_err().to_string().contains("bad.npy: shape: expected (n, 9)"));
     }
 }

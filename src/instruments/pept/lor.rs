@@ -8,6 +8,7 @@
 //! Inside the crate a LoR is SI (s, m); conversion happens only here.
 
 use crate::error::InputError;
+use crate::io::fastnum;
 use crate::io::table::{self, fmt::Fixed, Delimiter, Header, ReadSpec, TableWriter};
 use anyhow::Result;
 use std::path::Path;
@@ -112,10 +113,46 @@ pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
 /// when it names one, else `unit`, detected from the line rate when that
 /// is `Auto` (an error when ambiguous). Every row has exactly 7 finite numbers;
 /// times must not decrease; the two hits of a line must differ. Errors name
-/// the line and column.
+/// the line and column. A plain file (no quotes or comments) is read by the
+/// parallel byte parser of [`fastnum`]; any other, or one that fails a
+/// check, row by row by [`table`], which names the problem.
 pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
-    // Rows are collected in file units (the header, and so the unit, is
-    // known only at the end) and converted after.
+    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
+    let (header, mut out) = match fastnum::parse_fixed_columns(&bytes, 7).and_then(lors_of_plain_table) {
+        Some(fast) => fast,
+        None => read_lors_checked(path)?,
+    };
+    if out.is_empty() {
+        return Err(InputError::new(path, "", "no lines of response in the file"));
+    }
+    let times: Vec<f64> = out.iter().map(|l| l.t).collect();
+    let ts = lor_time_unit(path, &header, unit, &times)?.to_s();
+    for l in out.iter_mut() {
+        l.t *= ts;
+    }
+    Ok(out)
+}
+
+/// The lines of a plain table ([`fastnum`]), times in file units, when
+/// they pass the checks of [`read_lors_checked`] (else None: that reader
+/// then names the line at fault).
+fn lors_of_plain_table(t: fastnum::FastTable) -> Option<(Vec<String>, Vec<Lor>)> {
+    let mut out = Vec::with_capacity(t.values.len() / 7);
+    let mut last = f64::NEG_INFINITY;
+    for r in t.values.chunks_exact(7) {
+        let (p1, p2) = ([r[1] * 1e-3, r[2] * 1e-3, r[3] * 1e-3], [r[4] * 1e-3, r[5] * 1e-3, r[6] * 1e-3]);
+        if r[0] < last || p1 == p2 {
+            return None;
+        }
+        last = r[0];
+        out.push(Lor { t: r[0], p1, p2 });
+    }
+    Some((t.header, out))
+}
+
+/// Read a LoR file row by row through [`table::for_each_row`], times in
+/// file units, with every check naming the line and column.
+fn read_lors_checked(path: &Path) -> Result<(Vec<String>, Vec<Lor>), InputError> {
     let mut out: Vec<Lor> = Vec::new();
     let mut last = f64::NEG_INFINITY;
     let header = table::for_each_row(path, READ_SPEC, |row| {
@@ -138,15 +175,7 @@ pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
         out.push(Lor { t, p1, p2 });
         Ok(())
     })?;
-    if out.is_empty() {
-        return Err(InputError::new(path, "", "no lines of response in the file"));
-    }
-    let times: Vec<f64> = out.iter().map(|l| l.t).collect();
-    let ts = lor_time_unit(path, &header, unit, &times)?.to_s();
-    for l in out.iter_mut() {
-        l.t *= ts;
-    }
-    Ok(out)
+    Ok((header, out))
 }
 
 /// Write LoRs in the interface layout: t in ms (4 decimals), positions in mm

@@ -364,7 +364,7 @@ impl FilesJob {
     /// Write the vectors, print the summary (then `timing`'s line), score
     /// against the truth and append the JSON line (with `timing`'s fields).
     pub fn report(&self, input: &FilesInput, vf: &VectorField, timing: Option<(String, serde_json::Map<String, serde_json::Value>)>) -> Result<()> {
-        vf.write_csv(&self.out)?;
+        vf.write(&self.out)?;
         let set = &self.settings;
         let nvec = vf.x.len();
         println!(

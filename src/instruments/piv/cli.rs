@@ -18,7 +18,7 @@ pub enum Command {
     /// Cross-correlation PIV on a pair of 8/16-bit grey TIFF/PNG frames.
     /// Writes VECTORS.csv: x_px,y_px,dx_px,dy_px,valid (pixel-centre
     /// origin, x right, y down; valid 0 = replaced after the median test or
-    /// an empty window).
+    /// an empty window); `--out VECTORS.h5` writes the HDF5 vector stack.
     Analyze {
         frame_a: PathBuf,
         frame_b: PathBuf,
