@@ -144,13 +144,16 @@ fn fast_and_row_by_row_lor_readers_agree() {
     }
 }
 
+/// A change to one line of a file.
+type LineEdit = dyn Fn(&str) -> String;
+
 #[test]
 fn bad_lor_files_name_the_line_and_column_with_exit_2() {
     let d = tempfile::tempdir().unwrap();
     let text = lor_text(12_000, 5, ",", "\n");
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     let out = d.path().join("loc.csv");
-    let cases: [(usize, &dyn Fn(&str) -> String, &str); 3] = [
+    let cases: [(usize, &LineEdit, &str); 3] = [
         (9_876, &|l: &str| l.replacen(",", ",x", 3).replacen(",x", ",", 2), "line 9876, column 4 (z1_mm): `x"),
         (11_001, &|l: &str| format!("1{l}"), "goes backwards"),
         (7_777, &|l: &str| l.rsplitn(2, ',').last().unwrap().to_string(), "line 7777: expected 7 columns, found 6"),
