@@ -15,15 +15,6 @@
 
 use rayon::prelude::*;
 
-/// The rows of a table read by [`parse_fixed_columns`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct FastTable {
-    /// The header's names (empty when the first line is data).
-    pub header: Vec<String>,
-    /// Row-major values, `cols` per row.
-    pub values: Vec<f64>,
-}
-
 /// Bytes per parallel block (at least; blocks end at a line end).
 const BLOCK_BYTES: usize = 1 << 18;
 
@@ -58,14 +49,18 @@ fn parse_line(line: &[u8], cols: usize, comma: bool, out: &mut Vec<f64>) -> Opti
     s.is_empty().then_some(())
 }
 
-/// Parse the lines of `block`, skipping blank ones.
-fn parse_block(block: &[u8], cols: usize, comma: bool) -> Option<Vec<f64>> {
-    let mut out = Vec::with_capacity(block.len() / 8);
+/// The rows of `block` made by `row` from each line's numbers, blank lines
+/// skipped.
+fn parse_block<T>(block: &[u8], cols: usize, comma: bool, row: &(impl Fn(&[f64]) -> Option<T> + Sync)) -> Option<Vec<T>> {
+    let mut out = Vec::with_capacity(block.iter().filter(|&&b| b == b'\n').count() + 1);
+    let mut buf = Vec::with_capacity(cols);
     for line in block.split(|&b| b == b'\n') {
         if line.iter().all(|&b| is_blank(b)) {
             continue;
         }
-        parse_line(line, cols, comma, &mut out)?;
+        buf.clear();
+        parse_line(line, cols, comma, &mut buf)?;
+        out.push(row(&buf)?);
     }
     Some(out)
 }
@@ -101,8 +96,10 @@ fn blocks(text: &[u8]) -> Vec<&[u8]> {
 
 /// Read an all-numeric table of exactly `cols` columns, comma separated
 /// when its first line holds a comma, else blank separated, with an
-/// optional header line; None for anything outside that plain layout.
-pub fn parse_fixed_columns(text: &[u8], cols: usize) -> Option<FastTable> {
+/// optional header line: the header's names (empty when the first line is
+/// data) and `row(numbers)` of every data line in file order. None for
+/// anything outside that plain layout, or when `row` returns None.
+pub fn parse_rows<T: Send>(text: &[u8], cols: usize, row: impl Fn(&[f64]) -> Option<T> + Sync) -> Option<(Vec<String>, Vec<T>)> {
     if cols == 0 || text.contains(&b'"') || text.contains(&b'#') {
         return None;
     }
@@ -117,12 +114,12 @@ pub fn parse_fixed_columns(text: &[u8], cols: usize) -> Option<FastTable> {
     } else {
         (header_names(first, comma)?, &text[(first_end + 1).min(text.len())..])
     };
-    let parts: Vec<Option<Vec<f64>>> = blocks(body).into_par_iter().map(|b| parse_block(b, cols, comma)).collect();
-    let mut values = Vec::with_capacity(parts.iter().map(|p| p.as_ref().map_or(0, Vec::len)).sum());
+    let parts: Vec<Option<Vec<T>>> = blocks(body).into_par_iter().map(|b| parse_block(b, cols, comma, &row)).collect();
+    let mut rows = Vec::with_capacity(parts.iter().map(|p| p.as_ref().map_or(0, Vec::len)).sum());
     for p in parts {
-        values.extend(p?);
+        rows.extend(p?);
     }
-    Some(FastTable { header, values })
+    Some((header, rows))
 }
 
 #[cfg(test)]
@@ -201,14 +198,21 @@ mod tests {
         }
     }
 
+    /// The header and the flat values of a plain table.
+    fn parse_fixed_columns(text: &[u8], cols: usize) -> Option<(Vec<String>, Vec<f64>)> {
+        parse_rows(text, cols, |r| Some(r.to_vec())).map(|(h, rows)| (h, rows.concat()))
+    }
+
     #[test]
     fn plain_tables_parse_and_others_are_left_to_the_table_reader() {
-        let t = parse_fixed_columns(b"t, x,y\n0.5,1,2\n\n  1.5 , -3e2,4\r\n", 3).unwrap();
-        assert_eq!(t.header, vec!["t", "x", "y"]);
-        assert_eq!(t.values, vec![0.5, 1.0, 2.0, 1.5, -300.0, 4.0]);
-        let t = parse_fixed_columns(b"1 2\t3\n4  5 6", 3).unwrap();
-        assert!(t.header.is_empty());
-        assert_eq!(t.values, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let (header, values) = parse_fixed_columns(b"t, x,y\n0.5,1,2\n\n  1.5 , -3e2,4\r\n", 3).unwrap();
+        assert_eq!(header, vec!["t", "x", "y"]);
+        assert_eq!(values, vec![0.5, 1.0, 2.0, 1.5, -300.0, 4.0]);
+        let (header, values) = parse_fixed_columns(b"1 2\t3\n4  5 6", 3).unwrap();
+        assert!(header.is_empty());
+        assert_eq!(values, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        // a row the caller refuses sends the whole file to the table reader
+        assert_eq!(parse_rows(b"1,2\n3,4\n", 2, |r| (r[0] < 2.0).then_some(r[0])), None);
         for bad in
             ["1,2,3\n4,5\n", "1,2,3\n4,5,6,7\n", "1,2,3\n4,x,6\n", "1,2,3\n4,inf,6\n", "# c\n1,2,3\n", "\"a\",b,c\n1,2,3\n", "1 2 3\n4,5,6\n", "1,,2,3\n"]
         {
@@ -216,9 +220,9 @@ mod tests {
         }
         // many blocks, in order
         let text: String = (0..200_000).map(|k| format!("{k},{}.25,-{k}e-3\n", k % 7)).collect();
-        let t = parse_fixed_columns(text.as_bytes(), 3).unwrap();
-        assert_eq!(t.values.len(), 600_000);
+        let (_, values) = parse_fixed_columns(text.as_bytes(), 3).unwrap();
+        assert_eq!(values.len(), 600_000);
         let milli = |k: usize| -format!("{k}e-3").parse::<f64>().unwrap();
-        assert!(t.values.chunks(3).enumerate().all(|(k, r)| r == [k as f64, (k % 7) as f64 + 0.25, milli(k)]));
+        assert!(values.chunks(3).enumerate().all(|(k, r)| r == [k as f64, (k % 7) as f64 + 0.25, milli(k)]));
     }
 }

@@ -118,7 +118,7 @@ pub fn header_time_unit(header: &[String], default: TimeUnit) -> TimeUnit {
 /// check, row by row by [`table`], which names the problem.
 pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
     let bytes = std::fs::read(path).map_err(|e| InputError::new(path, "", format!("cannot read: {e}")))?;
-    let (header, mut out) = match fastnum::parse_fixed_columns(&bytes, 7).and_then(lors_of_plain_table) {
+    let (header, mut out) = match plain_lors(&bytes) {
         Some(fast) => fast,
         None => read_lors_checked(path)?,
     };
@@ -133,21 +133,15 @@ pub fn read_lors(path: &Path, unit: TimeUnit) -> Result<Vec<Lor>, InputError> {
     Ok(out)
 }
 
-/// The lines of a plain table ([`fastnum`]), times in file units, when
-/// they pass the checks of [`read_lors_checked`] (else None: that reader
-/// then names the line at fault).
-fn lors_of_plain_table(t: fastnum::FastTable) -> Option<(Vec<String>, Vec<Lor>)> {
-    let mut out = Vec::with_capacity(t.values.len() / 7);
-    let mut last = f64::NEG_INFINITY;
-    for r in t.values.chunks_exact(7) {
+/// The lines of a plain LoR table ([`fastnum`]), times in file units,
+/// when they pass the checks of [`read_lors_checked`] (else None: that
+/// reader then names the line at fault).
+fn plain_lors(bytes: &[u8]) -> Option<(Vec<String>, Vec<Lor>)> {
+    let (header, lors) = fastnum::parse_rows(bytes, 7, |r| {
         let (p1, p2) = ([r[1] * 1e-3, r[2] * 1e-3, r[3] * 1e-3], [r[4] * 1e-3, r[5] * 1e-3, r[6] * 1e-3]);
-        if r[0] < last || p1 == p2 {
-            return None;
-        }
-        last = r[0];
-        out.push(Lor { t: r[0], p1, p2 });
-    }
-    Some((t.header, out))
+        (p1 != p2).then_some(Lor { t: r[0], p1, p2 })
+    })?;
+    lors.windows(2).all(|w| w[0].t <= w[1].t).then_some((header, lors))
 }
 
 /// Read a LoR file row by row through [`table::for_each_row`], times in
