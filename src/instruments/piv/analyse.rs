@@ -368,7 +368,7 @@ impl FilesJob {
     /// Write the vectors, print the summary (then `timing`'s line), score
     /// against the truth and append the JSON line (with `timing`'s fields).
     pub fn report(&self, input: &FilesInput, vf: &VectorField, timing: Option<(String, serde_json::Map<String, serde_json::Value>)>) -> Result<()> {
-        vf.write_csv(&self.out)?;
+        vf.write(&self.out)?;
         if let Some(scale) = &self.exchange {
             let dir = self.out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
             let stem = self.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "vectors".into());
