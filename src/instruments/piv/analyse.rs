@@ -372,7 +372,7 @@ impl FilesJob {
         if let Some(scale) = &self.exchange {
             let dir = self.out.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
             let stem = self.out.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "vectors".into());
-            let scale = super::exchange::PhysicalScale { height_px: input.a.h, ..scale.clone() };
+            let scale = super::exchange::PhysicalScale { height_px: input.a.h, ..*scale };
             super::exchange::write_pair(dir, &stem, super::exchange::PixelVectors::of(vf), &scale, None)?;
         }
         let set = &self.settings;
