@@ -26,7 +26,7 @@ enum Command {
     Run {
         /// Case file (TOML).
         case: PathBuf,
-        /// Output directory (default runs/<case name>).
+        /// Output directory (default `runs/<case name>`).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Worker threads (default: all cores); results do not depend on it.

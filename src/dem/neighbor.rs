@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 #[derive(Debug, Default)]
 pub struct NeighborList {
-    /// Row offsets, len n + 1: pairs of particle i are start[i]..start[i+1].
+    /// Row offsets, len n + 1: pairs of particle i are `start[i]..start[i+1]`.
     pub start: Vec<u32>,
     /// Partner j (> i) of each pair, ascending within a row.
     pub partner: Vec<u32>,
@@ -24,7 +24,7 @@ pub struct NeighborList {
     /// reading them. Set from the carried histories at a build.
     pub active: Vec<u8>,
     /// Reverse index: pairs where particle j is the partner are
-    /// rev_pair[rev_start[j]..rev_start[j+1]], ascending.
+    /// `rev_pair[rev_start[j]..rev_start[j+1]]`, ascending.
     pub rev_start: Vec<u32>,
     pub rev_pair: Vec<u32>,
     /// Positions at the last build, m.

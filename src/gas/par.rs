@@ -16,7 +16,7 @@ pub const PAR_MIN: usize = 4096;
 /// share each parity's blocks evenly.
 pub const GS_BLOCKS: usize = 8;
 
-/// Sum of a[i] b[i] in four interleaved partial sums ((s0 + s1) + (s2 +
+/// Sum of `a[i] b[i]` in four interleaved partial sums ((s0 + s1) + (s2 +
 /// s3)), the tail added last: one chunk of [`dot`].
 #[inline]
 pub fn dot_chunk(a: &[f64], b: &[f64]) -> f64 {

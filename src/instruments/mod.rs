@@ -25,7 +25,7 @@ pub use crate::sim::{Observer, SampleContext};
 /// An emulator attached to a run: sampled during the run (its
 /// [`Observer`] half), then finished.
 pub trait Instrument: Observer {
-    /// Write raw data and analysis results under `dir` (= run dir/<name>),
+    /// Write raw data and analysis results under `dir` (= `run dir/<name>`),
     /// plots under `plots`, and return the metrics for the report.
     fn finish(&mut self, dir: &Path, plots: &Path) -> Result<Metrics>;
 

@@ -62,7 +62,7 @@ pub struct CellSums {
 pub struct CellFields {
     /// Mean particle velocity [2.36], m/s; NaN in cells no particle visited.
     pub mean_v: Vec<[f64; 3]>,
-    /// RMS of the velocity fluctuations, sqrt(<v^2> - <v>^2), m/s (NaN likewise).
+    /// RMS of the velocity fluctuations, `sqrt(<v^2> - <v>^2)`, m/s (NaN likewise).
     pub rms_v: Vec<[f64; 3]>,
     /// Time-averaged solids volume fraction sum(V_p) / V_cell (centre binning).
     pub solids_fraction: Vec<f64>,

@@ -15,7 +15,7 @@ pub struct Spectrum {
     pub psd: Vec<f64>,
 }
 
-/// Mean and RMS of the fluctuations about it, sqrt(<(x - <x>)^2>); (0, 0)
+/// Mean and RMS of the fluctuations about it, `sqrt(<(x - <x>)^2>)`; (0, 0)
 /// for an empty signal.
 pub fn mean_rms(x: &[f64]) -> (f64, f64) {
     if x.is_empty() {
@@ -28,7 +28,7 @@ pub fn mean_rms(x: &[f64]) -> (f64, f64) {
 }
 
 /// Periodogram of the fluctuations of `x` sampled at `rate_hz`:
-/// X_k = sum_n (x_n - <x>) exp(-2 pi i k n / N), S_k = |X_k|^2 / (N fs),
+/// `X_k = sum_n (x_n - <x>) exp(-2 pi i k n / N)`, `S_k = |X_k|^2 / (N fs)`,
 /// doubled for 0 < k < N/2 (one-sided). Fewer than 2 samples give an empty
 /// spectrum.
 pub fn power_spectrum(x: &[f64], rate_hz: f64) -> Spectrum {

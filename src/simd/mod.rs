@@ -16,7 +16,7 @@
 //!   for [`Avx2`]: a [`Kernel`] value run by [`dispatch`] (or an
 //!   [`Avx2Kernel`] run by `Avx2::call`) has its `#[inline(always)]` body
 //!   compiled inside a function built with `#[target_feature(enable =
-//!   "avx2,fma")]`; auto-vectorised scalar loops use [`simd_multiversion!`].
+//!   "avx2,fma")]`; auto-vectorised scalar loops use `simd_multiversion!`.
 //!
 //! Contract: every SIMD kernel performs the same correctly rounded
 //! operations in the same order as its scalar counterpart (fused

@@ -1,7 +1,7 @@
 //! `spoutlab ect sweep` (docs/ect.md, "Validation"): image error against
 //! reconstruction time over method and iteration count, and the stopping
 //! rules, on the five standard phantoms through the nonlinear field model,
-//! each with [`REPS`] noise realisations (noise 0.005 x (full - empty) per
+//! each with `REPS` noise realisations (noise 0.005 x (full - empty) per
 //! pair). Image error e = |K - g| / |g| and correlation over the active
 //! pixels on the normalised image K clipped to [0, 1], averaged over the
 //! realisations. Writes `ect_sweep.csv`, `ect_sweep.png`, `ect_stopping.csv`

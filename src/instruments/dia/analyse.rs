@@ -171,8 +171,8 @@ pub fn search_b(e2: &[f64], a: f64, rho_p: f64, v_bed: f64, m_real: f64, b_lo: f
     0.5 * (lo + hi)
 }
 
-/// Time-averaged particle flux [3.6]: <Phi> = (1/N_t) sum_t v(t) eps(t),
-/// per IA; `v` and `eps` are [time][ia].
+/// Time-averaged particle flux [3.6]: `<Phi> = (1/N_t) sum_t v(t) eps(t)`,
+/// per IA; `v` and `eps` are `[time][ia]`.
 pub fn flux(v: &[Vec<f64>], eps: &[Vec<f64>]) -> Vec<f64> {
     let nt = v.len().max(1) as f64;
     let n = v.first().map(|x| x.len()).unwrap_or(0);

@@ -197,7 +197,7 @@ fn header_layout(path: &Path, ln: u64, fields: &[&str], names: &[String]) -> Res
 
 /// Write the timed layout: `label,t_s,c_1_2_UNIT,...`, the calibration rows
 /// first (empty `t_s`), then one row per frame with its time (s); values as
-/// in [`write`].
+/// in [`write()`].
 #[allow(clippy::too_many_arguments)]
 pub fn write_timed(
     path: &Path,

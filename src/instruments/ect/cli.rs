@@ -24,7 +24,7 @@ pub enum Command {
         sensor: PathBuf,
         #[arg(long)]
         out: PathBuf,
-        /// Cache folder for S (content-addressed ect_S_<hash>.csv).
+        /// Cache folder for S (content-addressed `ect_S_<hash>.csv`).
         #[arg(long, default_value = "calibration")]
         cache_dir: PathBuf,
     },

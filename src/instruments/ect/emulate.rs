@@ -63,7 +63,7 @@ impl FineGrid {
     /// particle's slice volume pi (a^2 u - u^3/3) between the slab faces,
     /// spread over the cells whose centres fall in its projected disc,
     /// weighted by the chord length sqrt(a^2 - rho^2); capped at
-    /// [`MAX_CELL_FRACTION`].
+    /// `MAX_CELL_FRACTION`.
     pub fn slab_fraction(&self, p: &Particles, z: f64, length: f64) -> Vec<f64> {
         let (r, ng) = (self.r, self.ng);
         let w = self.w();

@@ -37,9 +37,9 @@ pub struct Fem {
     pub interior: Vec<usize>,
 }
 
-/// Potentials of one solve: phi[e][node] for each excited electrode, and
-/// the N x N capacitance matrix (F/m): C[i][j] (i != j) = -Q_j with electrode
-/// i at 1 V (mutual, positive), C[i][i] = Q_i (self).
+/// Potentials of one solve: `phi[e][node]` for each excited electrode, and
+/// the N x N capacitance matrix (F/m): `C[i][j]` (i != j) = -Q_j with electrode
+/// i at 1 V (mutual, positive), `C[i][i]` = Q_i (self).
 pub struct Solution {
     pub phi: Vec<Vec<f64>>,
     pub c: Vec<Vec<f64>>,

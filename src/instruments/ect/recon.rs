@@ -43,7 +43,7 @@ pub const DEFAULT_TIKHONOV_REL: f64 = 1e-3;
 pub enum Method {
     /// Linear back projection g = S^T lambda / S^T 1.
     Lbp,
-    /// Projected Landweber g <- clip_[0,1](g + alpha S^T (lambda - S g)),
+    /// Projected Landweber `g <- clip_[0,1](g + alpha S^T (lambda - S g))`,
     /// starting from the clipped LBP image; `project = false` omits the clip.
     Landweber { iterations: usize, alpha: f64, project: bool },
     /// Tikhonov g = S^T (S S^T + mu I)^-1 lambda (mu absolute).

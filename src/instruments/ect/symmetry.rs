@@ -8,7 +8,7 @@
 //!   (+,+), (-,+), (+,-), (-,-). Electrode pairs are combined the same way
 //!   (characters chi = (1, s_a, s_b, s_a s_b)). In these bases S splits into
 //!   four blocks of about 66/4 x 812/4: block_r(i, o) = sum over the pair
-//!   combination v_i and the orbit members g of v_i(m) S(m, orbit_o[g])
+//!   combination v_i and the orbit members g of v_i(m) `S(m, orbit_o[g])`
 //!   chi_r(g) / 2, so the two products of a Landweber iteration cost 4x
 //!   fewer multiply-adds.
 //! - Diagonal mirror d: (x, y) -> (y, x), electrode k -> N/4 - k (the full

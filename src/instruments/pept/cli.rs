@@ -126,7 +126,7 @@ pub struct SynthArgs {
     pub positron_range_mm: f64,
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::runtime::limits::finite)]
     pub acollinearity_deg: f64,
-    /// Camera definition (instruments/<name>.toml).
+    /// Camera definition (`instruments/<name>.toml`).
     #[arg(long, default_value = "pept_forte")]
     pub camera: String,
     /// Override the camera's hit blur FWHM, mm.

@@ -81,7 +81,7 @@ fn d_truth_every() -> f64 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PeptConfig {
-    /// Camera definition name (instruments/<name>.toml) or path.
+    /// Camera definition name (`instruments/<name>.toml`) or path.
     #[serde(default = "d_camera")]
     pub camera: String,
     /// Tracer particle ids; when empty, `tracers` ids are drawn with the case seed.

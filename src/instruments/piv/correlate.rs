@@ -15,7 +15,7 @@
 //!
 //! The direct correlation's sums run in 8 lanes of fused multiply-adds
 //! (`f32::mul_add` on the scalar path) summed in a fixed order, written
-//! once over [`Lanes`], so the value of every lag is bit-identical with
+//! once over `Lanes`, so the value of every lag is bit-identical with
 //! SIMD on or off.
 
 use crate::simd::{dispatch, Kernel, LanesMem};
@@ -435,7 +435,7 @@ pub struct Fit {
     pub unbias: bool,
 }
 
-/// [`gauss3`] of the values at lags l - 1, l, l + 1 (one axis) of an
+/// `gauss3` of the values at lags l - 1, l, l + 1 (one axis) of an
 /// n-point window correlation, each divided by the overlap fraction
 /// 1 - |lag| / n of its lag when `unbias`. Why: only the part of a window
 /// whose shifted position stays inside the other window correlates (the

@@ -330,7 +330,7 @@ fn normal_quantiles() -> &'static [f32] {
 
 /// Add background and read noise (std in grey levels), round and clip to
 /// [0, fs]. Noise: Gaussian quantiles of 16-bit uniforms (four pixels per
-/// 64-bit xoshiro256++ draw; see [`normal_quantiles`]). Rounding is to the
+/// 64-bit xoshiro256++ draw; see `normal_quantiles`). Rounding is to the
 /// nearest integer by the 2^23 trick (ties to even; a tie has probability
 /// zero with noise on), after the clip, so the pass over the pixels is
 /// plain SIMD arithmetic; the table lookups fill a 64-pixel buffer first.
