@@ -10,6 +10,8 @@
 //! metrics stand beside the built-in ones in `report.json` under
 //! `instruments.<instrument>.analyses.<name>`.
 //!
+//! The kinds are `pept::outside::Pept`, `piv::outside::Piv` and
+//! `ect::outside::Ect` (each beside the emulator that scores it).
 //! Register analyses in an [`Analyses`] set and run the case with
 //! [`crate::run::run_with`]; a whole new instrument (own emulator) is an
 //! [`super::Instrument`] registered with [`Analyses::instrument`].
