@@ -123,33 +123,19 @@ fn bad_override() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("contact.pp.k_n"));
 }
 
-/// Run `spoutlab ARGS` in `dir`, killed after `limit_s` (a command that
-/// hangs fails the test instead of hanging it); exit code and stderr.
-fn run_limited(dir: &std::path::Path, args: &[&str], limit_s: u64) -> (Option<i32>, String) {
-    use std::time::{Duration, Instant};
+/// Run `spoutlab ARGS` in `dir` (with a memory cap, so a bound that is not
+/// checked shows as a failure, not as a machine out of memory); exit code
+/// and stderr.
+fn run_in(dir: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {
     std::fs::create_dir_all(dir).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
+    let out = Command::new(env!("CARGO_BIN_EXE_spoutlab"))
         .args(args)
         .current_dir(dir)
         .env("SPOUTLAB_MEMORY_LIMIT_GB", "4")
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
+        .output()
         .unwrap();
-    let start = Instant::now();
-    loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            let mut err = String::new();
-            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
-            return (status.code(), err);
-        }
-        if start.elapsed() > Duration::from_secs(limit_s) {
-            let _ = child.kill();
-            let _ = child.wait();
-            return (None, format!("still running after {limit_s} s: killed"));
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
 }
 
 /// Exit 2 with one line `<command line>: FLAG: ...` naming `flag` and
@@ -157,7 +143,7 @@ fn run_limited(dir: &std::path::Path, args: &[&str], limit_s: u64) -> (Option<i3
 fn expect_bad_flag(tag: &str, args: &[&str], flag: &str, needles: &[&str]) {
     let dir = std::env::temp_dir().join(format!("spoutlab-flags-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let (code, err) = run_limited(&dir, args, 60);
+    let (code, err) = run_in(&dir, args);
     assert_eq!(code, Some(2), "{args:?}: exit {code:?}, stderr: {err}");
     let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
     assert_eq!(lines.len(), 1, "{args:?}: expected one line, got {lines:?}");

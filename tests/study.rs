@@ -247,39 +247,20 @@ fn a_study_with_a_saved_state_starts_every_variant_from_it() {
     let o = spoutlab(&["study", "collect", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rows = csv_rows(&out.join("collected.csv"));
-    let direct = dir.join("direct");
-    let o = spoutlab(&[
-        "run",
-        tiny.to_str().unwrap(),
-        "--out",
-        direct.to_str().unwrap(),
-        "--from-state",
-        state.to_str().unwrap(),
-        "--until",
-        "0.02",
-        "--set",
-        "contact.pp.e_n=0.91",
-        "--set",
-        "contact.pw.e_n=0.93",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let ke = report(&direct.join("report.json"))["dem"]["kinetic_energy_j"].as_f64().unwrap();
+    // The variant by hand, from the state and without it.
+    let by_hand = |name: &str, from_state: bool| {
+        let out = dir.join(name);
+        let mut args = vec!["run", tiny.to_str().unwrap(), "--out", out.to_str().unwrap(), "--until", "0.02"];
+        args.extend(["--set", "contact.pp.e_n=0.91", "--set", "contact.pw.e_n=0.93"]);
+        if from_state {
+            args.extend(["--from-state", state.to_str().unwrap()]);
+        }
+        let o = spoutlab(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        report(&out.join("report.json"))["dem"]["kinetic_energy_j"].as_f64().unwrap()
+    };
+    let ke = by_hand("direct", true);
     assert_eq!(rows[3][3].parse::<f64>().unwrap(), ke, "the variant ran from the state");
-    // Without the state the same variant is another run.
-    let fresh = dir.join("fresh");
-    let o = spoutlab(&[
-        "run",
-        tiny.to_str().unwrap(),
-        "--out",
-        fresh.to_str().unwrap(),
-        "--until",
-        "0.02",
-        "--set",
-        "contact.pp.e_n=0.91",
-        "--set",
-        "contact.pw.e_n=0.93",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_ne!(report(&fresh.join("report.json"))["dem"]["kinetic_energy_j"].as_f64().unwrap(), ke);
+    assert_ne!(by_hand("fresh", false), ke, "without the state the same variant is another run");
     let _ = std::fs::remove_dir_all(&dir);
 }
