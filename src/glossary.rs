@@ -214,6 +214,7 @@ mod tests {
                     0.0,
                 ),
                 flux: piv::score::FluxMetrics::new(&[0.0], &[0.0]),
+                wet: piv::score::WetDiaMetrics::of(&[&[0.0, 0.01, 0.02, 0.04]], &[0.3, 0.28, 0.25, 0.2], &[0.3, 0.3, 0.3, 0.3], 1.0, 2.0),
             }),
         };
         let written: Vec<String> = crate::report::metrics_of(&full).keys().cloned().collect();

@@ -14,7 +14,7 @@ pub use crate::V3;
 
 // Your own analyses and instruments inside a run.
 pub use crate::instruments::plugin::{Analyses, Analysis, InstrumentFactory, InstrumentKind, Named};
-pub use crate::instruments::{Instrument, Observer, SampleContext};
+pub use crate::instruments::{Instrument, Observer, SampleContext, Wetness};
 pub use crate::io::checkpoint::{Checkpoint, Decoder, Encoder};
 
 // PIV: images, analysis, vectors, scores.

@@ -187,8 +187,8 @@ fn front_bead_hides_back_bead_and_brightness_falls_linearly_with_depth() {
     let fs = cam.full_scale();
     // pixel (32, 32) has its centre at x = z = 32.5 px / M from the FOV corner
     let (xc, zc) = (32.5 / 1e4, (64.0 - 32.5) / 1e4);
-    let front = Bead { x: xc, y: r, z: zc, r, vel: [0.0; 3], index: 0 };
-    let back = Bead { x: xc + 0.3e-3, y: depth - r, z: zc, r, vel: [0.0; 3], index: 1 };
+    let front = Bead { x: xc, y: r, z: zc, r, vel: [0.0; 3], index: 0, shade: 1.0 };
+    let back = Bead { x: xc + 0.3e-3, y: depth - r, z: zc, r, vel: [0.0; 3], index: 1, shade: 1.0 };
     // order of the list must not matter: occlusion is by depth
     for beads in [vec![front, back], vec![back, front]] {
         let out = render(&cam, &beads, depth, RenderMode::Occlusion, 1);
@@ -201,7 +201,7 @@ fn front_bead_hides_back_bead_and_brightness_falls_linearly_with_depth() {
         assert_eq!(out.visible[o2], 1);
     }
     // depth law: a lone bead at mid-depth peaks at f - (f - b f) / 2
-    let mid = Bead { x: xc, y: depth / 2.0, z: zc, r, vel: [0.0; 3], index: 0 };
+    let mid = Bead { x: xc, y: depth / 2.0, z: zc, r, vel: [0.0; 3], index: 0, shade: 1.0 };
     let out = render(&cam, &[mid], depth, RenderMode::Occlusion, 1);
     let expect = fs * (0.8 - (0.8 - 0.25 * 0.8) * 0.5);
     assert!((out.img.data[32 * 64 + 32] as f64 - expect).abs() < 1e-3 * fs);

@@ -46,7 +46,7 @@ fn bed(xmax: f64, zmin: f64, zmax: f64, tries: usize, seed: u64) -> Vec<Bead> {
     for _ in 0..tries {
         let p = [rng.random_range(r..xmax - r), rng.random_range(r..DEPTH - r), rng.random_range(zmin + r..zmax - r)];
         if out.iter().all(|b| (b.x - p[0]).powi(2) + (b.y - p[1]).powi(2) + (b.z - p[2]).powi(2) >= 4.0 * r * r) {
-            out.push(Bead { x: p[0], y: p[1], z: p[2], r, vel: [0.0; 3], index: out.len() as u32 });
+            out.push(Bead { x: p[0], y: p[1], z: p[2], r, vel: [0.0; 3], index: out.len() as u32, shade: 1.0 });
         }
     }
     out

@@ -372,8 +372,19 @@ fn files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
 /// report.json without wall/CPU times and the run's start (keys holding
 /// `_s` timings of the stages, rates, `started_at`, `resumed_from_s`).
 fn report_without_timings(dir: &Path) -> serde_json::Value {
-    const TIMINGS: [&str; 9] =
-        ["wall_time_s", "stages_s", "started_at", "resumed_from_s", "runtime_s", "cpu_gas_s", "cpu_coupling_s", "cpu_dem_s", "particle_steps_per_s"];
+    const TIMINGS: [&str; 11] = [
+        "wall_time_s",
+        "stages_s",
+        "started_at",
+        "resumed_from_s",
+        "runtime_s",
+        "cpu_gas_s",
+        "cpu_coupling_s",
+        "cpu_dem_s",
+        "particle_steps_per_s",
+        "piv_analysis_s",
+        "piv_vectors_per_s",
+    ];
     fn strip(v: &mut serde_json::Value) {
         match v {
             serde_json::Value::Object(m) => {
@@ -409,7 +420,10 @@ fn a_killed_wet_run_resumes_to_the_same_outputs() {
     std::fs::create_dir_all(&d).unwrap();
     let case = d.join("wet_small.toml");
     // With the analysis (pressure drop) so that its series resume too.
-    let text = small_case() + "[analysis]\nstart_s = 0.004\nevery_s = 0.0013\n[[analysis.pressure_drop]]\nname = \"bed\"\nheights_m = [0.0, 0.1]\n";
+    let mut text = small_case() + "[analysis]\nstart_s = 0.004\nevery_s = 0.0013\n[[analysis.pressure_drop]]\nname = \"bed\"\nheights_m = [0.0, 0.1]\n";
+    // And a camera that sees the wet beads darker, its pairs on both sides
+    // of the checkpoints (its sampled moisture resumes too).
+    text += "[instruments.piv]\ncamera = \"camera_608x1280\"\nstart_s = 0.012\npairs = 3\npair_every_s = 0.006\nwet_darkening = 20.0\n";
     std::fs::write(&case, text.replace("[wet]\n", "[wet]\nevery_s = 0.0023\n")).unwrap();
     let reference = d.join("reference");
     let o = run_wet_binary(&case, &reference, &[], None);
@@ -417,6 +431,8 @@ fn a_killed_wet_run_resumes_to_the_same_outputs() {
     let r = report_without_timings(&reference);
     assert_eq!(r["wet"]["stats"]["injected"].as_u64(), Some(6000), "{}", r["wet"]);
     assert!(r["wet"]["stats"]["captured"].as_u64().unwrap() > 0);
+    let piv = &r["instruments"]["piv"]["metrics"];
+    assert!(piv["wet_x_w_visible_max"].as_f64().is_some_and(|x| x > 0.0), "{piv}");
     let a = files(&reference);
     assert!(a.contains_key("truth.h5") && !a.contains_key("checkpoint.bin"), "{:?}", a.keys());
     wet_truth_matches_the_report(&reference, &r);

@@ -20,7 +20,7 @@ use anyhow::Result;
 use plugin::{Analyses, AnalysisMetrics};
 use std::path::Path;
 
-pub use crate::sim::{Observer, SampleContext};
+pub use crate::sim::{Observer, SampleContext, Wetness};
 
 /// An emulator attached to a run: sampled during the run (its
 /// [`Observer`] half), then finished.

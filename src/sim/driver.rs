@@ -187,10 +187,12 @@ pub fn run(
 
 /// Sample every observer whose interval divides step `s`.
 fn sample_due(observers: &mut [&mut dyn Observer], every: &[u64], spent: &mut [f64], s: u64, sim: &Simulation) -> Result<()> {
+    let due = every.iter().any(|e| s.is_multiple_of(*e));
+    let wetness = if due { sim.wet.as_ref().map(super::Wetness::of) } else { None };
     for (k, o) in observers.iter_mut().enumerate() {
         if s.is_multiple_of(every[k]) {
             let t = Instant::now();
-            o.sample(&SampleContext { time_s: sim.dem.time, particles: &sim.dem.p })?;
+            o.sample(&SampleContext { time_s: sim.dem.time, particles: &sim.dem.p, wetness: wetness.as_ref() })?;
             spent[k] += t.elapsed().as_secs_f64();
         }
     }

@@ -37,6 +37,37 @@ pub struct SampleContext<'a> {
     /// Simulated time, s.
     pub time_s: f64,
     pub particles: &'a Particles,
+    /// The particles' moisture (`docs/wet.md`); `None` in a dry scene.
+    pub wetness: Option<&'a Wetness>,
+}
+
+/// The moisture an instrument can see, per particle in particle order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Wetness {
+    /// Moisture content X_w = m_w / (m_p,0 + m_w) [4.16], kg/kg.
+    pub x_w: Vec<f64>,
+    /// Volume fraction of water in the wet particle,
+    /// V_w / (V_p,0 + V_w) (V_w = m_w / rho_w), 0..1.
+    pub water_volume_fraction: Vec<f64>,
+}
+
+impl Wetness {
+    /// The wetness of a run's wet stage now.
+    pub fn of(w: &crate::wet::Wet) -> Wetness {
+        let m = &w.moisture;
+        let rho_w = w.drops.rho.max(1.0);
+        let water_volume_fraction = (0..m.len())
+            .map(|i| {
+                let vw = m.water[i].max(0.0) / rho_w;
+                if vw > 0.0 {
+                    vw / (m.dry_volume[i] + vw)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Wetness { x_w: w.x_w_all(), water_volume_fraction }
+    }
 }
 
 /// Something sampled during the run (an instrument's emulator); its

@@ -31,6 +31,16 @@ pub struct PlaneFrame {
     pub time_s: f64,
     /// Solids fraction per fine cell (ng x ng, row-major, row 0 at y = -R).
     pub frac: Vec<f64>,
+    /// Wet particles only: per fine cell the particles' volume-weighted
+    /// permittivity and the water volume fraction ([`FineGrid::slab_wet`]).
+    pub wet: Option<WetCells>,
+}
+
+/// The wet part of a [`PlaneFrame`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WetCells {
+    pub eps_s: Vec<f64>,
+    pub water: Vec<f64>,
 }
 
 /// The fine grid the slab fraction is binned on: ng x ng cells over
@@ -65,11 +75,47 @@ impl FineGrid {
     /// weighted by the chord length sqrt(a^2 - rho^2); capped at
     /// `MAX_CELL_FRACTION`.
     pub fn slab_fraction(&self, p: &Particles, z: f64, length: f64) -> Vec<f64> {
+        let mut vol = vec![0.0; self.ng * self.ng];
+        self.spread_slices(p, z, length, |cell, _, v| vol[cell] += v);
+        let cell_v = self.cell_volume(length);
+        vol.iter().map(|v| (v / cell_v).min(MAX_CELL_FRACTION)).collect()
+    }
+
+    /// The slab's solids fraction as [`Self::slab_fraction`] and, per fine
+    /// cell, the volume-weighted permittivity of the particles in it
+    /// (`eps_wet[k]` of particle k; `eps_dry` in a cell without particles)
+    /// and the water volume fraction of the cell (particle k holding the
+    /// fraction `water[k]` of its volume; scaled down with the solids where
+    /// the cap applies).
+    pub fn slab_wet(&self, p: &Particles, z: f64, length: f64, eps_wet: &[f64], water: &[f64], eps_dry: f64) -> (Vec<f64>, WetCells) {
+        let n = self.ng * self.ng;
+        let (mut vol, mut veps, mut vw) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        self.spread_slices(p, z, length, |cell, k, v| {
+            vol[cell] += v;
+            veps[cell] += v * eps_wet[k];
+            vw[cell] += v * water[k];
+        });
+        let cell_v = self.cell_volume(length);
+        let frac: Vec<f64> = vol.iter().map(|v| (v / cell_v).min(MAX_CELL_FRACTION)).collect();
+        let eps_s = vol.iter().zip(&veps).map(|(v, e)| if *v > 0.0 { e / v } else { eps_dry }).collect();
+        let water = (0..n).map(|c| if vol[c] > 0.0 { vw[c] / vol[c] * frac[c] } else { 0.0 }).collect();
+        (frac, WetCells { eps_s, water })
+    }
+
+    /// Volume of one fine cell of a slab `length` m thick, m^3.
+    fn cell_volume(&self, length: f64) -> f64 {
+        self.w() * self.w() * length
+    }
+
+    /// Call `add(cell, particle, volume)` for every particle's share (m^3)
+    /// of its slice between the slab faces z +- length/2 in each fine cell
+    /// (particle order, then cell order: deterministic sums).
+    fn spread_slices(&self, p: &Particles, z: f64, length: f64, mut add: impl FnMut(usize, usize, f64)) {
         let (r, ng) = (self.r, self.ng);
         let w = self.w();
         let half = 0.5 * length;
         let (z0, z1) = (z - half, z + half);
-        let mut vol = vec![0.0; ng * ng];
+        let mut cells: Vec<(usize, f64)> = Vec::new();
         for k in 0..p.len() {
             let a = p.radius[k];
             let c = p.pos[k];
@@ -83,7 +129,7 @@ impl FineGrid {
             let (x, y) = (c.x - self.axis.0, c.y - self.axis.1);
             let (c0, c1) = (((x - a + r) / w).floor().max(0.0) as usize, (((x + a + r) / w).floor() as i64).clamp(0, ng as i64 - 1) as usize);
             let (r0, r1) = (((y - a + r) / w).floor().max(0.0) as usize, (((y + a + r) / w).floor() as i64).clamp(0, ng as i64 - 1) as usize);
-            let mut cells: Vec<(usize, f64)> = Vec::new();
+            cells.clear();
             let mut wsum = 0.0;
             for row in r0..=r1 {
                 for col in c0..=c1 {
@@ -101,16 +147,14 @@ impl FineGrid {
                 let col = ((x + r) / w).floor();
                 let row = ((y + r) / w).floor();
                 if col >= 0.0 && row >= 0.0 && (col as usize) < ng && (row as usize) < ng {
-                    vol[row as usize * ng + col as usize] += v;
+                    add(row as usize * ng + col as usize, k, v);
                 }
             } else {
-                for (i, wt) in cells {
-                    vol[i] += v * wt / wsum;
+                for &(i, wt) in &cells {
+                    add(i, k, v * wt / wsum);
                 }
             }
         }
-        let cell_v = w * w * length;
-        vol.iter().map(|v| (v / cell_v).min(MAX_CELL_FRACTION)).collect()
     }
 }
 
@@ -168,10 +212,24 @@ impl Forward {
         Ok(Forward { fem, elem_cells, eps_gas: sensor.gas_permittivity, eps_particle: sensor.particle_permittivity, scale, empty, full })
     }
 
-    /// Capacitances (pF, pair order) of a fine-grid solids fraction map.
-    pub fn capacitances(&self, frac: &[f64]) -> Result<Vec<f64>> {
+    /// Capacitances (pF, pair order) of a fine-grid solids fraction map;
+    /// `eps_s` gives the particles' permittivity per fine cell (wet
+    /// particles), otherwise every particle has the sensor's. An element's
+    /// particle permittivity is the solids-weighted mean over its sub-points.
+    pub fn capacitances(&self, frac: &[f64], eps_s: Option<&[f64]>) -> Result<Vec<f64>> {
         let (eg, es) = (self.eps_gas, self.eps_particle);
-        let eps_int: Vec<f64> = self.elem_cells.iter().map(|cs| maxwell_garnett(eg, es, cs.iter().map(|&c| frac[c]).sum::<f64>() / cs.len() as f64)).collect();
+        let eps_int: Vec<f64> = self
+            .elem_cells
+            .iter()
+            .map(|cs| {
+                let f = cs.iter().map(|&c| frac[c]).sum::<f64>();
+                let e = match eps_s {
+                    Some(e) if f > 0.0 => cs.iter().map(|&c| frac[c] * e[c]).sum::<f64>() / f,
+                    _ => es,
+                };
+                maxwell_garnett(eg, e, f / cs.len() as f64)
+            })
+            .collect();
         let sol = self.fem.solve(&self.fem.element_eps(&eps_int))?;
         Ok(pair_vector(&sol.c).iter().map(|c| c * self.scale).collect())
     }
@@ -208,7 +266,7 @@ pub fn frame_labels(frames: &[PlaneFrame]) -> Vec<String> {
 /// the result does not depend on the thread count.
 pub fn emulate_plane(forward: &Forward, frames: &[PlaneFrame], noise: Noise, seed: u64, plane: usize) -> Result<PlaneCaps> {
     let clock = Stopwatch::start();
-    let clean: Vec<Result<Vec<f64>>> = frames.par_iter().map(|f| forward.capacitances(&f.frac)).collect();
+    let clean: Vec<Result<Vec<f64>>> = frames.par_iter().map(|f| forward.capacitances(&f.frac, f.wet.as_ref().map(|w| w.eps_s.as_slice()))).collect();
     let clean = clean.into_iter().collect::<Result<Vec<_>>>()?;
     let solve_s = clock.elapsed().wall_s;
     let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed ^ (0xEC7_0000 + plane as u64));

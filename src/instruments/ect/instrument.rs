@@ -16,6 +16,7 @@ use super::score::{score_plane, EctMetrics, PlaneMetrics, Totals};
 use super::sensitivity::load_or_compute;
 use super::sensor::Sensor;
 use super::series::{plot_map, write_image_csv, write_pixel_table, write_series, ImageGeometry};
+use super::wet::{score_wetting, MoistureModel};
 use super::{caps, pixels::PixelGrid};
 use crate::config::case::Domain;
 use crate::config::Case;
@@ -115,6 +116,17 @@ pub struct EctConfig {
     /// Where S is cached.
     #[serde(default = "default_cal_dir")]
     pub calibration_dir: String,
+    /// What the sensor sees of wet particles (docs/ect.md, "Wet
+    /// particles"): ignore (default) | maxwell-garnett | parallel.
+    #[serde(default)]
+    pub moisture: MoistureModel,
+    /// Relative permittivity of the particles' water (-).
+    #[serde(default = "default_water_permittivity")]
+    pub water_permittivity: f64,
+}
+
+fn default_water_permittivity() -> f64 {
+    80.0
 }
 
 /// The ECT emulator attached to a run.
@@ -158,6 +170,9 @@ impl EctEmulator {
         }
         if !(cfg.noise.is_finite() && cfg.noise >= 0.0 && cfg.noise < 1.0) {
             return Err(InputError::new(path, f("noise"), "must be in [0, 1)"));
+        }
+        if !(cfg.water_permittivity.is_finite() && cfg.water_permittivity >= 1.0) {
+            return Err(InputError::new(path, f("water_permittivity"), "must be a relative permittivity >= 1"));
         }
         if cfg.calibration_frames == 0 {
             return Err(InputError::new(path, f("calibration_frames"), "must be >= 1"));
@@ -228,12 +243,24 @@ impl EctEmulator {
         let method = self.method.method(setup.recon.sigma2);
         let an = analyse(&setup.recon, &self.sensor, &raw.frames, &raw.empty, &raw.full, method, self.cfg.concentration_model)?;
         self.write_plane(&tag, setup, &raw, frames, &truth, &an, dir, plots)?;
-        let (metrics, scores) = score_plane(&an.eps, &truth, &an.residual, &setup.grid.active_idx);
+        let (mut metrics, scores) = score_plane(&an.eps, &truth, &an.residual, &setup.grid.active_idx);
+        if let Some(water) = self.water_truth(frames, &setup.grid.active) {
+            let idx = &setup.grid.active_idx;
+            write_pixel_table(&dir.join(format!("truth_water_{tag}.csv")), &["water_fraction"], n, &raw.labels, idx, |j, _, p, v| v[0] = water[j][p])?;
+            metrics.set_wetting(&score_wetting(&an.eps, &truth, &water, idx));
+        }
         let plane =
             EctPlane { plane: k + 1, sensor: &self.sensor, recon: &setup.recon, empty: &raw.empty, full: &raw.full, frames: &raw.frames, times_s: &times };
         score_outside(analyses.0, &plane, &truth, analyses.1)?;
         totals.add(frames.len(), raw.solve_s, an.recon_s, scores);
         Ok(metrics)
+    }
+
+    /// The true water volume fraction per pixel and frame, when the frames
+    /// are wet.
+    fn water_truth(&self, frames: &[PlaneFrame], active: &[bool]) -> Option<Vec<Vec<f64>>> {
+        let (n, r) = (self.sensor.pixels, self.sensor.inner_radius_m);
+        frames.iter().map(|f| f.wet.as_ref().map(|w| truth_image(&w.water, self.grid.ng, n, r, active))).collect()
     }
 
     /// IMAGE.csv and the truth in its layout, tomograms, mean/RMS maps and
@@ -274,9 +301,23 @@ impl Observer for EctEmulator {
         if ctx.time_s + 1e-12 < self.cfg.start_s {
             return Ok(());
         }
+        let wet = match (self.cfg.moisture, ctx.wetness) {
+            (MoistureModel::Ignore, _) | (_, None) => None,
+            (model, Some(w)) => {
+                let (es, ew) = (self.sensor.particle_permittivity, self.cfg.water_permittivity);
+                Some((w.water_volume_fraction.iter().map(|&phi| model.particle_permittivity(es, ew, phi)).collect::<Vec<f64>>(), w))
+            }
+        };
         for (k, &z) in self.cfg.planes_m.iter().enumerate() {
-            let frac = self.grid.slab_fraction(ctx.particles, z, self.sensor.length_m);
-            self.frames[k].push(PlaneFrame { time_s: ctx.time_s, frac });
+            let len = self.sensor.length_m;
+            let frame = match &wet {
+                None => PlaneFrame { time_s: ctx.time_s, frac: self.grid.slab_fraction(ctx.particles, z, len), wet: None },
+                Some((eps, w)) => {
+                    let (frac, cells) = self.grid.slab_wet(ctx.particles, z, len, eps, &w.water_volume_fraction, self.sensor.particle_permittivity);
+                    PlaneFrame { time_s: ctx.time_s, frac, wet: Some(cells) }
+                }
+            };
+            self.frames[k].push(frame);
         }
         Ok(())
     }

@@ -13,6 +13,7 @@
 //!   (LBP, projected Landweber, Tikhonov), [`symmetry`] and [`kernel`] (the
 //!   symmetry-adapted Landweber and its SIMD micro-kernel), [`series`]
 //!   (IMAGE.csv, mean/RMS maps, profiles, tomograms);
+//! - wet particles: [`wet`] (their permittivity, the wetting scores);
 //! - scoring: [`score`]; the instrument a run drives: [`instrument`];
 //! - commands: [`cli`] (parsing and dispatch), [`reconstruct`],
 //!   [`phantoms`], [`compare`], [`convergence`]; the sweep and the bench are
@@ -39,6 +40,7 @@ pub mod sensitivity;
 pub mod sensor;
 pub mod series;
 pub mod symmetry;
+pub mod wet;
 
 use super::Instrument;
 use crate::config::Case;

@@ -74,6 +74,38 @@ pub struct PlaneMetrics {
     /// Frames of the plane.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frames: Option<usize>,
+    /// Wet particles seen (`moisture` not `ignore`): pixel mean of the
+    /// true time-mean water volume fraction of the slab (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_mean_water_fraction: Option<f64>,
+    /// Wet: pixel mean of the time-mean apparent excess (measured - true)
+    /// of eps_p that the water causes under the dry calibration (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_excess_eps_p: Option<f64>,
+    /// Wet: correlation of the time-mean excess map with the true
+    /// time-mean water map (low where the reconstruction's own error
+    /// pattern outweighs the water's signal).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_excess_map_correlation: Option<f64>,
+    /// Wet: time-mean excess of eps_p in the wetter half of the pixels
+    /// minus the drier half (-): positive when ECT shows where the water is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_excess_contrast_eps_p: Option<f64>,
+    /// Wet: correlation over the frames of the pixel-mean excess with the
+    /// pixel-mean true water fraction (does ECT follow the wetting in time).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_excess_series_correlation: Option<f64>,
+}
+
+impl PlaneMetrics {
+    /// Fill the wet metrics from the wetting scores.
+    pub fn set_wetting(&mut self, w: &super::wet::WettingScores) {
+        self.true_mean_water_fraction = finite(w.true_mean_water_fraction);
+        self.wet_excess_eps_p = finite(w.mean_excess_eps_p);
+        self.wet_excess_map_correlation = finite(w.excess_water_map_correlation);
+        self.wet_excess_contrast_eps_p = finite(w.excess_contrast_eps_p);
+        self.wet_excess_series_correlation = finite(w.excess_water_series_correlation);
+    }
 }
 
 /// Per-frame scores of one plane, for the run totals.
@@ -117,6 +149,7 @@ pub fn score_plane(measured: &[Vec<f64>], truth: &[Vec<f64>], residual: &[f64], 
         frame_rms_error_eps_p: finite(mean_finite(&fr)),
         residual_percent: finite(mean_finite(residual)),
         frames: Some(measured.len()),
+        ..Default::default()
     };
     (metrics, FrameScores { rms_error: fr, residual: residual.to_vec() })
 }

@@ -29,6 +29,20 @@ pub struct Bead {
     pub vel: [f64; 3],
     /// Index into the caller's particle list.
     pub index: u32,
+    /// Brightness relative to a dry bead (1; a wet bead is darker, see
+    /// [`wet_shade`]).
+    pub shade: f64,
+}
+
+/// Relative brightness exp(-k X_w) of a bead of moisture content `x_w`
+/// (kg/kg) for a camera darkening coefficient `k` (docs/piv.md, "Wet
+/// beads"); 1 for a dry bead or k = 0.
+pub fn wet_shade(k: f64, x_w: f64) -> f64 {
+    if k > 0.0 && x_w > 0.0 {
+        (-k * x_w).exp()
+    } else {
+        1.0
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -78,7 +92,7 @@ pub fn render(cam: &CameraDef, beads: &[Bead], depth_m: f64, mode: RenderMode, b
         let f = cam.front_brightness;
         let span = (depth_m - 2.0 * b.r).max(1e-12);
         let s = ((b.y - b.r) / span).clamp(0.0, 1.0);
-        fs * (f - (f - cam.back_brightness * f) * s)
+        fs * (f - (f - cam.back_brightness * f) * s) * b.shade
     };
     let results: Vec<(Vec<f32>, Vec<u32>, Vec<f32>)> = (0..nb)
         .into_par_iter()
@@ -224,21 +238,33 @@ pub fn calibration_frames(cam: &CameraDef, n: usize, seed: u64) -> (Img, Img) {
 }
 
 /// The beads of one frame: positions, radii and velocities (SI), the
-/// particles' ids and masses (kg), at simulated time `t` (s).
+/// particles' ids and masses (kg), at simulated time `t` (s); their
+/// moisture contents X_w (kg/kg) when the camera sees wet beads (else empty).
 pub struct Snapshot {
     pub t: f64,
     pub beads: Vec<Bead>,
     pub ids: Vec<u32>,
     pub mass: Vec<f64>,
+    pub x_w: Vec<f64>,
 }
 
 impl Snapshot {
-    /// The snapshot of a run's particles at time `t`, s.
-    pub fn of_particles(t: f64, p: &crate::dem::particles::Particles) -> Self {
+    /// The snapshot of a run's particles at time `t`, s; with `wet` =
+    /// (darkening k, X_w per particle) the beads are shaded by [`wet_shade`].
+    pub fn of_particles(t: f64, p: &crate::dem::particles::Particles, wet: Option<(f64, &[f64])>) -> Self {
+        let shade = |k: usize| wet.map_or(1.0, |(d, x)| wet_shade(d, x[k]));
         let beads = (0..p.len())
-            .map(|k| Bead { x: p.pos[k][0], y: p.pos[k][1], z: p.pos[k][2], r: p.radius[k], vel: [p.vel[k][0], p.vel[k][1], p.vel[k][2]], index: k as u32 })
+            .map(|k| Bead {
+                x: p.pos[k][0],
+                y: p.pos[k][1],
+                z: p.pos[k][2],
+                r: p.radius[k],
+                vel: [p.vel[k][0], p.vel[k][1], p.vel[k][2]],
+                index: k as u32,
+                shade: shade(k),
+            })
             .collect();
-        Snapshot { t, beads, ids: p.id.clone(), mass: p.mass.clone() }
+        Snapshot { t, beads, ids: p.id.clone(), mass: p.mass.clone(), x_w: wet.map_or_else(Vec::new, |(_, x)| x.to_vec()) }
     }
 }
 

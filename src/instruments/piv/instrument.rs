@@ -18,7 +18,7 @@ use super::image::{write_u16, Img};
 use super::interp::Interp;
 use super::outside::{OutsideSamples, PivPair};
 use super::plots::{emulator_plots, RunFigures};
-use super::score::{DiaConversion, DiaMetrics, FluxMetrics, PairMetrics, PivMetrics, RunSamples, VectorMetrics, WallBiasMetrics};
+use super::score::{DiaConversion, DiaMetrics, FluxMetrics, PairMetrics, PivMetrics, RunSamples, VectorMetrics, WallBiasMetrics, WetDiaMetrics};
 use super::settings::Settings;
 use super::truth::{covered_bed, ia_mean, ia_truth, Frame, IaTruth};
 use crate::config::case::Domain;
@@ -84,6 +84,11 @@ pub struct PivTable {
     /// Write the frames as 16-bit TIFF (12-bit data).
     #[serde(default = "d_true")]
     pub write_frames: bool,
+    /// Wet beads look darker (docs/piv.md, "Wet beads"): a bead of moisture
+    /// content X_w (kg/kg) has exp(-wet_darkening X_w) of a dry bead's
+    /// brightness. 0 (default): the camera ignores moisture.
+    #[serde(default)]
+    pub wet_darkening: f64,
 }
 fn d_pairs() -> usize {
     4
@@ -160,6 +165,9 @@ pub(super) fn build(path: &Path, case: &Case, table: &toml::Value, field: &str) 
     if cfg.median_threshold.is_nan() || cfg.median_threshold <= 0.0 {
         return Err(InputError::new(path, format!("{field}.median_threshold"), "must be > 0"));
     }
+    if !(cfg.wet_darkening.is_finite() && cfg.wet_darkening >= 0.0) {
+        return Err(InputError::new(path, format!("{field}.wet_darkening"), "must be >= 0 (per unit X_w)"));
+    }
     if cfg.min_window_std.is_some_and(|m| m.is_nan() || m < 0.0) {
         return Err(InputError::new(path, format!("{field}.min_window_std"), "must be >= 0 (grey levels)"));
     }
@@ -212,9 +220,14 @@ impl PivEmulator {
     pub(super) fn push_pair(&mut self, t_a: f64, a: &[PhantomBead], t_b: f64, b: &[PhantomBead]) {
         let snap = |t: f64, v: &[PhantomBead]| Snapshot {
             t,
-            beads: v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect(),
+            beads: v
+                .iter()
+                .enumerate()
+                .map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32, shade: 1.0 })
+                .collect(),
             ids: v.iter().map(|p| p.id).collect(),
             mass: v.iter().map(|p| p.mass).collect(),
+            x_w: Vec::new(),
         };
         self.pairs.push((snap(t_a, a), snap(t_b, b)));
     }
@@ -248,6 +261,9 @@ impl PivEmulator {
         let (flux_meas, flux_true) = self.flux(&res, &dia.conversion);
         write_ia_truth(&dir.join("ia_truth.csv"), &pairs, &res, &dia.conversion)?;
         write_flux(&dir.join("flux.csv"), &res[0].vf, &flux_meas, &flux_true)?;
+        if res.iter().all(|r| !r.x_w_visible.is_empty()) {
+            write_ia_moisture(&dir.join("ia_moisture.csv"), &pairs, &res, &dia.conversion)?;
+        }
         let c = &dia.conversion;
         let mass_error = |b: f64| bed_mass_error(&dia.eps2d, c.a, b, self.rho_p, dia.v_cov, dia.m_real);
         emulator_plots(
@@ -276,6 +292,7 @@ impl PivEmulator {
                 wall: WallBiasMetrics::new(&samples, dt, m),
                 dia: dia.metrics,
                 flux: FluxMetrics::new(&flux_meas, &flux_true),
+                wet: WetDiaMetrics::of(&res.iter().map(|r| r.x_w_visible.as_slice()).collect::<Vec<_>>(), &dia.eps2d, &dia.eps3d_true, c.a, c.b),
             }),
         };
         Ok((piv, outside))
@@ -318,7 +335,8 @@ impl PivEmulator {
             })
             .collect();
         let (m_real, v_cov) = covered_bed(cam, g, &a.beads, &a.mass, self.optics.depth_m);
-        Ok(PairResult { vf, truth, eps2d, dt: b.t - a.t, m_real, v_cov, analysis_s })
+        let x_w_visible = if a.x_w.is_empty() { Vec::new() } else { visible_moisture(&fp.rendered_a.visible, &a.x_w, cam.width_px, g) };
+        Ok(PairResult { vf, truth, eps2d, dt: b.t - a.t, m_real, v_cov, analysis_s, x_w_visible })
     }
 
     /// The DIA conversion of the run: A, B from the calibration file or
@@ -375,6 +393,33 @@ struct PairResult {
     v_cov: f64,
     /// Analysis wall time, s.
     analysis_s: f64,
+    /// Wet beads: mean X_w (kg/kg) of the visible beads per IA (pixel
+    /// weighted, NaN where none is visible); empty when dry.
+    x_w_visible: Vec<f64>,
+}
+
+/// Mean moisture content of the beads visible in each IA of grid `g`,
+/// weighted by their visible pixels (NaN in an IA without a visible bead).
+fn visible_moisture(visible: &[u32], x_w: &[f64], width: usize, g: &super::grid::Grid) -> Vec<f64> {
+    (0..g.len())
+        .map(|q| {
+            let (x0, y0) = g.origin(q);
+            let (mut s, mut n) = (0.0, 0usize);
+            for r in y0..y0 + g.win {
+                for &v in &visible[r * width + x0..r * width + x0 + g.win] {
+                    if v != u32::MAX {
+                        s += x_w[v as usize];
+                        n += 1;
+                    }
+                }
+            }
+            if n > 0 {
+                s / n as f64
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
 }
 
 /// The DIA results of a run.
@@ -401,14 +446,16 @@ impl Observer for PivEmulator {
             return Ok(());
         }
         let eps = 0.25 * self.cam.dt();
+        let k = self.cfg.wet_darkening;
+        let wet = ctx.wetness.filter(|_| k > 0.0).map(|w| (k, w.x_w.as_slice()));
         if let Some(a) = self.pending.take() {
-            let b = Snapshot::of_particles(ctx.time_s, ctx.particles);
+            let b = Snapshot::of_particles(ctx.time_s, ctx.particles, wet);
             self.pairs.push((a, b));
             while self.next_a <= ctx.time_s + eps {
                 self.next_a += self.cfg.pair_every_s;
             }
         } else if ctx.time_s + eps >= self.next_a {
-            self.pending = Some(Snapshot::of_particles(ctx.time_s, ctx.particles));
+            self.pending = Some(Snapshot::of_particles(ctx.time_s, ctx.particles, wet));
         }
         Ok(())
     }
@@ -453,6 +500,38 @@ struct IaTruthRow {
     vis_iw_dy_px: Option<Fixed<5>>,
     vis_gw_dx_px: Option<Fixed<5>>,
     vis_gw_dy_px: Option<Fixed<5>>,
+}
+
+/// One row of ia_moisture.csv (wet beads only): the visible beads' mean
+/// X_w per IA beside the DIA and true eps_3D.
+#[derive(Serialize)]
+struct IaMoistureRow {
+    pair: usize,
+    t_s: Fixed<6>,
+    x_px: Fixed<2>,
+    y_px: Fixed<2>,
+    x_w_visible: Option<Fixed<6>>,
+    eps3d_true: Fixed<6>,
+    eps3d_dia: Fixed<6>,
+}
+
+fn write_ia_moisture(path: &Path, pairs: &[(Snapshot, Snapshot)], res: &[PairResult], c: &DiaConversion) -> Result<()> {
+    let mut t = TableWriter::create(path)?;
+    for (k, r) in res.iter().enumerate() {
+        for i in 0..r.vf.x.len() {
+            let x = r.x_w_visible[i];
+            t.row(&IaMoistureRow {
+                pair: k,
+                t_s: Fixed(pairs[k].0.t),
+                x_px: Fixed(r.vf.x[i]),
+                y_px: Fixed(r.vf.y[i]),
+                x_w_visible: x.is_finite().then_some(Fixed(x)),
+                eps3d_true: Fixed(r.truth.eps_true[i]),
+                eps3d_dia: Fixed(eps3d(r.eps2d[i], c.a, c.b)),
+            })?;
+        }
+    }
+    t.finish()
 }
 
 /// A finite value with 5 decimals, or an empty field.

@@ -112,7 +112,7 @@ pub fn run_phantom(case_path: &Path, overrides: &[String], truth_h5: &Path, time
     // exact truth per IA from the prescribed motion (independent of the
     // emulator's id matching and position differences)
     let beads = |v: &[PhantomBead]| -> Vec<Bead> {
-        v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32 }).collect()
+        v.iter().enumerate().map(|(k, p)| Bead { x: p.pos[0], y: p.pos[1], z: p.pos[2], r: p.r, vel: [0.0; 3], index: k as u32, shade: 1.0 }).collect()
     };
     let mode = em.optics().mode;
     let ra = render(&cam, &beads(&a), depth_m, mode, 1);

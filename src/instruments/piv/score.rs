@@ -187,6 +187,7 @@ pub fn in_sample_keys(m: &crate::report::Metrics) -> Vec<String> {
     if m.get("dia_self_calibrated").and_then(|v| v.as_bool()) == Some(true) {
         keys.extend(["dia_a", "dia_b", "dia_eps3d_rms", "dia_eps3d_bias", "dia_eps3d_correlation", "dia_bed_mass_error_calibrated_b"]);
         keys.extend(["flux_rms_m_s", "flux_bias_m_s", "flux_correlation"]);
+        keys.extend(["wet_dia_error_x_w_correlation", "wet_dia_bias_wet_minus_dry"]);
     }
     keys.into_iter().filter(|k| m.contains_key(*k)).map(str::to_string).collect()
 }
@@ -213,6 +214,63 @@ pub struct PairMetrics {
     pub dia: DiaMetrics,
     #[serde(flatten)]
     pub flux: FluxMetrics,
+    /// Wet beads seen (`wet_darkening` > 0 in a wet scene).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub wet: Option<WetDiaMetrics>,
+}
+
+/// What wet, darker beads do to DIA (docs/piv.md, "Wet beads"): over the
+/// IAs of all pairs with a visible bead. The DIA error is eps_3D(DIA, A, B)
+/// - eps_3D(true), as in `dia_eps3d_rms`.
+#[derive(Debug, Clone, Serialize, schemars::JsonSchema)]
+pub struct WetDiaMetrics {
+    /// Mean over the IAs of the visible beads' moisture content X_w (kg/kg).
+    pub wet_x_w_visible_mean: f64,
+    /// Largest IA mean of the visible beads' X_w (kg/kg).
+    pub wet_x_w_visible_max: f64,
+    /// Correlation of the DIA error with the visible X_w (negative: the
+    /// camera reads wet regions as more dilute).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_dia_error_x_w_correlation: Option<f64>,
+    /// Mean DIA error in the wettest quarter of the IAs minus that in the
+    /// driest quarter (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_dia_bias_wet_minus_dry: Option<f64>,
+}
+
+impl WetDiaMetrics {
+    /// From each pair's visible X_w per IA (empty when dry), the IAs' eps_2D
+    /// and true eps_3D of all pairs in the same order, and A, B.
+    pub fn of(x_w: &[&[f64]], eps2d: &[f64], eps3d_true: &[f64], a: f64, b: f64) -> Option<WetDiaMetrics> {
+        if x_w.iter().any(|x| x.is_empty()) {
+            return None;
+        }
+        let all: Vec<f64> = x_w.iter().flat_map(|x| x.iter().copied()).collect();
+        let (mut xs, mut errs) = (Vec::new(), Vec::new());
+        for (i, &x) in all.iter().enumerate() {
+            if x.is_finite() {
+                xs.push(x);
+                errs.push(crate::instruments::dia::analyse::eps3d(eps2d[i], a, b) - eps3d_true[i]);
+            }
+        }
+        if xs.is_empty() {
+            return None;
+        }
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let max = xs.iter().cloned().fold(0.0, f64::max);
+        let mut order: Vec<usize> = (0..xs.len()).collect();
+        order.sort_by(|&i, &j| xs[i].total_cmp(&xs[j]));
+        let q = xs.len() / 4;
+        let quarter_mean = |idx: &[usize]| idx.iter().map(|&i| errs[i]).sum::<f64>() / idx.len() as f64;
+        let bias = (q > 0).then(|| quarter_mean(&order[xs.len() - q..]) - quarter_mean(&order[..q])).filter(|v| v.is_finite());
+        let corr = crate::score::correlation(&errs, &xs);
+        Some(WetDiaMetrics {
+            wet_x_w_visible_mean: mean,
+            wet_x_w_visible_max: max,
+            wet_dia_error_x_w_correlation: corr.is_finite().then_some(corr),
+            wet_dia_bias_wet_minus_dry: bias,
+        })
+    }
 }
 
 /// PIV displacements against the visible truth (all pairs pooled).
@@ -425,6 +483,7 @@ mod tests {
             wall: WallBiasMetrics::new(&s, 1e-3, 1e4),
             dia: DiaMetrics::new(&DiaConversion { a: 1.0, b: 1.0, self_calibrated: true, b_adjusted: 1.0 }, &[0.1], &[0.1], 1.0, 0.0, 0.0),
             flux: FluxMetrics::new(&[0.0], &[0.0]),
+            wet: None,
         };
         let j = crate::report::metrics_of(&PivMetrics { pairs: 2, scores: Some(scores) });
         assert_eq!(j.len(), 35, "every metric is one flat key");

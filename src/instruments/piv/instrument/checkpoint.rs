@@ -2,6 +2,8 @@
 //! Checkpoints): the recorded particle snapshots of every frame pair, the
 //! pending first frame and the next pair time. Images are rendered at the
 //! end from the case's seed, so no random state is carried between samples.
+//! Wet beads add a trailer with every snapshot's X_w (their shade follows
+//! from it), so a dry checkpoint is unchanged.
 
 use super::{Bead, PivEmulator, Snapshot};
 use crate::io::checkpoint::{same_len, Checkpoint, Decoder, Encoder};
@@ -32,9 +34,16 @@ fn load_snap(d: &mut Decoder) -> Result<Snapshot, String> {
         let (x, y, z, r) = (d.f64()?, d.f64()?, d.f64()?, d.f64()?);
         let vel = [d.f64()?, d.f64()?, d.f64()?];
         let index = u32::try_from(d.u64()?).map_err(|_| "bead index beyond u32".to_string())?;
-        beads.push(Bead { x, y, z, r, vel, index });
+        beads.push(Bead { x, y, z, r, vel, index, shade: 1.0 });
     }
-    Ok(Snapshot { t, beads, ids, mass })
+    Ok(Snapshot { t, beads, ids, mass, x_w: Vec::new() })
+}
+
+impl PivEmulator {
+    /// The pending snapshot, then every pair's A and B.
+    fn snapshots(&self) -> impl Iterator<Item = &Snapshot> {
+        self.pending.iter().chain(self.pairs.iter().flat_map(|(a, b)| [a, b]))
+    }
 }
 
 impl Checkpoint for PivEmulator {
@@ -53,6 +62,11 @@ impl Checkpoint for PivEmulator {
             save_snap(out, a);
             save_snap(out, b);
         }
+        if self.snapshots().any(|s| !s.x_w.is_empty()) {
+            for s in self.snapshots() {
+                out.f64s(&s.x_w);
+            }
+        }
     }
 
     fn restore(&mut self, d: &mut Decoder) -> Result<(), String> {
@@ -63,6 +77,20 @@ impl Checkpoint for PivEmulator {
         for _ in 0..n {
             let a = load_snap(d)?;
             self.pairs.push((a, load_snap(d)?));
+        }
+        if !d.is_empty() {
+            let k = self.cfg.wet_darkening;
+            let mut snaps: Vec<&mut Snapshot> = self.pending.iter_mut().chain(self.pairs.iter_mut().flat_map(|(a, b)| [a, b])).collect();
+            for s in snaps.iter_mut() {
+                let x_w = d.f64s()?;
+                if !x_w.is_empty() {
+                    let x_w = same_len(x_w, s.beads.len(), "bead moisture")?;
+                    for b in s.beads.iter_mut() {
+                        b.shade = crate::instruments::piv::emulate::wet_shade(k, x_w[b.index as usize]);
+                    }
+                    s.x_w = x_w;
+                }
+            }
         }
         Ok(())
     }
