@@ -232,7 +232,9 @@ fn run_case(opts: &RunOptions, case: &Case, threads: usize, started: std::time::
     let t_io = Instant::now();
     recorder.finish(&mut sim)?;
     if case.output.plots {
-        sim::plots::run_plots(&out_dir.join("plots"), case, &mut sim, &recorder.series)?;
+        let truth = out_dir.join("truth.h5");
+        let truth = (case.output.truth && truth.is_file()).then_some(truth.as_path());
+        sim::plots::run_plots(&out_dir.join("plots"), case, &mut sim, &recorder.series, truth)?;
     }
     if let Some(f) = sim.flow.as_mut() {
         report.gas = Some(f.finish_report());

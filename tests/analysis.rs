@@ -232,6 +232,7 @@ region_max_m = [0.04, 0.01, 0.05]
 [time]
 dt_coll_s = 1.0e-5
 end_s = 0.0123
+snapshot_every_s = 0.005
 [gas]
 cells = [8, 1, 24]
 dt_flow_s = 1.0e-4
@@ -306,4 +307,11 @@ fn a_run_writes_the_analysis_the_same_for_any_thread_count() {
     for png in ["bed_vz", "analysis_pressure", "analysis_spectrum", "avg_solids_fraction", "avg_velocity_z", "avg_velocity_vectors", "profile_mid"] {
         assert!(out.join("plots").join(format!("{png}.png")).is_file(), "plots/{png}.png");
     }
+    // one v_z figure per truth snapshot, on one colour scale
+    let snaps = spoutlab::io::truth::read_snapshots(&out.join("truth.h5")).unwrap().len();
+    assert_eq!(snaps, 4, "0, 5 and 10 ms and the end");
+    let mut frames: Vec<String> =
+        std::fs::read_dir(out.join("plots/bed_vz")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    frames.sort();
+    assert_eq!(frames, (0..snaps).map(|k| format!("bed_vz_{k:04}.png")).collect::<Vec<_>>());
 }

@@ -53,6 +53,19 @@ fn a_run_writes_its_vectors_in_m_s_and_in_openpiv_layout() {
     // beads settling in the field of view: most measured vectors point down (w < 0, z up)
     let measured = px.iter().filter(|p| p[4] == 1.0).count();
     assert!(measured > 0 && falling * 2 > measured, "{falling} of {measured} measured vectors fall");
+    // and the run's stack piv/vectors.h5 holds the same vectors (the px
+    // table's 5 decimals), the pair's time and the grid
+    let f = hdf5::File::open(out.path().join("piv/vectors.h5")).unwrap();
+    let dx = f.dataset("dx_px").unwrap();
+    assert_eq!(dx.shape(), vec![1, px.len()]);
+    let (x, dx, valid): (Vec<f64>, Vec<f64>, Vec<u8>) =
+        (f.dataset("x_px").unwrap().read_raw().unwrap(), dx.read_raw().unwrap(), f.dataset("valid").unwrap().read_raw().unwrap());
+    for (k, p) in px.iter().enumerate() {
+        assert!((x[k] - p[0]).abs() < 0.006 && (dx[k] - p[2]).abs() < 6e-6 && f64::from(valid[k]) == p[4], "vector {k}");
+    }
+    let t: Vec<f64> = f.dataset("time_s").unwrap().read_raw().unwrap();
+    // frame A: the first camera frame (every 1/625 s) at or after start_s = 0.05 s
+    assert!((t[0] - 32.0 / 625.0).abs() < 1e-9, "pair time {t:?}");
 }
 
 /// `piv analyze` on outside frames writes the same exchange files when it is

@@ -266,22 +266,36 @@ fn read3(g: &hdf5::Group, name: &str) -> Result<Vec<[f64; 3]>> {
     Ok(v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
 }
 
-/// Read every particle snapshot of a truth file, in time order.
-pub fn read_snapshots(path: &Path) -> Result<Vec<Snapshot>> {
+/// Call `f` with every particle snapshot of a truth file in time order,
+/// one in memory at a time (a long run's snapshots need not fit together).
+pub fn for_each_snapshot(path: &Path, mut f: impl FnMut(usize, Snapshot) -> Result<()>) -> Result<()> {
     let file = hdf5::File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let g = file.group("particles")?;
     let times: Vec<f64> = g.dataset("time_s")?.read_raw()?;
-    let mut out = Vec::with_capacity(times.len());
     for (k, &t) in times.iter().enumerate() {
-        let s = g.group(&format!("snap_{k:06}"))?;
-        out.push(Snapshot {
-            time_s: t,
-            id: s.dataset("id")?.read_raw()?,
-            radius: s.dataset("radius")?.read_raw()?,
-            position: read3(&s, "position")?,
-            velocity: read3(&s, "velocity")?,
-            angular_velocity: read3(&s, "angular_velocity")?,
-        });
+        f(k, read_snapshot(&g, k, t)?)?;
     }
+    Ok(())
+}
+
+fn read_snapshot(g: &hdf5::Group, k: usize, t: f64) -> Result<Snapshot> {
+    let s = g.group(&format!("snap_{k:06}"))?;
+    Ok(Snapshot {
+        time_s: t,
+        id: s.dataset("id")?.read_raw()?,
+        radius: s.dataset("radius")?.read_raw()?,
+        position: read3(&s, "position")?,
+        velocity: read3(&s, "velocity")?,
+        angular_velocity: read3(&s, "angular_velocity")?,
+    })
+}
+
+/// Read every particle snapshot of a truth file, in time order.
+pub fn read_snapshots(path: &Path) -> Result<Vec<Snapshot>> {
+    let mut out = Vec::new();
+    for_each_snapshot(path, |_, s| {
+        out.push(s);
+        Ok(())
+    })?;
     Ok(out)
 }

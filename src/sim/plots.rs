@@ -1,8 +1,9 @@
 //! The run's own figures: `plots/bed.png` (the final particle snapshot),
 //! `kinetic_energy.png`, `bed_height.png` and, with gas,
 //! `pressure_drop.png`, `eps_f.png` and `gas_speed.png`; with `[analysis]`
-//! `bed_vz.png` (the snapshot coloured by v_z, with a colour bar) and the
-//! analysis figures of [`super::analysis_plots`].
+//! `bed_vz.png` (the final snapshot coloured by v_z, with a colour bar),
+//! `bed_vz/bed_vz_NNNN.png` (every snapshot of truth.h5 on one colour
+//! scale) and the analysis figures of [`super::analysis_plots`].
 
 use super::recorder::TimeSeries;
 use super::{Flow, Simulation};
@@ -12,7 +13,8 @@ use anyhow::Result;
 use std::path::Path;
 
 /// Every plot of a finished run into `dir`.
-pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSeries) -> Result<()> {
+/// `truth` is the run's truth.h5 when it wrote one.
+pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSeries, truth: Option<&Path>) -> Result<()> {
     let (lo, hi) = domain_bounds(&case.domain);
     let p = &sim.dem.p;
     let z_top = p.pos.iter().zip(&p.radius).map(|(x, r)| x.z + r).fold(0.0, f64::max);
@@ -40,12 +42,37 @@ pub fn run_plots(dir: &Path, case: &Case, sim: &mut Simulation, series: &TimeSer
     if let Some(a) = &sim.analysis {
         let title = format!("{} at t = {:.3} s", case.name, sim.dem.time);
         plot::bed_vz::bed_snapshot_vz(&dir.join("bed_vz.png"), &sim.dem.p, lo, hi, z_top, &title)?;
+        if let Some(t) = truth {
+            snapshot_vz_series(&dir.join("bed_vz"), t, &case.name, (lo, hi, z_top))?;
+        }
         super::analysis_plots::plots(a, dir, &case.name)?;
     }
     if let Some(w) = &sim.wet {
         crate::wet::plots::plots(w, sim.flow.as_ref().map(|f| (&f.dp_t[..], &f.dp[..])), dir, &case.name)?;
     }
     Ok(())
+}
+
+/// Every particle snapshot of the truth file `truth` coloured by v_z, on
+/// one colour scale (the largest |v_z| over all of them) and one height
+/// (the highest particle top of any, + 15 %, at least `z_top` m), into
+/// `dir/bed_vz_NNNN.png` (NNNN the snapshot index); one snapshot in memory
+/// at a time.
+pub fn snapshot_vz_series(dir: &Path, truth: &Path, name: &str, (lo, hi, z_top): ([f64; 3], [f64; 3], f64)) -> Result<()> {
+    let (mut vmax, mut top) = (0.0f64, 0.0f64);
+    crate::io::truth::for_each_snapshot(truth, |_, s| {
+        vmax = s.velocity.iter().map(|v| v[2].abs()).fold(vmax, f64::max);
+        top = s.position.iter().zip(&s.radius).map(|(x, r)| x[2] + r).fold(top, f64::max);
+        Ok(())
+    })?;
+    let z_top = (top * 1.15).min(hi[2]).max(z_top);
+    std::fs::create_dir_all(dir)?;
+    crate::io::truth::for_each_snapshot(truth, |k, s| {
+        let vz: Vec<f64> = s.velocity.iter().map(|v| v[2]).collect();
+        let view = plot::bed_vz::BedView { pos: &s.position, radius: &s.radius, vz: &vz };
+        let title = format!("{name} at t = {:.3} s", s.time_s);
+        plot::bed_vz::bed_view_vz(&dir.join(format!("bed_vz_{k:04}.png")), &view, lo, hi, z_top, &title, Some(vmax))
+    })
 }
 
 /// Average a cell field over y: an (nz x nx) map, row 0 at the bottom.

@@ -261,6 +261,8 @@ impl PivEmulator {
         let (flux_meas, flux_true) = self.flux(&res, &dia.conversion);
         write_ia_truth(&dir.join("ia_truth.csv"), &pairs, &res, &dia.conversion)?;
         write_flux(&dir.join("flux.csv"), &res[0].vf, &flux_meas, &flux_true)?;
+        let times: Vec<f64> = pairs.iter().map(|(a, _)| a.t).collect();
+        super::vectors::write_stack_h5(&dir.join("vectors.h5"), &res.iter().map(|r| &r.vf).collect::<Vec<_>>(), Some(&times))?;
         if res.iter().all(|r| !r.x_w_visible.is_empty()) {
             write_ia_moisture(&dir.join("ia_moisture.csv"), &pairs, &res, &dia.conversion)?;
         }
