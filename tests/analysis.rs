@@ -310,8 +310,7 @@ fn a_run_writes_the_analysis_the_same_for_any_thread_count() {
     // one v_z figure per truth snapshot, on one colour scale
     let snaps = spoutlab::io::truth::read_snapshots(&out.join("truth.h5")).unwrap().len();
     assert_eq!(snaps, 4, "0, 5 and 10 ms and the end");
-    let mut frames: Vec<String> =
-        std::fs::read_dir(out.join("plots/bed_vz")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut frames: Vec<String> = std::fs::read_dir(out.join("plots/bed_vz")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     frames.sort();
     assert_eq!(frames, (0..snaps).map(|k| format!("bed_vz_{k:04}.png")).collect::<Vec<_>>());
 }

@@ -1,6 +1,6 @@
 //! What the instruments see of wet particles (docs/ect.md and docs/piv.md,
-//! "Wet particles" / "Wet beads"): the ECT sensor reads water as excess
-//! permittivity where and when it is there, the camera sees wet beads
+//! "Wet particles" / "Wet beads"): the ECT sensor's water signal (wet
+//! minus dry reading) is where and when the water is, the camera sees wet beads
 //! darker and DIA reads wet regions as more dilute; both off by default.
 
 use spoutlab::config::parse_case;
@@ -173,25 +173,32 @@ fn ect_sees_where_and_when_the_water_is_and_ignores_it_by_default() {
     std::fs::create_dir_all(&dry_dir).unwrap();
     let wet = ect_metrics("maxwell-garnett", &bed, &wet_dir);
     let water = num(&wet, "plane1_true_mean_water_fraction");
-    for k in ["plane1_wet_excess_contrast_eps_p", "plane1_wet_excess_eps_p", "plane1_wet_excess_map_correlation", "plane1_wet_excess_series_correlation"] {
+    for k in ["plane1_wet_signal_eps_p", "plane1_wet_signal_map_correlation", "plane1_wet_signal_series_correlation", "plane1_wet_signal_per_water"] {
         eprintln!("{k} = {:.4}", num(&wet, k));
     }
-    // half the slab's beads (solids about 0.45) at a mean water fraction of 0.0525
+    // half the slab's beads (solids about 0.4) at a mean water fraction of 0.0525
     assert!(water > 0.005 && water < 0.02, "water fraction {water}");
-    // Ideal contrast: beads of 5.25 % water (time mean) have eps 5.68 for
-    // 5.0, which at a solids fraction of 0.45 reads as +0.031 in eps_p under
-    // the dry calibration; the reconstruction's blur across the wet/dry
-    // boundary may take up to two thirds of it.
-    assert!(num(&wet, "plane1_wet_excess_contrast_eps_p") > 0.01, "{wet:?}");
-    assert!(num(&wet, "plane1_wet_excess_series_correlation") > 0.9, "{wet:?}");
+    // Linearised Maxwell-Garnett: beads of 5.25 % water have eps 5.68 for
+    // 5.0, which at solids 0.45 reads as +0.031 in eps_p under the dry
+    // calibration for a slab water fraction of 0.024: about 1.3 per unit
+    // water; the reconstruction's blur spreads it over the dry side.
+    let slope = num(&wet, "plane1_wet_signal_per_water");
+    assert!(slope > 0.65 && slope < 2.6, "signal per water {slope}");
+    assert!(num(&wet, "plane1_wet_signal_eps_p") > 0.0);
+    // a step across the axis against its image through the sensor's blur
+    assert!(num(&wet, "plane1_wet_signal_map_correlation") > 0.7, "{wet:?}");
+    assert!(num(&wet, "plane1_wet_signal_series_correlation") > 0.95, "{wet:?}");
     assert!(wet_dir.join("ect/truth_water_plane1.csv").exists());
     // the default ignores the water: no wet metrics, the dry images
     let dry = ect_metrics("ignore", &bed, &dry_dir);
-    assert!(!dry.contains_key("plane1_wet_excess_eps_p"));
+    assert!(!dry.contains_key("plane1_wet_signal_eps_p"));
     assert!(!dry_dir.join("ect/truth_water_plane1.csv").exists());
     let image = |dir: &Path| std::fs::read(dir.join("ect/image_plane1.csv")).unwrap();
     assert_ne!(image(&wet_dir), image(&dry_dir));
-    assert!(num(&wet, "plane1_wet_excess_eps_p") > num(&dry, "plane1_mean_map_bias_eps_p") + 0.01, "{wet:?} {dry:?}");
+    // the signal is what the water adds to the dry reading
+    let added = num(&wet, "plane1_measured_mean_eps_p") - num(&dry, "plane1_measured_mean_eps_p");
+    assert!((added - num(&wet, "plane1_wet_signal_eps_p")).abs() < 1e-9, "{added}");
+    assert!(wet_dir.join("plots/ect_plane1_wet_signal.png").is_file());
 }
 
 #[test]

@@ -16,7 +16,7 @@ use super::score::{score_plane, EctMetrics, PlaneMetrics, Totals};
 use super::sensitivity::load_or_compute;
 use super::sensor::Sensor;
 use super::series::{plot_map, write_image_csv, write_pixel_table, write_series, ImageGeometry};
-use super::wet::{score_wetting, MoistureModel};
+use super::wet::{score_wetting, time_mean, MoistureModel};
 use super::{caps, pixels::PixelGrid};
 use crate::config::case::Domain;
 use crate::config::Case;
@@ -247,13 +247,39 @@ impl EctEmulator {
         if let Some(water) = self.water_truth(frames, &setup.grid.active) {
             let idx = &setup.grid.active_idx;
             write_pixel_table(&dir.join(format!("truth_water_{tag}.csv")), &["water_fraction"], n, &raw.labels, idx, |j, _, p, v| v[0] = water[j][p])?;
-            metrics.set_wetting(&score_wetting(&an.eps, &truth, &water, idx));
+            let dry = self.dry_reading(k, frames, setup)?;
+            let scores = score_wetting(&an.eps, &dry, &water, idx);
+            metrics.set_wetting(&scores);
+            let signal: Vec<Vec<f64>> = an.eps.iter().zip(&dry).map(|(w, d)| w.iter().zip(d).map(|(a, b)| a - b).collect()).collect();
+            let (signal, water) = (time_mean(&signal), time_mean(&water));
+            let active = &setup.grid.active;
+            let top = |v: &[f64]| v.iter().cloned().fold(1e-6, f64::max);
+            plot_map(
+                &plots.join(format!("ect_{tag}_wet_signal.png")),
+                &format!("ECT {tag}: water signal (wet - dry), eps_p"),
+                &signal,
+                n,
+                r,
+                active,
+                top(&signal),
+            )?;
+            plot_map(&plots.join(format!("ect_{tag}_true_water.png")), &format!("ECT {tag}: true water fraction"), &water, n, r, active, top(&water))?;
         }
         let plane =
             EctPlane { plane: k + 1, sensor: &self.sensor, recon: &setup.recon, empty: &raw.empty, full: &raw.full, frames: &raw.frames, times_s: &times };
         score_outside(analyses.0, &plane, &truth, analyses.1)?;
         totals.add(frames.len(), raw.solve_s, an.recon_s, scores);
         Ok(metrics)
+    }
+
+    /// The reading (eps_p images) of plane `k`'s frames with every particle
+    /// dry: the same solids fractions, noise and analysis.
+    fn dry_reading(&self, k: usize, frames: &[PlaneFrame], setup: &Setup) -> Result<Vec<Vec<f64>>> {
+        let dry: Vec<PlaneFrame> = frames.iter().map(|f| PlaneFrame { time_s: f.time_s, frac: f.frac.clone(), wet: None }).collect();
+        let noise = Noise { level: self.cfg.noise, calibration_frames: self.cfg.calibration_frames };
+        let raw = emulate_plane(&setup.forward, &dry, noise, self.seed, k)?;
+        let method = self.method.method(setup.recon.sigma2);
+        Ok(analyse(&setup.recon, &self.sensor, &raw.frames, &raw.empty, &raw.full, method, self.cfg.concentration_model)?.eps)
     }
 
     /// The true water volume fraction per pixel and frame, when the frames

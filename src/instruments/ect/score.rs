@@ -78,33 +78,32 @@ pub struct PlaneMetrics {
     /// true time-mean water volume fraction of the slab (-).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub true_mean_water_fraction: Option<f64>,
-    /// Wet: pixel mean of the time-mean apparent excess (measured - true)
-    /// of eps_p that the water causes under the dry calibration (-).
+    /// Wet: pixel mean of the time-mean water signal (wet minus dry
+    /// reading of the same frames and noise), apparent eps_p (-).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub wet_excess_eps_p: Option<f64>,
-    /// Wet: correlation of the time-mean excess map with the true
-    /// time-mean water map (low where the reconstruction's own error
-    /// pattern outweighs the water's signal).
+    pub wet_signal_eps_p: Option<f64>,
+    /// Wet: correlation of the time-mean water signal map with the true
+    /// time-mean water map (does ECT show where the water is).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub wet_excess_map_correlation: Option<f64>,
-    /// Wet: time-mean excess of eps_p in the wetter half of the pixels
-    /// minus the drier half (-): positive when ECT shows where the water is.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub wet_excess_contrast_eps_p: Option<f64>,
-    /// Wet: correlation over the frames of the pixel-mean excess with the
+    pub wet_signal_map_correlation: Option<f64>,
+    /// Wet: correlation over the frames of the pixel-mean signal with the
     /// pixel-mean true water fraction (does ECT follow the wetting in time).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub wet_excess_series_correlation: Option<f64>,
+    pub wet_signal_series_correlation: Option<f64>,
+    /// Wet: least-squares slope of the signal on the water fraction over
+    /// pixels and frames: apparent eps_p per unit water volume fraction (-).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wet_signal_per_water: Option<f64>,
 }
 
 impl PlaneMetrics {
     /// Fill the wet metrics from the wetting scores.
     pub fn set_wetting(&mut self, w: &super::wet::WettingScores) {
         self.true_mean_water_fraction = finite(w.true_mean_water_fraction);
-        self.wet_excess_eps_p = finite(w.mean_excess_eps_p);
-        self.wet_excess_map_correlation = finite(w.excess_water_map_correlation);
-        self.wet_excess_contrast_eps_p = finite(w.excess_contrast_eps_p);
-        self.wet_excess_series_correlation = finite(w.excess_water_series_correlation);
+        self.wet_signal_eps_p = finite(w.signal_mean_eps_p);
+        self.wet_signal_map_correlation = finite(w.signal_map_correlation);
+        self.wet_signal_series_correlation = finite(w.signal_series_correlation);
+        self.wet_signal_per_water = finite(w.signal_per_water);
     }
 }
 

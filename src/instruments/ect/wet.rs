@@ -45,59 +45,70 @@ impl MoistureModel {
     }
 }
 
-/// How the measured images follow the water of one plane, on the active
-/// pixels: the apparent excess is measured minus true eps_p.
+/// How the water shows in the images of one plane, on the active pixels.
+/// The water's signal is the wet image minus the image the same sensor
+/// (same frames, same noise) gives with every particle dry: what only an
+/// emulator can separate from the reconstruction's own error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WettingScores {
     /// Pixel mean of the true time-mean water volume fraction of the slab (-).
     pub true_mean_water_fraction: f64,
-    /// Pixel mean of the time-mean apparent excess of eps_p (-).
-    pub mean_excess_eps_p: f64,
-    /// Correlation over the pixels of the time-mean excess map with the
-    /// time-mean water map (low where the reconstruction's own error
-    /// pattern is larger than the water's signal).
-    pub excess_water_map_correlation: f64,
-    /// Time-mean excess in the wetter half of the pixels (by the true
-    /// time-mean water) minus that in the drier half (-): positive when the
-    /// images show the water where it is.
-    pub excess_contrast_eps_p: f64,
-    /// Correlation over the frames of the pixel-mean excess with the
+    /// Pixel mean of the time-mean signal, in apparent eps_p (-).
+    pub signal_mean_eps_p: f64,
+    /// Correlation over the pixels of the time-mean signal map with the
+    /// time-mean water map (where the water is).
+    pub signal_map_correlation: f64,
+    /// Correlation over the frames of the pixel-mean signal with the
     /// pixel-mean water fraction (when the water comes).
-    pub excess_water_series_correlation: f64,
+    pub signal_series_correlation: f64,
+    /// Least-squares slope (through 0) of the signal on the water fraction
+    /// over all pixels and frames: apparent eps_p per unit water volume
+    /// fraction (the factor that converts a wet reading back to water).
+    pub signal_per_water: f64,
 }
 
-/// Score the wetting of one plane: measured and true eps_p images and the
+/// Score the wetting of one plane: the wet and dry readings (eps_p) and the
 /// true water-fraction images (one per frame, n x n), active pixels.
-pub fn score_wetting(measured: &[Vec<f64>], truth: &[Vec<f64>], water: &[Vec<f64>], active: &[usize]) -> WettingScores {
-    let nf = measured.len().max(1) as f64;
+pub fn score_wetting(wet: &[Vec<f64>], dry: &[Vec<f64>], water: &[Vec<f64>], active: &[usize]) -> WettingScores {
+    let nf = wet.len().max(1) as f64;
     let np = active.len().max(1) as f64;
-    let mut excess_map = vec![0.0; active.len()];
+    let mut signal_map = vec![0.0; active.len()];
     let mut water_map = vec![0.0; active.len()];
-    let mut excess_series = Vec::with_capacity(measured.len());
-    let mut water_series = Vec::with_capacity(measured.len());
-    for ((m, t), w) in measured.iter().zip(truth).zip(water) {
-        let (mut e_sum, mut w_sum) = (0.0, 0.0);
+    let (mut signal_series, mut water_series) = (Vec::with_capacity(wet.len()), Vec::with_capacity(wet.len()));
+    let (mut sw, mut ww) = (0.0, 0.0);
+    for ((m, d), w) in wet.iter().zip(dry).zip(water) {
+        let (mut s_sum, mut w_sum) = (0.0, 0.0);
         for (j, &p) in active.iter().enumerate() {
-            let e = m[p] - t[p];
-            excess_map[j] += e / nf;
+            let s = m[p] - d[p];
+            signal_map[j] += s / nf;
             water_map[j] += w[p] / nf;
-            e_sum += e;
+            s_sum += s;
             w_sum += w[p];
+            sw += s * w[p];
+            ww += w[p] * w[p];
         }
-        excess_series.push(e_sum / np);
+        signal_series.push(s_sum / np);
         water_series.push(w_sum / np);
     }
-    let mut order: Vec<usize> = (0..active.len()).collect();
-    order.sort_by(|&i, &j| water_map[i].total_cmp(&water_map[j]));
-    let half = active.len() / 2;
-    let mean_of = |idx: &[usize]| idx.iter().map(|&i| excess_map[i]).sum::<f64>() / idx.len().max(1) as f64;
     WettingScores {
-        excess_contrast_eps_p: mean_of(&order[active.len() - half..]) - mean_of(&order[..half]),
         true_mean_water_fraction: water_map.iter().sum::<f64>() / np,
-        mean_excess_eps_p: excess_map.iter().sum::<f64>() / np,
-        excess_water_map_correlation: correlation(&excess_map, &water_map),
-        excess_water_series_correlation: correlation(&excess_series, &water_series),
+        signal_mean_eps_p: signal_map.iter().sum::<f64>() / np,
+        signal_map_correlation: correlation(&signal_map, &water_map),
+        signal_series_correlation: correlation(&signal_series, &water_series),
+        signal_per_water: sw / ww,
     }
+}
+
+/// The time-mean of images (n x n each).
+pub fn time_mean(images: &[Vec<f64>]) -> Vec<f64> {
+    let n = images.first().map_or(0, |v| v.len());
+    let mut out = vec![0.0; n];
+    for img in images {
+        for (o, v) in out.iter_mut().zip(img) {
+            *o += v / images.len() as f64;
+        }
+    }
+    out
 }
 
 #[cfg(test)]
@@ -121,22 +132,22 @@ mod tests {
     }
 
     #[test]
-    fn an_excess_where_the_water_is_correlates_and_one_elsewhere_does_not() {
+    fn a_signal_where_and_when_the_water_is_correlates_and_one_elsewhere_does_not() {
         // 6 pixels, 5 frames; water in pixels 0..3 rising over time.
         let active: Vec<usize> = (0..6).collect();
-        let truth: Vec<Vec<f64>> = (0..5).map(|_| vec![0.4; 6]).collect();
+        let dry: Vec<Vec<f64>> = (0..5).map(|f| (0..6).map(|p| 0.4 + 0.01 * ((f * 7 + p * 3) % 5) as f64).collect()).collect();
         let water: Vec<Vec<f64>> = (0..5).map(|f| (0..6).map(|p| if p < 3 { 0.01 * (f as f64 + 1.0) } else { 0.0 }).collect()).collect();
-        let follows: Vec<Vec<f64>> = truth.iter().zip(&water).map(|(t, w)| t.iter().zip(w).map(|(a, b)| a + 2.0 * b).collect()).collect();
-        let s = score_wetting(&follows, &truth, &water, &active);
+        let follows: Vec<Vec<f64>> = dry.iter().zip(&water).map(|(t, w)| t.iter().zip(w).map(|(a, b)| a + 2.0 * b).collect()).collect();
+        let s = score_wetting(&follows, &dry, &water, &active);
         assert!((s.true_mean_water_fraction - 0.015).abs() < 1e-12);
-        assert!((s.mean_excess_eps_p - 0.03).abs() < 1e-12);
-        assert!((s.excess_water_map_correlation - 1.0).abs() < 1e-9);
-        // wetter half: pixels 0..3 at a mean water 0.03 -> excess 0.06
-        assert!((s.excess_contrast_eps_p - 0.06).abs() < 1e-12);
-        assert!((s.excess_water_series_correlation - 1.0).abs() < 1e-9);
-        let elsewhere: Vec<Vec<f64>> = truth.iter().zip(&water).map(|(t, w)| (0..6).map(|p| t[p] + 2.0 * w[5 - p]).collect()).collect();
-        let s = score_wetting(&elsewhere, &truth, &water, &active);
-        assert!((s.excess_water_map_correlation + 1.0).abs() < 1e-9);
-        assert!((s.excess_contrast_eps_p + 0.06).abs() < 1e-12);
+        assert!((s.signal_mean_eps_p - 0.03).abs() < 1e-12);
+        assert!((s.signal_map_correlation - 1.0).abs() < 1e-9);
+        assert!((s.signal_series_correlation - 1.0).abs() < 1e-9);
+        assert!((s.signal_per_water - 2.0).abs() < 1e-12);
+        let elsewhere: Vec<Vec<f64>> = dry.iter().zip(&water).map(|(t, w)| (0..6).map(|p| t[p] + 2.0 * w[5 - p]).collect()).collect();
+        let s = score_wetting(&elsewhere, &dry, &water, &active);
+        assert!((s.signal_map_correlation + 1.0).abs() < 1e-9);
+        assert!(s.signal_per_water.abs() < 1e-12);
+        assert_eq!(time_mean(&water)[0], 0.03);
     }
 }
