@@ -3,6 +3,9 @@
 //! minus dry reading) is where and when the water is, the camera sees wet beads
 //! darker and DIA reads wet regions as more dilute; both off by default.
 
+mod common_gas;
+
+use common_gas::glass_header;
 use spoutlab::config::parse_case;
 use spoutlab::dem::particles::Particles;
 use spoutlab::instruments::ect::emulate::{FineGrid, Forward};
@@ -220,28 +223,10 @@ fn a_wet_bead_is_rendered_with_exp_minus_k_x_w_of_a_dry_beads_brightness() {
 }
 
 fn piv_case(darkening: f64) -> String {
-    format!(
-        r#"
-name = "wet_piv"
-seed = 5
-[domain]
-shape = "box"
-size_m = [0.087, 0.015, 0.3]
-[[species]]
-name = "glass"
-diameter_m = 3.0e-3
-density_kg_m3 = 2505.0
-[contact.pp]
-e_n = 0.97
-e_t = 0.33
-mu = 0.1
-k_n = 1.0e4
-[contact.pw]
-e_n = 0.97
-e_t = 0.33
-mu = 0.3
-k_n = 1.0e4
-[[placement]]
+    let walls = r#""x-", "x+", "y-", "y+", "z-", "z+""#;
+    format!("seed = 5\n{}", glass_header("wet_piv", [0.087, 0.015, 0.3], walls, 3e-3, 1e4, 0.3))
+        + &format!(
+            r#"[[placement]]
 species = "glass"
 count = 10
 method = "lattice"
@@ -254,7 +239,7 @@ pairs = 1
 write_frames = false
 wet_darkening = {darkening}
 "#
-    )
+        )
 }
 
 /// A bed of 3 mm beads 0.09 m deep filling the pseudo-2D box on a jittered

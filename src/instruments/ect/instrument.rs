@@ -15,8 +15,8 @@ use super::recon::Recon;
 use super::score::{score_plane, EctMetrics, PlaneMetrics, Totals};
 use super::sensitivity::load_or_compute;
 use super::sensor::Sensor;
-use super::series::{plot_map, write_image_csv, write_pixel_table, write_series, ImageGeometry};
-use super::wet::{score_wetting, time_mean, MoistureModel};
+use super::series::{mean_rms, plot_map, write_image_csv, write_pixel_table, write_series, ImageGeometry};
+use super::wet::{score_wetting, MoistureModel};
 use super::{caps, pixels::PixelGrid};
 use crate::config::case::Domain;
 use crate::config::Case;
@@ -251,7 +251,7 @@ impl EctEmulator {
             let scores = score_wetting(&an.eps, &dry, &water, idx);
             metrics.set_wetting(&scores);
             let signal: Vec<Vec<f64>> = an.eps.iter().zip(&dry).map(|(w, d)| w.iter().zip(d).map(|(a, b)| a - b).collect()).collect();
-            let (signal, water) = (time_mean(&signal), time_mean(&water));
+            let (signal, water) = (mean_rms(&signal).0, mean_rms(&water).0);
             let active = &setup.grid.active;
             let top = |v: &[f64]| v.iter().cloned().fold(1e-6, f64::max);
             plot_map(

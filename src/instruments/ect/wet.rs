@@ -99,18 +99,6 @@ pub fn score_wetting(wet: &[Vec<f64>], dry: &[Vec<f64>], water: &[Vec<f64>], act
     }
 }
 
-/// The time-mean of images (n x n each).
-pub fn time_mean(images: &[Vec<f64>]) -> Vec<f64> {
-    let n = images.first().map_or(0, |v| v.len());
-    let mut out = vec![0.0; n];
-    for img in images {
-        for (o, v) in out.iter_mut().zip(img) {
-            *o += v / images.len() as f64;
-        }
-    }
-    out
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -148,6 +136,6 @@ mod tests {
         let s = score_wetting(&elsewhere, &dry, &water, &active);
         assert!((s.signal_map_correlation + 1.0).abs() < 1e-9);
         assert!(s.signal_per_water.abs() < 1e-12);
-        assert_eq!(time_mean(&water)[0], 0.03);
+        assert_eq!(crate::instruments::ect::series::mean_rms(&water).0[0], 0.03);
     }
 }
