@@ -152,6 +152,7 @@ pub fn deen_k_t(k_n: f64, e_n: f64, e_t: f64) -> f64 {
 /// Per-contact memory: the tangential spring d_t [2.28] and the contact
 /// normal it was last expressed in (for the rotation H [2.29]-[2.31]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub struct History {
     pub spring: V3,
     pub normal: V3,
@@ -170,6 +171,7 @@ impl History {
 /// Result of one pair evaluation: force on `a`, and n x F_t whose product with
 /// a radius gives the torque on either partner [2.13].
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 pub struct PairForce {
     pub force: V3,
     pub n_cross_ft: V3,

@@ -28,6 +28,9 @@ use crate::dem::walls::Wall;
 use crate::error::NumericalError;
 use rayon::prelude::*;
 
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
 /// Results of the gather: worst wall overlap, wall contacts, wall contacts
 /// begun, per-wall force (when tracked), largest squared displacement since
 /// the last neighbour build (fused kick-drift only, m^2).
@@ -131,10 +134,10 @@ impl DemSystem {
         // The choice of damping is made once per evaluation: the dry loop
         // is the same code as without per-particle restitution.
         if c.wet.is_some() {
-            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf_wet(&c, lo, hi, pieces) };
+            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf::<WetE>(&c, lo, hi, pieces) };
             par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &combine)
         } else {
-            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf(&c, lo, hi, pieces) };
+            let leaf = |lo: usize, hi: usize, pieces: PairPieces| -> (Worst, u64) { pair_leaf::<Dry>(&c, lo, hi, pieces) };
             par_split(Some(&self.nl.start), 0, n, pieces, &leaf, &combine)
         }
     }
@@ -280,10 +283,109 @@ impl Damping for WetE {
     }
 }
 
-/// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`).
+/// Whether listed pair (i, j) needs the contact law: in contact at the last
+/// evaluation (`was_active`), overlapping, or apart by less than the two
+/// can close within half a step (the screen of `DemSystem::pair_forces`).
+#[inline(always)]
+fn pair_is_near(c: &PairIn, i: usize, a: &KinX, j: usize, was_active: bool) -> bool {
+    let b = &c.kx[j];
+    let d = b.x - a.x;
+    let rs = a.r + b.r;
+    let dist2 = d.norm_squared();
+    if dist2 >= rs * rs && !was_active {
+        // Apart and not in contact at the last evaluation: skip unless the
+        // two can close the gap within half a step.
+        let far = rs + c.reach;
+        if dist2 >= far * far {
+            return false;
+        }
+        let near = rs + (c.reach_of[i] + c.reach_of[j]);
+        if dist2 >= near * near {
+            return false;
+        }
+    }
+    true
+}
+
+/// The contact law on one listed pair (i, j) that passed the screen: writes
+/// its force `o`, history `h` and flag `act`; returns its overlap (m) when
+/// in contact. `started` counts a contact that begins.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_law<D: Damping>(
+    c: &PairIn,
+    i: usize,
+    (a, am): (&KinX, &KinM),
+    j: usize,
+    h: &mut History,
+    o: &mut PairForce,
+    act: &mut u8,
+    started: &mut u64,
+) -> Option<f64> {
+    let (b, bm) = (&c.kx[j], &c.km[j]);
+    let d = b.x - a.x;
+    let rs = a.r + b.r;
+    let dist = d.norm_squared().sqrt();
+    let nrm = d / dist;
+    let delta = rs - dist;
+    let pm = D::pair(c, i, j, am.m, bm.m);
+    let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
+    let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
+    let was_active = *act != 0;
+    let Some(pf) = contact_force(&c.pp, &Contact { n: nrm, delta, v_ab, v_drift, active: was_active }, &pm, h, c.dt) else {
+        // Touch memory only when the pair was in contact.
+        if was_active {
+            *o = PairForce::default();
+        }
+        *act = 0;
+        return None;
+    };
+    *act = 1;
+    *started += (!was_active) as u64;
+    *o = pf;
+    Some(delta)
+}
+
+/// A row's running largest overlap: monodisperse systems track the largest
+/// overlap and divide once, others the largest delta / (2 min(r_a, r_b)).
+struct RowWorst {
+    delta: f64,
+    j: u32,
+}
+
+impl RowWorst {
+    const NONE: RowWorst = RowWorst { delta: f64::NEG_INFINITY, j: u32::MAX };
+
+    /// Count the contact of i with j at overlap `delta` (m).
+    #[inline(always)]
+    fn add(&mut self, c: &PairIn, worst: &mut Worst, i: usize, j: u32, delta: f64) {
+        if c.mono.is_some() {
+            if delta > self.delta {
+                self.delta = delta;
+                self.j = j;
+            }
+        } else {
+            let ratio = delta / (2.0 * c.kx[i].r.min(c.kx[j as usize].r));
+            if ratio > worst.value {
+                *worst = Worst { value: ratio, a: i as u32, b: j };
+            }
+        }
+    }
+
+    /// Fold the monodisperse row maximum into `worst`.
+    #[inline(always)]
+    fn finish(self, c: &PairIn, worst: &mut Worst, i: usize) {
+        if let (Some(m), true) = (c.mono, self.j != u32::MAX) {
+            *worst = worst.max(Worst { value: self.delta / m.d, a: i as u32, b: self.j });
+        }
+    }
+}
+
+/// The pair loop on rows `lo..hi` (see `DemSystem::pair_forces`), one pair
+/// at a time.
 #[inline(always)]
 fn pair_leaf_body<D: Damping>(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
-    let PairIn { kx, km, partner, start, pp, g, mono, dt, reach, reach_of, .. } = *c;
+    let PairIn { kx, km, partner, start, g, .. } = *c;
     let base = start[lo] as usize;
     let mut worst = Worst::NONE;
     let mut started = 0u64;
@@ -294,81 +396,34 @@ fn pair_leaf_body<D: Damping>(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pa
         let (a, am) = (&kx[i], &km[i]);
         let mut fs = g * am.m;
         let mut nct = V3::zeros();
-        // Monodisperse: track the largest overlap, divide once.
-        let mut worst_delta = f64::NEG_INFINITY;
-        let mut worst_j = u32::MAX;
+        let mut row_worst = RowWorst::NONE;
         for k in 0..row.len() {
-            let j = row[k];
-            let (h, o) = (&mut hist[k], &mut out[k]);
-            let b = &kx[j as usize];
-            let d = b.x - a.x;
-            let rs = a.r + b.r;
-            let dist2 = d.norm_squared();
-            if dist2 >= rs * rs && act[k] == 0 {
-                // Apart and not in contact at the last evaluation: skip
-                // unless the two can close the gap within half a step.
-                let far = rs + reach;
-                if dist2 >= far * far {
-                    continue;
-                }
-                let near = rs + (reach_of[i] + reach_of[j as usize]);
-                if dist2 >= near * near {
-                    continue;
-                }
-            }
-            let bm = &km[j as usize];
-            let dist = dist2.sqrt();
-            let nrm = d / dist;
-            let delta = rs - dist;
-            let pm = D::pair(c, i, j as usize, am.m, bm.m);
-            let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
-            let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
-            let was_active = act[k] != 0;
-            let Some(pf) = contact_force(&pp, &Contact { n: nrm, delta, v_ab, v_drift, active: was_active }, &pm, h, dt) else {
-                // Touch memory only when the pair was in contact.
-                if act[k] != 0 {
-                    *o = PairForce::default();
-                }
-                act[k] = 0;
+            let j = row[k] as usize;
+            if !pair_is_near(c, i, a, j, act[k] != 0) {
                 continue;
-            };
-            act[k] = 1;
-            started += (!was_active) as u64;
-            *o = pf;
-            fs += pf.force;
-            nct += pf.n_cross_ft;
-            if mono.is_some() {
-                if delta > worst_delta {
-                    worst_delta = delta;
-                    worst_j = j;
-                }
-            } else {
-                let ratio = delta / (2.0 * a.r.min(b.r));
-                if ratio > worst.value {
-                    worst = Worst { value: ratio, a: i as u32, b: j };
-                }
+            }
+            if let Some(delta) = pair_law::<D>(c, i, (a, am), j, &mut hist[k], &mut out[k], &mut act[k], &mut started) {
+                fs += out[k].force;
+                nct += out[k].n_cross_ft;
+                row_worst.add(c, &mut worst, i, row[k], delta);
             }
         }
-        if let Some(c) = mono {
-            if worst_j != u32::MAX {
-                worst = worst.max(Worst { value: worst_delta / c.d, a: i as u32, b: worst_j });
-            }
-        }
+        row_worst.finish(c, &mut worst, i);
         own[i - lo] = Own { f: fs, nct };
     }
     (worst, started)
 }
 
-crate::simd_multiversion!(
-    /// [`pair_leaf_body`], compiled for AVX2 where available (wider registers,
-    /// three-operand instructions; the same arithmetic and bits).
-    fn pair_leaf(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body::<Dry>
-);
-
-crate::simd_multiversion!(
-    /// The pair loop with per-particle restitution.
-    fn pair_leaf_wet(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) => pair_leaf_body::<WetE>
-);
+/// The pair loop on rows `lo..hi`: four contacts per evaluation on AVX2
+/// lanes where [`crate::simd::enabled`], else one pair at a time; the same
+/// bits either way.
+fn pair_leaf<D: Damping>(c: &PairIn, lo: usize, hi: usize, pieces: PairPieces) -> (Worst, u64) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(t) = crate::simd::Avx2::get() {
+        return t.call(lanes::Leaf::<D>::new(c, lo, hi, pieces));
+    }
+    pair_leaf_body::<D>(c, lo, hi, pieces)
+}
 
 /// Pieces of the per-particle arrays one gather task owns: force, torque,
 /// wall histories, position, velocity, angular velocity.

@@ -2,6 +2,8 @@
 //! and integration (`docs/model.md`, sections Particle motion and Contacts).
 
 pub mod contact;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod contact_lanes;
 pub mod damping;
 pub mod forces;
 pub mod neighbor;

@@ -8,6 +8,7 @@ use crate::V3;
 
 /// What every listed pair reads of a partner: position x (m), radius r (m).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 pub(crate) struct KinX {
     pub x: V3,
     pub r: f64,
@@ -17,6 +18,7 @@ pub(crate) struct KinX {
 /// v and r w (m/s), and the half kicks of the last force dv = dt/2 F/m and
 /// dwr = r dt/2 T/I (m/s).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 pub(crate) struct KinM {
     pub m: f64,
     pub v: V3,

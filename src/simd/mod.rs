@@ -26,7 +26,11 @@
 use std::sync::atomic::{AtomicU8, Ordering};
 
 #[cfg(target_arch = "x86_64")]
+mod f64x4;
+#[cfg(target_arch = "x86_64")]
 mod x86;
+#[cfg(target_arch = "x86_64")]
+pub use f64x4::{each4, Row6};
 #[cfg(target_arch = "x86_64")]
 pub use x86::{F32x4, F32x8, F64x4, I32x8};
 
