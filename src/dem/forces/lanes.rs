@@ -3,10 +3,12 @@
 //! [`CHUNK`] listed pairs (a longer row alone takes the scalar loop):
 //!
 //! 1. screen the block's pairs ([`super::pair_is_near`]) into a candidate
-//!    list, in row order;
-//! 2. evaluate the candidates four at a time; a lane outside the common
-//!    case goes through the scalar law [`super::pair_law`] from its
-//!    unchanged history;
+//!    list, in row order; a candidate that was not in contact at the last
+//!    evaluation (a contact beginning, or a near miss) takes the scalar
+//!    law [`super::pair_law`] at once;
+//! 2. evaluate the candidates in contact four at a time; a lane outside
+//!    the common case goes through the scalar law from its unchanged
+//!    history;
 //! 3. add the contacts' forces to the row's sum in row order, as the scalar
 //!    loop does, so the sum has the same bits.
 
@@ -55,6 +57,8 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
     // Candidates of a block: row i and pair index p (from `base`).
     let mut cand = [(0usize, 0usize); CHUNK];
     let mut deltas = [0.0f64; CHUNK];
+    // Candidates in contact at the last evaluation (their places in `cand`).
+    let mut lane = [0usize; CHUNK];
     let mut i0 = lo;
     while i0 < hi {
         // A block of whole rows with at most CHUNK listed pairs; a longer
@@ -71,26 +75,32 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
             i0 += 1;
             continue;
         }
-        // 1. Screen.
-        let mut n = 0;
+        // 1. Screen; a pair not in contact at the last evaluation cannot be
+        // in the common case, so it takes the scalar law at once.
+        let (mut n, mut m) = (0, 0);
         for i in i0..i1 {
             for p in start[i] as usize - base..start[i + 1] as usize - base {
-                if pair_is_near(c, i, &kx[i], partner[base + p] as usize, act[p] != 0) {
-                    cand[n] = (i, p);
-                    n += 1;
+                let j = partner[base + p] as usize;
+                if !pair_is_near(c, i, &kx[i], j, act[p] != 0) {
+                    continue;
                 }
+                cand[n] = (i, p);
+                if act[p] != 0 {
+                    lane[m] = n;
+                    m += 1;
+                } else if let Some(delta) = pair_law::<D>(c, i, (&kx[i], &km[i]), j, &mut hist[p], &mut out[p], &mut act[p], &mut started) {
+                    deltas[n] = delta;
+                }
+                n += 1;
             }
         }
-        // 2. Evaluate four at a time.
-        for q in (0..n).step_by(4) {
-            let lanes = (n - q).min(4);
+        // 2. The pairs in contact, four at a time.
+        for q in (0..m).step_by(4) {
+            let lanes = (m - q).min(4);
             // Missing lanes repeat the first pair; their results are dropped.
-            let ip = each4(|l| cand[q + if l < lanes { l } else { 0 }]);
+            let at = each4(|l| lane[q + if l < lanes { l } else { 0 }]);
+            let ip = each4(|l| cand[at[l]]);
             let js = each4(|l| partner[base + ip[l].1] as usize);
-            let mut active = 0;
-            for l in 0..lanes {
-                active |= ((act[ip[l].1] != 0) as u32) << l;
-            }
             let four = Four {
                 a: each4(|l| &kx[ip[l].0]),
                 am: each4(|l| &km[ip[l].0]),
@@ -98,7 +108,7 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
                 bm: each4(|l| &km[js[l]]),
                 hist: each4(|l| &hist[ip[l].1]),
                 pm: each4(|l| D::pair(c, ip[l].0, js[l], km[ip[l].0].m, km[js[l]].m)),
-                active,
+                active: (1 << lanes) - 1,
             };
             let r = steady_four(t, &pp, dt, &four);
             let delta = r.delta.to_array();
@@ -107,9 +117,9 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
                 if r.done >> l & 1 == 1 {
                     store_history(r.hist[l], &mut hist[p]);
                     store_force(r.out[l], &mut out[p]);
-                    (act[p], deltas[q + l]) = (1, delta[l]);
+                    deltas[at[l]] = delta[l];
                 } else if let Some(delta) = pair_law::<D>(c, i, (&kx[i], &km[i]), js[l], &mut hist[p], &mut out[p], &mut act[p], &mut started) {
-                    deltas[q + l] = delta;
+                    deltas[at[l]] = delta;
                 }
             }
         }
