@@ -283,31 +283,47 @@ impl Damping for WetE {
     }
 }
 
-/// Whether listed pair (i, j) needs the contact law: in contact at the last
-/// evaluation (`was_active`), overlapping, or apart by less than the two
-/// can close within half a step (the screen of `DemSystem::pair_forces`).
+/// Separation of a listed pair (i, j): d = x_j - x_i (m), |d|^2 (m^2) and
+/// the radius sum r_i + r_j (m).
+#[derive(Clone, Copy)]
+struct Gap {
+    d: V3,
+    dist2: f64,
+    rs: f64,
+}
+
 #[inline(always)]
-fn pair_is_near(c: &PairIn, i: usize, a: &KinX, j: usize, was_active: bool) -> bool {
+fn gap(c: &PairIn, a: &KinX, j: usize) -> Gap {
     let b = &c.kx[j];
     let d = b.x - a.x;
-    let rs = a.r + b.r;
-    let dist2 = d.norm_squared();
+    Gap { d, dist2: d.norm_squared(), rs: a.r + b.r }
+}
+
+/// The separation of listed pair (i, j) when it needs the contact law: in
+/// contact at the last evaluation (`was_active`), overlapping, or apart by
+/// less than the two can close within half a step (the screen of
+/// `DemSystem::pair_forces`); else None.
+#[inline(always)]
+fn pair_is_near(c: &PairIn, i: usize, a: &KinX, j: usize, was_active: bool) -> Option<Gap> {
+    let g = gap(c, a, j);
+    let Gap { dist2, rs, .. } = g;
     if dist2 >= rs * rs && !was_active {
         // Apart and not in contact at the last evaluation: skip unless the
         // two can close the gap within half a step.
         let far = rs + c.reach;
         if dist2 >= far * far {
-            return false;
+            return None;
         }
         let near = rs + (c.reach_of[i] + c.reach_of[j]);
         if dist2 >= near * near {
-            return false;
+            return None;
         }
     }
-    true
+    Some(g)
 }
 
-/// The contact law on one listed pair (i, j) that passed the screen: writes
+/// The contact law on one listed pair (i, j) that passed the screen with
+/// separation `g` ([`pair_is_near`]): writes
 /// its force `o`, history `h` and flag `act`; returns its overlap (m) when
 /// in contact. `started` counts a contact that begins.
 #[inline(always)]
@@ -315,19 +331,17 @@ fn pair_is_near(c: &PairIn, i: usize, a: &KinX, j: usize, was_active: bool) -> b
 fn pair_law<D: Damping>(
     c: &PairIn,
     i: usize,
-    (a, am): (&KinX, &KinM),
-    j: usize,
+    am: &KinM,
+    (j, g): (usize, Gap),
     h: &mut History,
     o: &mut PairForce,
     act: &mut u8,
     started: &mut u64,
 ) -> Option<f64> {
-    let (b, bm) = (&c.kx[j], &c.km[j]);
-    let d = b.x - a.x;
-    let rs = a.r + b.r;
-    let dist = d.norm_squared().sqrt();
-    let nrm = d / dist;
-    let delta = rs - dist;
+    let bm = &c.km[j];
+    let dist = g.dist2.sqrt();
+    let nrm = g.d / dist;
+    let delta = g.rs - dist;
     let pm = D::pair(c, i, j, am.m, bm.m);
     let v_drift = (am.v - bm.v) + (am.wr + bm.wr).cross(&nrm);
     let v_ab = v_drift + (am.dv - bm.dv) + (am.dwr + bm.dwr).cross(&nrm);
@@ -399,10 +413,10 @@ fn pair_leaf_body<D: Damping>(c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pa
         let mut row_worst = RowWorst::NONE;
         for k in 0..row.len() {
             let j = row[k] as usize;
-            if !pair_is_near(c, i, a, j, act[k] != 0) {
+            let Some(g) = pair_is_near(c, i, a, j, act[k] != 0) else {
                 continue;
-            }
-            if let Some(delta) = pair_law::<D>(c, i, (a, am), j, &mut hist[k], &mut out[k], &mut act[k], &mut started) {
+            };
+            if let Some(delta) = pair_law::<D>(c, i, am, (j, g), &mut hist[k], &mut out[k], &mut act[k], &mut started) {
                 fs += out[k].force;
                 nct += out[k].n_cross_ft;
                 row_worst.add(c, &mut worst, i, row[k], delta);

@@ -12,7 +12,7 @@
 //! 3. add the contacts' forces to the row's sum in row order, as the scalar
 //!    loop does, so the sum has the same bits.
 
-use super::{pair_is_near, pair_law, Damping, PairIn, PairPieces, RowWorst};
+use super::{gap, pair_is_near, pair_law, Damping, PairIn, PairPieces, RowWorst};
 use crate::dem::contact_lanes::{steady_four, store_force, store_history, Four};
 use crate::dem::packed::Own;
 use crate::dem::rows::Worst;
@@ -81,14 +81,14 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
         for i in i0..i1 {
             for p in start[i] as usize - base..start[i + 1] as usize - base {
                 let j = partner[base + p] as usize;
-                if !pair_is_near(c, i, &kx[i], j, act[p] != 0) {
+                let Some(g) = pair_is_near(c, i, &kx[i], j, act[p] != 0) else {
                     continue;
-                }
+                };
                 cand[n] = (i, p);
                 if act[p] != 0 {
                     lane[m] = n;
                     m += 1;
-                } else if let Some(delta) = pair_law::<D>(c, i, (&kx[i], &km[i]), j, &mut hist[p], &mut out[p], &mut act[p], &mut started) {
+                } else if let Some(delta) = pair_law::<D>(c, i, &km[i], (j, g), &mut hist[p], &mut out[p], &mut act[p], &mut started) {
                     deltas[n] = delta;
                 }
                 n += 1;
@@ -118,7 +118,7 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
                     store_history(r.hist[l], &mut hist[p]);
                     store_force(r.out[l], &mut out[p]);
                     deltas[at[l]] = delta[l];
-                } else if let Some(delta) = pair_law::<D>(c, i, (&kx[i], &km[i]), js[l], &mut hist[p], &mut out[p], &mut act[p], &mut started) {
+                } else if let Some(delta) = pair_law::<D>(c, i, &km[i], (js[l], gap(c, &kx[i], js[l])), &mut hist[p], &mut out[p], &mut act[p], &mut started) {
                     deltas[at[l]] = delta;
                 }
             }
