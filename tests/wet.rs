@@ -615,3 +615,55 @@ fn stages_split_the_series(r: &serde_json::Value) {
         assert!(s["pressure_samples"].as_u64().unwrap() > 0 && f(s, "pressure_drop_mean_pa") > 0.0, "{s}");
     }
 }
+
+/// The growth guard through the binary: a dense small bed sprayed with
+/// large droplets (1.5 mm on 3 mm beads) and volume growth stops with exit
+/// status 1 and the neighbour-list diagnosis, before any output is written
+/// as finished (no report.json).
+#[test]
+fn the_binary_stops_with_exit_1_when_a_particle_outgrows_the_list() {
+    let d = std::env::temp_dir().join(format!("spoutlab-wet-grow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let walls = r#""x-", "x+", "y-", "y+", "z-", "z+""#;
+    // 600 beads filling a short box, so that the list's cells are no wider
+    // than the bed needs; a slow spout, and the overlap guard widened, so
+    // that the growth (not the impacts) is what stops the run.
+    let case = format!("seed = 5\n{}", glass_header("wet_grow", [0.045, 0.012, 0.08], walls, 3e-3, 1e4, 0.1))
+        + r#"[[placement]]
+species = "glass"
+count = 600
+method = "lattice"
+region_max_m = [0.045, 0.012, 0.06]
+[time]
+dt_coll_s = 1.0e-5
+end_s = 0.03
+[guard]
+max_overlap_over_d = 0.3
+[gas]
+cells = [9, 2, 16]
+dt_flow_s = 1.0e-4
+background_velocity_m_s = 1.0
+[[gas.inlet]]
+name = "spout"
+min_m = [0.0175, 0.0]
+max_m = [0.0275, 0.012]
+velocity_m_s = 4.0
+[wet]
+volume_growth = true
+[wet.droplets]
+inlet = "spout"
+rate_per_s = 2.0e5
+diameter_m = 1.5e-3
+"#;
+    let file = d.join("wet_grow.toml");
+    std::fs::write(&file, case).unwrap();
+    let out = d.join("out");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("run").arg(&file).arg("--out").arg(&out).args(["--threads", "1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("has grown by its water") && err.contains("neighbour list covers") && err.contains("skin_over_d"), "{err}");
+    assert!(!err.contains("panicked") && !err.contains("NaN"), "{err}");
+    assert!(!out.join("report.json").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}

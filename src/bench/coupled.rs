@@ -7,6 +7,7 @@ use crate::config::load_case;
 use crate::dem;
 use crate::error::InputError;
 use crate::runtime::clock::process_cpu_s;
+use crate::sim::state::{load_state, save_state};
 use crate::sim::Flow;
 use anyhow::Result;
 use serde::Serialize;
@@ -43,16 +44,33 @@ pub struct CoupledRow {
     pub pressure_iterations_mean: f64,
 }
 
-/// Run `warmup` then `steps` flow steps of the case on `threads` workers.
-pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize) -> Result<CoupledRow> {
+/// Where the timed bed comes from and where its state goes: `from` a saved
+/// particle state (instead of the case's placement), `save` the state after
+/// the warm-up.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BenchState<'a> {
+    pub from: Option<&'a Path>,
+    pub save: Option<&'a Path>,
+}
+
+/// Run `warmup` then `steps` flow steps of the case on `threads` workers,
+/// the particles placed by the case or loaded from `state.from` (before the
+/// gas is built, so that its porosity is the loaded bed's).
+pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: usize, state: BenchState) -> Result<CoupledRow> {
     let case = load_case(path, set)?;
     let g = case.gas.as_ref().ok_or_else(|| InputError::new(path, "gas", "the case has no [gas] section (bench --coupled needs one)"))?;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     pool.install(|| {
         let mut sim = dem::build(path, &case)?;
+        if let Some(f) = state.from {
+            load_state(f, &mut sim)?;
+        }
         let mut flow = Flow::build(path, &case, g, &sim)?;
         for _ in 0..warmup {
             flow.flow_step(&mut sim)?;
+        }
+        if let Some(s) = state.save {
+            save_state(s, &sim)?;
         }
         let (times0, it0, steps0) = (flow.times, flow.report.pressure_iterations_mean * flow.report.flow_steps as f64, flow.report.flow_steps);
         let rebuild0 = sim.stats.rebuild_s;
@@ -99,10 +117,10 @@ pub fn bench_one(path: &Path, set: &[String], steps: u64, warmup: u64, threads: 
 
 /// The command: one row per thread count, printed and optionally written
 /// as JSON.
-pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>) -> Result<()> {
+pub fn bench_cli(path: &Path, set: &[String], steps: u64, warmup: u64, threads: &[usize], out: Option<&Path>, state: BenchState) -> Result<()> {
     let mut rows = Vec::new();
     for &t in threads {
-        let r = bench_one(path, set, steps, warmup, t)?;
+        let r = bench_one(path, set, steps, warmup, t, state)?;
         println!(
             "{} thread(s): {} particles, {} cells, {} flow steps x {} sub-steps ({:.3} s simulated) in {:.2} s wall, {:.2} s CPU: {:.3} simulated s per wall minute, {:.3e} particle-steps/s",
             r.threads, r.particles, r.cells, r.flow_steps, r.substeps, r.simulated_s, r.wall_s, r.cpu_s, r.simulated_s_per_wall_min, r.particle_steps_per_s

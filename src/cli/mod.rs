@@ -85,11 +85,12 @@ enum Command {
         /// Write the results as JSON here.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Start from a state saved with --save-state (e.g. a settled bed).
-        #[arg(long)]
+        /// Start from a state saved with --save-state (e.g. a settled bed);
+        /// also for --coupled (the gas starts from its initial field over it).
+        #[arg(long, conflicts_with = "gas_solvers")]
         from_state: Option<PathBuf>,
-        /// Save the state after the warm-up steps.
-        #[arg(long)]
+        /// Save the particle state after the warm-up steps (also --coupled).
+        #[arg(long, conflicts_with = "gas_solvers")]
         save_state: Option<PathBuf>,
         /// Instead of the DEM, time the gas phase alone with each pressure
         /// solver (--steps flow steps on the case's grid).
@@ -261,8 +262,9 @@ fn dispatch(cmd: Command) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Bench { case, steps, threads, gas_solvers: true, set, .. } => crate::bench::gas::solvers(&case, &set, steps, &threads),
-        Command::Bench { case, steps, warmup, threads, out, coupled: true, set, .. } => {
-            crate::bench::coupled::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref())
+        Command::Bench { case, steps, warmup, threads, out, coupled: true, from_state, save_state, set, .. } => {
+            let state = crate::bench::coupled::BenchState { from: from_state.as_deref(), save: save_state.as_deref() };
+            crate::bench::coupled::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), state)
         }
         Command::Bench { case, steps, warmup, threads, out, from_state, save_state, set, .. } => {
             crate::bench::dem::bench_cli(&case, &set, steps, warmup, &threads, out.as_deref(), from_state.as_deref(), save_state.as_deref())

@@ -8,6 +8,9 @@ use crate::dem::contact::{History, PairForce, V3};
 use crate::dem::rows::par_rows1;
 use rayon::prelude::*;
 
+/// Rows per block of the list search (one partner buffer each).
+const BUILD_ROWS: usize = 512;
+
 #[derive(Debug, Default)]
 pub struct NeighborList {
     /// Row offsets, len n + 1: pairs of particle i are `start[i]..start[i+1]`.
@@ -36,6 +39,8 @@ pub struct NeighborList {
     grid: CellGrid,
     // Scratch kept between builds.
     count: Vec<u32>,
+    /// Partners found by each block of `BUILD_ROWS` rows (kept between builds).
+    block_partners: Vec<Vec<u32>>,
     old_start: Vec<u32>,
     old_partner: Vec<u32>,
     old_hist: Vec<History>,
@@ -49,6 +54,10 @@ struct CellGrid {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     items: Vec<u32>,
+    /// (x, y, z, r) of `items[k]` at the last binning, m.
+    packed: Vec<[f64; 4]>,
+    /// Scratch: the next free slot of each cell while binning.
+    fill: Vec<u32>,
 }
 
 impl CellGrid {
@@ -78,12 +87,15 @@ impl CellGrid {
         (c[2] * self.n[1] + c[1]) * self.n[0] + c[0]
     }
 
-    fn bin(&mut self, pos: &[V3]) {
+    /// Bin the particles: `items` lists them cell by cell (ascending index
+    /// within a cell), `packed` holds each listed particle's position and
+    /// radius in the same order, so that a search reads contiguous memory.
+    fn bin(&mut self, pos: &[V3], radius: &[f64]) {
         let n = pos.len();
-        self.cell_of.resize(n, 0);
-        let this = &*self;
-        let cells: Vec<u32> = pos.par_iter().map(|x| this.index(this.coord(x)) as u32).collect();
-        self.cell_of.copy_from_slice(&cells);
+        let mut cells = std::mem::take(&mut self.cell_of);
+        cells.resize(n, 0);
+        cells.par_iter_mut().zip(pos.par_iter()).for_each(|(c, x)| *c = self.index(self.coord(x)) as u32);
+        self.cell_of = cells;
         let ncell = self.cell_start.len() - 1;
         self.cell_start.iter_mut().for_each(|c| *c = 0);
         for &c in &self.cell_of {
@@ -93,11 +105,35 @@ impl CellGrid {
             self.cell_start[k + 1] += self.cell_start[k];
         }
         self.items.resize(n, 0);
-        let mut fill = self.cell_start[..ncell].to_vec();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start[..ncell]);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut fill[c as usize];
+            let slot = &mut self.fill[c as usize];
             self.items[*slot as usize] = i as u32;
             *slot += 1;
+        }
+        self.packed.resize(n, [0.0; 4]);
+        let items = &self.items;
+        self.packed.par_iter_mut().zip(items.par_iter()).for_each(|(q, &j)| {
+            let x = pos[j as usize];
+            *q = [x.x, x.y, x.z, radius[j as usize]];
+        });
+    }
+
+    /// Call `f(k)` for every slot `k` of `items` / `packed` in the 27 cells
+    /// around `x`, in the order of [`Self::for_near`].
+    #[inline]
+    fn for_near_slots(&self, x: &V3, mut f: impl FnMut(usize)) {
+        let c = self.coord(x);
+        let lo = |k: usize| c[k].saturating_sub(1);
+        let hi = |k: usize| (c[k] + 1).min(self.n[k] - 1);
+        for cz in lo(2)..=hi(2) {
+            for cy in lo(1)..=hi(1) {
+                let row = (cz * self.n[1] + cy) * self.n[0];
+                let s = self.cell_start[row + lo(0)] as usize;
+                let e = self.cell_start[row + hi(0) + 1] as usize;
+                (s..e).for_each(&mut f);
+            }
         }
     }
 
@@ -158,28 +194,49 @@ impl NeighborList {
         self.builds == 0 || max_disp_sq > 0.25 * self.skin * self.skin
     }
 
+    /// One search over the binned particles: for every particle i, the
+    /// partners j > i closer than r_i + r_j + skin, ascending, into
+    /// `block_partners` (one buffer per block of [`BUILD_ROWS`] rows, so the
+    /// rows come out in order whatever the thread count) and their number
+    /// into `count`.
+    fn find_partners(&mut self, pos: &[V3], radius: &[f64]) {
+        let n = pos.len();
+        let grid = &self.grid;
+        let skin = self.skin;
+        self.count.resize(n, 0);
+        let blocks = n.div_ceil(BUILD_ROWS);
+        self.block_partners.resize_with(blocks, Vec::new);
+        self.block_partners.truncate(blocks);
+        self.count.par_chunks_mut(BUILD_ROWS).zip(self.block_partners.par_iter_mut()).enumerate().for_each(|(b, (counts, row_buf))| {
+            row_buf.clear();
+            for (k, c) in counts.iter_mut().enumerate() {
+                let i = b * BUILD_ROWS + k;
+                let (xi, ri) = (pos[i], radius[i]);
+                let first = row_buf.len();
+                grid.for_near_slots(&xi, |slot| {
+                    let j = grid.items[slot];
+                    if j as usize > i {
+                        let q = &grid.packed[slot];
+                        let (dx, dy, dz) = (q[0] - xi.x, q[1] - xi.y, q[2] - xi.z);
+                        // The sum in the order (r_i + r_j) + skin.
+                        let c = ri + q[3] + skin;
+                        if dx * dx + dy * dy + dz * dz < c * c {
+                            row_buf.push(j);
+                        }
+                    }
+                });
+                row_buf[first..].sort_unstable();
+                *c = (row_buf.len() - first) as u32;
+            }
+        });
+    }
+
     /// Rebuild the list for `pos`/`radius`, carrying contact histories of
     /// pairs that stay listed.
     pub fn build(&mut self, pos: &[V3], radius: &[f64]) {
         let n = pos.len();
-        self.grid.bin(pos);
-        let grid = &self.grid;
-        let skin = self.skin;
-        let within = |i: usize, j: usize| {
-            let c = radius[i] + radius[j] + skin;
-            (pos[j] - pos[i]).norm_squared() < c * c
-        };
-        // Pass 1: count partners j > i.
-        self.count.resize(n, 0);
-        self.count.par_iter_mut().enumerate().for_each(|(i, c)| {
-            let mut k = 0u32;
-            grid.for_near(&pos[i], |j| {
-                if j as usize > i && within(i, j as usize) {
-                    k += 1;
-                }
-            });
-            *c = k;
-        });
+        self.grid.bin(pos, radius);
+        self.find_partners(pos, radius);
         // Keep the old rows for the history merge.
         std::mem::swap(&mut self.start, &mut self.old_start);
         std::mem::swap(&mut self.partner, &mut self.old_partner);
@@ -193,19 +250,11 @@ impl NeighborList {
             self.start.push(acc);
         }
         let npairs = acc as usize;
-        // Pass 2: fill and sort each row.
         self.partner.clear();
-        self.partner.resize(npairs, 0);
-        par_rows1(&self.start, 0, n, &mut self.partner, &|i, row: &mut [u32]| {
-            let mut k = 0;
-            grid.for_near(&pos[i], |j| {
-                if j as usize > i && within(i, j as usize) {
-                    row[k] = j;
-                    k += 1;
-                }
-            });
-            row.sort_unstable();
-        });
+        self.partner.reserve(npairs);
+        for block in &self.block_partners {
+            self.partner.extend_from_slice(block);
+        }
         // Carry histories: merge old and new rows (both ascending).
         self.hist.clear();
         self.hist.resize(npairs, History::default());
@@ -256,5 +305,104 @@ impl NeighborList {
         self.pos_at_build.clear();
         self.pos_at_build.extend_from_slice(pos);
         self.builds += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    /// A seeded polydisperse cloud (radii 0.7-1.6 mm) in a 40 x 30 x 50 mm
+    /// box, dense enough that each particle has a few partners; more
+    /// particles than one search block, so several blocks fill the list.
+    fn cloud(n: usize, seed: u64) -> (Vec<V3>, Vec<f64>) {
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+        let pos = (0..n).map(|_| V3::new(rng.random_range(0.0..0.04), rng.random_range(0.0..0.03), rng.random_range(0.0..0.05))).collect();
+        let radius = (0..n).map(|_| rng.random_range(0.7e-3..1.6e-3)).collect();
+        (pos, radius)
+    }
+
+    fn list(pos: &[V3], radius: &[f64], skin: f64, threads: usize) -> NeighborList {
+        let d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
+        let mut nl = NeighborList::new(V3::zeros(), V3::new(0.04, 0.03, 0.05), d_max, skin, pos.len());
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| nl.build(pos, radius));
+        nl
+    }
+
+    #[test]
+    fn the_list_holds_exactly_the_pairs_within_the_cutoff_for_any_thread_count() {
+        let n = 3000;
+        let (pos, radius) = cloud(n, 11);
+        let skin = 0.37e-3;
+        let nl = list(&pos, &radius, skin, 1);
+        // Brute force over all pairs i < j.
+        let mut want = vec![Vec::new(); n];
+        for i in 0..n {
+            for j in i + 1..n {
+                let c = radius[i] + radius[j] + skin;
+                if (pos[j] - pos[i]).norm_squared() < c * c {
+                    want[i].push(j as u32);
+                }
+            }
+        }
+        assert!(nl.pairs() > n, "too sparse to test: {} pairs", nl.pairs());
+        for (i, w) in want.iter().enumerate() {
+            assert_eq!(&nl.partner[nl.start[i] as usize..nl.start[i + 1] as usize], &w[..], "row {i}");
+        }
+        // The reverse index lists every pair once, under its partner.
+        let mut seen = vec![0u8; nl.pairs()];
+        for j in 0..n {
+            for &p in &nl.rev_pair[nl.rev_start[j] as usize..nl.rev_start[j + 1] as usize] {
+                assert_eq!(nl.partner[p as usize] as usize, j);
+                seen[p as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1));
+        for threads in [2, 3] {
+            let other = list(&pos, &radius, skin, threads);
+            assert_eq!((&other.start, &other.partner, &other.rev_pair), (&nl.start, &nl.partner, &nl.rev_pair), "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn a_rebuild_carries_the_histories_of_the_pairs_that_stay() {
+        let n = 1300;
+        let (mut pos, radius) = cloud(n, 12);
+        let d_max = 2.0 * radius.iter().cloned().fold(0.0, f64::max);
+        let mut nl = NeighborList::new(V3::zeros(), V3::new(0.04, 0.03, 0.05), d_max, 0.3e-3, n);
+        nl.build(&pos, &radius);
+        // Tag every pair's history with its (i, j).
+        let tag = |i: usize, j: u32| History { spring: V3::new(i as f64, j as f64, 1.0), normal: V3::new(0.0, 0.0, 1.0) };
+        for i in 0..n {
+            for p in nl.start[i] as usize..nl.start[i + 1] as usize {
+                nl.hist[p] = tag(i, nl.partner[p]);
+            }
+        }
+        let old: std::collections::HashSet<(usize, u32)> =
+            (0..n).flat_map(|i| nl.partner[nl.start[i] as usize..nl.start[i + 1] as usize].iter().map(move |&j| (i, j))).collect();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(13);
+        for x in pos.iter_mut() {
+            *x += V3::new(rng.random_range(-4e-4..4e-4), rng.random_range(-4e-4..4e-4), rng.random_range(-4e-4..4e-4));
+        }
+        nl.build(&pos, &radius);
+        let (mut kept, mut new) = (0, 0);
+        for i in 0..n {
+            for p in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[p];
+                if old.contains(&(i, j)) {
+                    assert_eq!(nl.hist[p], tag(i, j), "pair ({i}, {j})");
+                    assert_eq!(nl.active[p], 1);
+                    kept += 1;
+                } else {
+                    assert_eq!(nl.hist[p], History::default(), "new pair ({i}, {j})");
+                    assert_eq!(nl.active[p], 0);
+                    new += 1;
+                }
+            }
+        }
+        assert!(kept > 100 && new > 100, "kept {kept}, new {new}");
     }
 }

@@ -41,7 +41,7 @@ impl Wet {
             let d0 = 2.0 * (3.0 * self.moisture.dry_volume[i] / (4.0 * std::f64::consts::PI)).cbrt();
             return Err(NumericalError::new(format!(
                 "t = {time:.6e} s: particle {i} at ({:.4e}, {:.4e}, {:.4e}) m has grown by its water (X_w = {:.4}) from {:.4} mm to {:.4} mm, \
-                 beyond the {:.4} mm the neighbour list covers (cells of {:.4} mm = design diameter and skin of {:.4} mm; at least {} of the skin kept): \
+                 beyond the {:.4} mm the neighbour list covers (cells of {:.4} mm, at least the design diameter plus the skin of {:.4} mm; at least {} of the skin kept): \
                  contacts would be missed; widen the cells with a larger neighbor.skin_over_d or spray less water",
                 x.x,
                 x.y,
