@@ -1,7 +1,8 @@
 //! The windbox (`docs/scenes.md`, Windbox): two identical spouts fed from
 //! one plenum share its gas evenly, a blocked one passes nothing, openings
-//! of different open area split the feed as the orifice law says, and the
-//! gas mass of windbox plus column is conserved.
+//! of different open area split the feed as the orifice law says, a bed over
+//! one spout shifts the feed to the other through the windbox pressure, and
+//! the gas mass of windbox plus column is conserved.
 
 use spoutlab::config::parse_case;
 use spoutlab::sim::Simulation;
@@ -16,6 +17,15 @@ fn column(windbox_extra: &str, phi_b: f64) -> Simulation {
 
 /// [`column`] with a background velocity `u_bg` (m/s) through the plate.
 fn column_case(u_bg: f64, windbox_extra: &str, phi_b: f64) -> Result<Simulation, spoutlab::error::InputError> {
+    column_with(ONE_BEAD, u_bg, windbox_extra, phi_b)
+}
+
+/// One bead high in a corner, out of the gas's way.
+const ONE_BEAD: &str = "count = 1\nregion_min_m = [0.0, 0.0, 0.18]\nregion_max_m = [0.01, 0.01, 0.2]";
+
+/// [`column_case`] with the frozen beads of `placement` (the lines of one
+/// `[[placement]]` table after `species`).
+fn column_with(placement: &str, u_bg: f64, windbox_extra: &str, phi_b: f64) -> Result<Simulation, spoutlab::error::InputError> {
     let text = format!(
         r#"
 name = "windbox_test"
@@ -38,9 +48,7 @@ mu = 0.1
 k_n = 1.0e4
 [[placement]]
 species = "glass"
-count = 1
-region_min_m = [0.0, 0.0, 0.18]
-region_max_m = [0.01, 0.01, 0.2]
+{placement}
 [time]
 dt_coll_s = 1.0e-5
 end_s = 0.1
@@ -138,4 +146,52 @@ fn gas_mass_of_windbox_and_column_is_conserved() {
     assert!((w.fed_kg - want).abs() < 1e-12 * want, "fed {} vs {want}", w.fed_kg);
     assert!(r.mass_balance_error.abs() < 1e-6, "mass balance error {} of the throughput", r.mass_balance_error);
     assert!(w.split()[0] > 0.0, "the perforated background passes gas");
+}
+
+/// Mass flow of the last step through each opening (background, a, b), kg/s.
+fn flows(sim: &Simulation) -> [f64; 3] {
+    let w = sim.flow.as_ref().unwrap().windbox.as_ref().unwrap();
+    let mut q = [0.0; 3];
+    for f in &w.faces {
+        q[f.opening] += f.flow_kg_s;
+    }
+    q
+}
+
+#[test]
+fn a_bed_over_one_spout_sends_the_windbox_gas_through_the_other() {
+    // The spouts interact through the windbox pressure: a packed (frozen)
+    // bed of 3 mm beads in a touching cubic lattice (eps 0.48), 4 cm deep,
+    // over the right half (spout b) only resists its gas: Ergun gives about
+    // 1 kPa at b's even-split flow if it spread over the bed, against an
+    // orifice drop of about 500 Pa, which balances near a third of the feed
+    // through b (less resistance where the gas escapes sideways to the free
+    // half). So the bed pressure above b rises, the windbox pressure rises
+    // with it and the feed shifts to the open spout a.
+    let bed = "count = 390\nmethod = \"lattice\"\nspacing_over_d = 1.0\nregion_min_m = [0.03, 0.0, 0.0]\nregion_max_m = [0.06, 0.01, 0.04]";
+    let open = column("", 1.0);
+    let under = column_with(bed, 0.0, "", 1.0).unwrap();
+    assert_eq!(under.dem.p.len(), 390);
+    let (q0, q1) = (flows(&open), flows(&under));
+    let share = |q: [f64; 3]| q[2] / (q[1] + q[2]);
+    assert!((share(q0) - 0.5).abs() < 0.025, "no bed: share of b {}", share(q0));
+    assert!(share(q1) < 0.45, "bed over b: share of b {}", share(q1));
+    // The feed is the same; all of it leaves through the two spouts.
+    for q in [q0, q1] {
+        assert!(q[0] == 0.0 && ((q[1] + q[2]) / (q0[1] + q0[2]) - 1.0).abs() < 0.01, "{q:?}");
+    }
+    let (w0, w1) = (open.flow.as_ref().unwrap().windbox.as_ref().unwrap(), under.flow.as_ref().unwrap().windbox.as_ref().unwrap());
+    let above = |cell: usize| under.flow.as_ref().unwrap().gas.p[cell];
+    let (pa, pb) = (w1.faces.iter().find(|f| f.opening == 1).unwrap(), w1.faces.iter().find(|f| f.opening == 2).unwrap());
+    assert!(above(pb.cell) > above(pa.cell), "bed pressure above b {} Pa, above a {} Pa", above(pb.cell), above(pa.cell));
+    assert!(w1.p_gauge > w0.p_gauge, "windbox pressure {} Pa with the bed, {} Pa without", w1.p_gauge, w0.p_gauge);
+    // Each face passes the orifice flow (W1) of its own pressure difference
+    // (steady state: the response time has long passed).
+    let gas = &under.flow.as_ref().unwrap().gas;
+    for f in &w1.faces {
+        let dp = w1.p_gauge - gas.p[f.cell];
+        let rho = w1.rho_per_pa * (w1.p_out + w1.p_gauge);
+        let want = f.k_m2 * (2.0 * rho * dp).sqrt();
+        assert!((f.flow_kg_s - want).abs() < 0.01 * want, "face {}: {} kg/s, orifice law {want}", f.face, f.flow_kg_s);
+    }
 }
