@@ -133,6 +133,24 @@ fn bench_coupled_reports_every_stage_and_rejects_a_case_without_gas() {
         let shares: f64 = r["share_dem_gas_coupling"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
         assert!((shares - 1.0).abs() < 1e-12);
     }
+    // --save-state / --from-state: the state after two warm-up flow steps,
+    // loaded by a second bench with no warm-up and saved at once, comes
+    // back byte for byte (without the load it would be the placement's).
+    let (warm, again) = (dir.path().join("warm.bin"), dir.path().join("again.bin"));
+    let bench = |extra: &[&str]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab"));
+        c.args(["bench", case.to_str().unwrap(), "--coupled", "--steps", "1", "--threads", "1"]).args(extra);
+        let out = c.output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    };
+    bench(&["--warmup", "2", "--save-state", warm.to_str().unwrap()]);
+    bench(&["--from-state", warm.to_str().unwrap(), "--save-state", again.to_str().unwrap()]);
+    let (a, b) = (std::fs::read(&warm).unwrap(), std::fs::read(&again).unwrap());
+    assert_eq!(a.len(), 300 * 72);
+    assert!(a == b, "the loaded state was not used");
+    let placed = dir.path().join("placed.bin");
+    bench(&["--save-state", placed.to_str().unwrap()]);
+    assert!(std::fs::read(&placed).unwrap() != a, "two warm-up steps moved nothing");
     // Without [gas]: exit 2, one line naming the field.
     let text = column(300, "mgpcg");
     let no_gas = &text[..text.find("[gas]").unwrap()];
