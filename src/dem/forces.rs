@@ -128,6 +128,7 @@ impl DemSystem {
             reach_of: &self.reach,
             damping: &self.pp_damping,
             wet: self.restitution.as_ref(),
+            prefetch: self.nl.scattered,
         };
         let pieces = (Pairs(&mut self.nl.hist[..]), Pairs(&mut self.nl.out[..]), Pairs(&mut self.nl.active[..]), Rows(&mut self.own[..], 1));
         let combine = |a: (Worst, u64), b: (Worst, u64)| (a.0.max(b.0), a.1 + b.1);
@@ -229,6 +230,8 @@ struct PairIn<'a> {
     damping: &'a DampingTable,
     /// Per-particle restitution (wet particles); read only by the wet loop.
     wet: Option<&'a PerParticleRestitution>,
+    /// Prefetch the partners' data ([`NeighborList::scattered`]).
+    prefetch: bool,
 }
 
 /// How a contact finds its damping coefficients: [`Dry`] from the laws'
@@ -469,6 +472,9 @@ struct GatherIn<'a> {
     wet: Option<&'a PerParticleRestitution>,
 }
 
+/// Rows ahead of the gather whose reverse records are prefetched.
+const GATHER_AHEAD: usize = 8;
+
 /// The gather (and fused kick-drift) on particles `lo..hi` (see
 /// `DemSystem::gather`).
 #[inline(always)]
@@ -486,6 +492,16 @@ fn gather_leaf_body<D: Damping>(
     let mut max_sq = 0.0f64;
     for i in lo..hi {
         let l = i - lo;
+        // The reverse records of a particle a few rows ahead: their pair
+        // forces lie anywhere in `out`, so ask for them before they are due.
+        if nl.scattered && i + GATHER_AHEAD < hi {
+            let a = i + GATHER_AHEAD;
+            for &k in &nl.rev_pair[nl.rev_start[a] as usize..nl.rev_start[a + 1] as usize] {
+                if nl.active[k as usize] != 0 {
+                    crate::simd::prefetch(&nl.out[k as usize]);
+                }
+            }
+        }
         let ri = p.radius[i];
         // The previous force and torque, still in the output slots.
         let (f_prev, t_prev) = (f[l], t[l]);

@@ -11,6 +11,10 @@ use rayon::prelude::*;
 /// Rows per block of the list search (one partner buffer each).
 const BUILD_ROWS: usize = 512;
 
+/// Index distance from which a pair counts as scattered in memory (2048
+/// particles of 32-byte position records: 64 KiB, the first-level cache).
+pub const FAR_INDEX: u32 = 2048;
+
 #[derive(Debug, Default)]
 pub struct NeighborList {
     /// Row offsets, len n + 1: pairs of particle i are `start[i]..start[i+1]`.
@@ -36,11 +40,19 @@ pub struct NeighborList {
     pub skin: f64,
     /// Number of builds so far.
     pub builds: u64,
+    /// Whether, at the last build, the particles' storage order is far from
+    /// their spatial order: more than a quarter of the pairs join particles
+    /// [`FAR_INDEX`] or more places apart, so the partners' data lie outside
+    /// the nearby cache lines and the force loops prefetch them (no effect
+    /// on any result; on an ordered bed the prefetch only costs).
+    pub scattered: bool,
     grid: CellGrid,
     // Scratch kept between builds.
     count: Vec<u32>,
     /// Partners found by each block of `BUILD_ROWS` rows (kept between builds).
     block_partners: Vec<Vec<u32>>,
+    /// Pairs of each block at least [`FAR_INDEX`] apart in index.
+    far: Vec<usize>,
     old_start: Vec<u32>,
     old_partner: Vec<u32>,
     old_hist: Vec<History>,
@@ -207,8 +219,11 @@ impl NeighborList {
         let blocks = n.div_ceil(BUILD_ROWS);
         self.block_partners.resize_with(blocks, Vec::new);
         self.block_partners.truncate(blocks);
-        self.count.par_chunks_mut(BUILD_ROWS).zip(self.block_partners.par_iter_mut()).enumerate().for_each(|(b, (counts, row_buf))| {
+        self.far.resize(blocks, 0);
+        let bufs = self.block_partners.par_iter_mut().zip(self.far.par_iter_mut());
+        self.count.par_chunks_mut(BUILD_ROWS).zip(bufs).enumerate().for_each(|(b, (counts, (row_buf, far)))| {
             row_buf.clear();
+            *far = 0;
             for (k, c) in counts.iter_mut().enumerate() {
                 let i = b * BUILD_ROWS + k;
                 let (xi, ri) = (pos[i], radius[i]);
@@ -225,8 +240,10 @@ impl NeighborList {
                         }
                     }
                 });
-                row_buf[first..].sort_unstable();
-                *c = (row_buf.len() - first) as u32;
+                let row = &mut row_buf[first..];
+                row.sort_unstable();
+                *far += row.len() - row.partition_point(|&j| (j as usize) < i + FAR_INDEX as usize);
+                *c = row.len() as u32;
             }
         });
     }
@@ -255,6 +272,8 @@ impl NeighborList {
         for block in &self.block_partners {
             self.partner.extend_from_slice(block);
         }
+        let far: usize = self.far.iter().sum();
+        self.scattered = 4 * far > npairs;
         // Carry histories: merge old and new rows (both ascending).
         self.hist.clear();
         self.hist.resize(npairs, History::default());
@@ -404,5 +423,18 @@ mod tests {
             }
         }
         assert!(kept > 100 && new > 100, "kept {kept}, new {new}");
+    }
+
+    #[test]
+    fn a_list_is_scattered_when_the_storage_order_is_far_from_the_spatial_one() {
+        let n = 20_000;
+        let (pos, radius) = cloud(n, 14);
+        assert!(list(&pos, &radius, 0.3e-3, 1).scattered, "random order");
+        // The same particles stored along z: partners within a few layers.
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| pos[a].z.total_cmp(&pos[b].z));
+        let (p2, r2): (Vec<V3>, Vec<f64>) = order.iter().map(|&k| (pos[k], radius[k])).unzip();
+        let sorted = list(&p2, &r2, 0.3e-3, 1);
+        assert!(!sorted.scattered, "sorted along z");
     }
 }

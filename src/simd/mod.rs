@@ -241,6 +241,22 @@ pub fn dispatch<K: Kernel>(k: K) -> K::Output {
     k.run(Scalar)
 }
 
+/// Hint that `*p` will be read soon: a prefetch into the first-level cache
+/// where the CPU has one (x86-64: `prefetcht0`, part of the base ISA), no
+/// code elsewhere. No effect on any result; `p` is never dereferenced, so any
+/// address is allowed.
+#[inline(always)]
+pub fn prefetch<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64's base ISA; a prefetch reads nothing
+    // architecturally and cannot fault.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,13 +17,16 @@ use crate::dem::contact_lanes::{steady_four, store_force, store_history, Four};
 use crate::dem::packed::Own;
 use crate::dem::rows::Worst;
 use crate::dem::split::{Pairs, Rows};
-use crate::simd::{each4, Avx2, Avx2Kernel};
+use crate::simd::{each4, prefetch, Avx2, Avx2Kernel};
 use crate::V3;
 use std::marker::PhantomData;
 
 /// Listed pairs screened per block of rows (a row of a dense bed holds about
 /// 4-12, around a large particle of a polydisperse bed more).
 const CHUNK: usize = 64;
+
+/// Listed pairs ahead of the screen whose partners are prefetched.
+const PAIR_AHEAD: usize = 16;
 
 /// One leaf of the pair loop, run in the AVX2 frame.
 pub(super) struct Leaf<'a, 'p, D> {
@@ -52,6 +55,7 @@ impl<D: Damping> Avx2Kernel for Leaf<'_, '_, D> {
 fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist), Pairs(out), Pairs(act), Rows(own, _)): PairPieces) -> (Worst, u64) {
     let PairIn { kx, km, partner, start, pp, g, dt, .. } = *c;
     let base = start[lo] as usize;
+    let end = start[hi] as usize - base;
     let mut worst = Worst::NONE;
     let mut started = 0u64;
     // Candidates of a block: row i and pair index p (from `base`).
@@ -80,6 +84,16 @@ fn leaf_body<D: Damping>(t: Avx2, c: &PairIn, lo: usize, hi: usize, (Pairs(hist)
         let (mut n, mut m) = (0, 0);
         for i in i0..i1 {
             for p in start[i] as usize - base..start[i + 1] as usize - base {
+                // The partner a few pairs ahead lies anywhere in the arrays:
+                // ask for its position (and, in contact, its motion) early.
+                if c.prefetch && p + PAIR_AHEAD < end {
+                    let ja = partner[base + p + PAIR_AHEAD] as usize;
+                    prefetch(&kx[ja]);
+                    prefetch(&c.reach_of[ja]);
+                    if act[p + PAIR_AHEAD] != 0 {
+                        prefetch(&km[ja]);
+                    }
+                }
                 let j = partner[base + p] as usize;
                 let Some(g) = pair_is_near(c, i, &kx[i], j, act[p] != 0) else {
                     continue;
