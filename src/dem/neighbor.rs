@@ -133,7 +133,7 @@ impl CellGrid {
     }
 
     /// Call `f(k)` for every slot `k` of `items` / `packed` in the 27 cells
-    /// around `x`, in the order of [`Self::for_near`].
+    /// around `x` (cells by z, y, x; slots ascending within a cell).
     #[inline]
     fn for_near_slots(&self, x: &V3, mut f: impl FnMut(usize)) {
         let c = self.coord(x);
@@ -149,22 +149,11 @@ impl CellGrid {
         }
     }
 
-    /// Call `f(j)` for every particle in the 27 cells around `x`.
+    /// Call `f(j)` for every particle in the 27 cells around `x`, in the
+    /// order of [`Self::for_near_slots`].
     #[inline]
     fn for_near(&self, x: &V3, mut f: impl FnMut(u32)) {
-        let c = self.coord(x);
-        let lo = |k: usize| c[k].saturating_sub(1);
-        let hi = |k: usize| (c[k] + 1).min(self.n[k] - 1);
-        for cz in lo(2)..=hi(2) {
-            for cy in lo(1)..=hi(1) {
-                let row = (cz * self.n[1] + cy) * self.n[0];
-                let s = self.cell_start[row + lo(0)] as usize;
-                let e = self.cell_start[row + hi(0) + 1] as usize;
-                for &j in &self.items[s..e] {
-                    f(j);
-                }
-            }
-        }
+        self.for_near_slots(x, |k| f(self.items[k]));
     }
 }
 
