@@ -659,7 +659,7 @@ diameter_m = 1.5e-3
     let file = d.join("wet_grow.toml");
     std::fs::write(&file, case).unwrap();
     let out = d.join("out");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_spoutlab")).arg("run").arg(&file).arg("--out").arg(&out).args(["--threads", "1"]).output().unwrap();
+    let o = run_wet_binary(&file, &out, &[], None);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("has grown by its water") && err.contains("neighbour list covers") && err.contains("skin_over_d"), "{err}");
