@@ -14,6 +14,10 @@ cd "$(dirname "$0")/.."
 OUT=${1:-runs/wet2s}
 UNTIL=${2:-2}
 BIN=${SPOUTLAB_BIN:-target/release/spoutlab}
+if ! python3 -c "import math,sys; v=float(sys.argv[1]); sys.exit(0 if math.isfinite(v) and v > 0 else 1)" "$UNTIL" 2>/dev/null; then
+  echo "wet_runs.sh: UNTIL_S must be a positive number of seconds, got '$UNTIL'" >&2
+  exit 2
+fi
 STATE=runs/settled/scene_a.bin
 mkdir -p "$OUT" runs/settled
 if [ ! -f "$STATE" ]; then
@@ -33,9 +37,16 @@ run_case() { # name case [--set ...]
   echo "$(date +%T) $name: exit $rc"
 }
 run_case variable_en cases/wet/variable_en.toml
-E=$(python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['wet']['time_mean_e_n'], 4))" "$OUT/variable_en/report.json")
-echo "time-mean e_n of variable_en: $E"
-if [ "$E" = "0.0" ]; then
+if [ ! -f "$OUT/variable_en/report.json" ]; then
+  echo "constant_en_at_mean: skipped (variable_en did not finish, see $OUT/variable_en.log)"
+  E=none
+else
+  E=$(python3 -c "import json,sys; print(round(json.load(open(sys.argv[1]))['wet']['time_mean_e_n'], 4))" "$OUT/variable_en/report.json")
+  echo "time-mean e_n of variable_en: $E"
+fi
+if [ "$E" = none ]; then
+  :
+elif [ "$E" = "0.0" ]; then
   echo "constant_en_at_mean: skipped (the variable run has no samples after analysis.start_s = 0.5 s)"
 else
   run_case constant_en_at_mean cases/wet/constant_en.toml --set contact.pp.e_n="$E" --set contact.pw.e_n="$E"
